@@ -1,0 +1,48 @@
+# coopsearch: the two commands are `make demo` and `make test`.
+SHELL := /bin/bash
+PY ?= python3
+VENV := $(CURDIR)/.venv
+STAMP_REQ := $(VENV)/.requirements.stamp
+STAMP_BUILD := install/.build.stamp
+SRC := $(shell find src -type f \( -name '*.py' -o -name '*.msg' -o -name '*.xml' -o -name '*.txt' -o -name '*.cfg' -o -name '*.yaml' \) -not -path '*/__pycache__/*')
+# The environment every command runs in: the venv's ROS prefix plus the workspace overlay.
+ENV := source scripts/env.sh &&
+
+.PHONY: setup build demo test test-fast bench clean distclean
+
+setup: $(STAMP_BUILD)
+
+$(STAMP_REQ): requirements.txt constraints.txt
+	@test -x $(VENV)/bin/python || $(PY) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install -q -r requirements.txt -c constraints.txt
+	$(VENV)/bin/python scripts/fix_wheel_cmake.py
+	@touch $@
+
+$(STAMP_BUILD): $(STAMP_REQ) $(SRC)
+	source scripts/env.sh --no-overlay && colcon --log-base build/log build \
+	    --build-base build --install-base install \
+	    --event-handlers console_cohesion- console_direct- console_stderr+ \
+	    --cmake-args -DPython3_EXECUTABLE=$(VENV)/bin/python -DBUILD_TESTING=OFF
+	ln -sf ../../scripts/coopsearch $(VENV)/bin/coopsearch
+	@touch $@
+
+build: $(STAMP_BUILD)
+
+demo: setup
+	$(ENV) coopsearch launch missions/demo.yaml --out runs/demo
+
+test: setup
+	$(ENV) python -m pytest test
+
+test-fast: setup
+	$(ENV) python -m pytest test -m "not system"
+
+bench: setup
+	$(ENV) coopsearch bench belief --json runs/bench/belief.json
+	$(ENV) coopsearch bench planner --json runs/bench/planner.json
+
+clean:
+	rm -rf build install log runs
+
+distclean: clean
+	rm -rf $(VENV)

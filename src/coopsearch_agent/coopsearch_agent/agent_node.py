@@ -1,0 +1,215 @@
+"""The search agent node: one per robot, in namespace /agent_<id>.
+
+Receives its pose and sensor readings (from the simulator or, on a robot, from
+its drivers) and its teammates' shares, fuses them into its maps, plans its next
+action and publishes it, all through :class:`AgentCore`.  Start-up is a state
+machine driven by a timer: STARTING until every topic it needs is matched, then
+READY (heartbeat on ``state``) until the first step arrives, then SEARCHING.
+"""
+from __future__ import annotations
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.task import Future
+
+from coopsearch_msgs.msg import AgentAction, AgentState, BeliefMap, MissionStatus, SensorReading, TeamInbox, TeamShare
+from nav_msgs.msg import Path
+
+from coopsearch_agent import conversions as conv
+from coopsearch_agent import qos, topics
+from coopsearch_agent.core.agent import AgentCore
+from coopsearch_agent.core.mission import resolve
+from coopsearch_agent.mission_io import load_mission
+
+#: Seconds between throttled warnings about dropped input.
+WARN_PERIOD_S = 5.0
+#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
+LINGER_S = 1.0
+
+
+class AgentNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('agent', **kwargs)
+        self.declare_parameter('agent_id', 1, ParameterDescriptor(
+            description='1-based id of this agent; its namespace should be /agent_<id>',
+            integer_range=[IntegerRange(from_value=1, to_value=64, step=1)], read_only=True))
+        self.declare_parameter('mission_file', '', ParameterDescriptor(
+            description='mission YAML (the same file the simulator reads)', read_only=True))
+        self.declare_parameter('extra_subscribers', 0, ParameterDescriptor(
+            description='subscribers besides the simulator (e.g. a recorder) to wait for before READY',
+            integer_range=[IntegerRange(from_value=0, to_value=16, step=1)], read_only=True))
+        self.declare_parameter('exit_on_done', True, ParameterDescriptor(
+            description='shut the node down when the mission ends'))
+        agent_id = self.get_parameter('agent_id').value
+        mission_file = self.get_parameter('mission_file').value
+        if not mission_file:
+            raise ValueError('parameter mission_file is required (-p mission_file:=missions/demo.yaml)')
+        self.mission = resolve(load_mission(mission_file))
+        self.extra = self.get_parameter('extra_subscribers').value
+        self.core = AgentCore(self.mission, agent_id)
+        self.agent_id = agent_id
+        self.res = self.mission.grid.resolution_m
+        self.dt = self.mission.timing.dt_s
+        self.nh = self.mission.agents.n_headings
+        self.mode = AgentState.MODE_STARTING
+        self.next_step = 0
+        self.pending: dict[int, dict] = {}
+        self.last_state = None
+        self.done = Future()
+        self.drop_count = 0
+        self._last_warn = None
+
+        self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
+        self.pub_share = self.create_publisher(TeamShare, topics.OUTBOX, qos.STEP)
+        self.pub_action = self.create_publisher(AgentAction, topics.ACTION, qos.STEP)
+        self.pub_belief = self.create_publisher(BeliefMap, topics.BELIEF, qos.LATCHED)
+        self.pub_plan = self.create_publisher(Path, topics.PLAN, qos.STEP)
+        self.sub_state = self.create_subscription(AgentState, topics.SIM_STATE, self._on_state, qos.STEP)
+        self.sub_reading = self.create_subscription(SensorReading, topics.SIM_READING, self._on_reading, qos.STEP)
+        self.sub_inbox = self.create_subscription(TeamInbox, topics.INBOX, self._on_inbox, qos.STEP)
+        self.sub_status = self.create_subscription(MissionStatus, topics.STATUS, self._on_status, qos.STEP)
+        self.heartbeat = self.create_timer(0.1, self._on_heartbeat)
+        self.get_logger().info(f'agent {agent_id} up: mission "{self.mission.name}", {self.core.maps.n_maps} maps, '
+                               f'planner {self.mission.planner.kind} T={self.mission.planner.T}')
+
+    # ---- defensive input handling --------------------------------------------------------
+    def _drop(self, why: str) -> None:
+        self.drop_count += 1
+        self.core.dropped[why] += 1
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if self._last_warn is None or now - self._last_warn > WARN_PERIOD_S:
+            self._last_warn = now
+            self.get_logger().warning(f'dropped input: {why} ({self.drop_count} dropped so far)')
+
+    def _slot(self, step: int) -> dict | None:
+        if step < self.next_step:
+            self._drop(f'stale step {step} (expecting {self.next_step})')
+            return None
+        if step > self.next_step + 1000:
+            self._drop(f'step {step} too far ahead of {self.next_step}')
+            return None
+        return self.pending.setdefault(step, {})
+
+    def _on_state(self, msg: AgentState) -> None:
+        try:
+            agent_id, step, x, y, h = conv.state_from_msg(msg, self.res)
+        except conv.ConversionError as exc:
+            return self._drop(f'sim/state: {exc}')
+        if agent_id != self.agent_id or not 0 <= h < self.nh:
+            return self._drop(f'sim/state for agent {agent_id} heading {h}')
+        slot = self._slot(step)
+        if slot is not None:
+            slot['state'] = (x, y, h)
+            self._try_step()
+
+    def _on_reading(self, msg: SensorReading) -> None:
+        try:
+            reading = conv.reading_from_msg(msg, self.res, self.nh)
+        except conv.ConversionError as exc:
+            return self._drop(f'sim/reading: {exc}')
+        if reading.agent_id != self.agent_id:
+            return self._drop(f'sim/reading from agent {reading.agent_id}')
+        reason = self.core.check_reading(reading)
+        if reason is not None:
+            return self._drop(f'sim/reading: {reason}')
+        slot = self._slot(reading.step)
+        if slot is not None:
+            slot.setdefault('readings', []).append(reading)
+            self._try_step()
+
+    def _on_inbox(self, msg: TeamInbox) -> None:
+        if msg.agent_id != self.agent_id:
+            return self._drop(f'comms/inbox addressed to agent {msg.agent_id}')
+        shares = []
+        for m in msg.messages:
+            try:
+                shares.append(conv.share_from_msg(m, self.res, self.nh))
+            except conv.ConversionError as exc:
+                self._drop(f'comms/inbox share from agent {m.agent_id}: {exc}')
+        slot = self._slot(msg.step)
+        if slot is not None:
+            slot['inbox'] = shares
+            self._try_step()
+
+    def _on_status(self, msg: MissionStatus) -> None:
+        if msg.state in (MissionStatus.STATE_FINISHED, MissionStatus.STATE_TIMED_OUT) and \
+                self.mode != AgentState.MODE_DONE:
+            self.mode = AgentState.MODE_DONE
+            self._publish_belief(msg.step)
+            if self.last_state is not None:
+                x, y, h = self.last_state
+                self.pub_state.publish(conv.state_msg(self.agent_id, msg.step, x, y, h, self.nh,
+                                                      self.mission.agents.speed, self.mode, self.res, self.dt))
+            self.get_logger().info(f'mission over at step {msg.step}: {msg.found_true} found, '
+                                   f'{msg.found_false} falsely found; {self.drop_count} inputs dropped')
+            if self.get_parameter('exit_on_done').value:
+                self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+
+    # ---- start-up state machine ----------------------------------------------------------
+    def _matched(self) -> bool:
+        subs_ok = all(s.get_publisher_count() >= 1 for s in (self.sub_state, self.sub_reading, self.sub_inbox))
+        pubs_ok = all(p.get_subscription_count() >= 1 + self.extra for p in (self.pub_action, self.pub_share))
+        return subs_ok and pubs_ok and self.pub_state.get_subscription_count() >= 1 + self.extra
+
+    def _on_heartbeat(self) -> None:
+        if self.mode == AgentState.MODE_STARTING and self._matched():
+            self.mode = AgentState.MODE_READY
+            self.get_logger().info('matched with the simulator: READY')
+        if self.mode == AgentState.MODE_READY:
+            x, y, h = self.mission.agents.start[self.agent_id - 1]
+            self.pub_state.publish(conv.state_msg(self.agent_id, 0, x, y, h, self.nh, self.mission.agents.speed,
+                                                  self.mode, self.res, self.dt))
+        elif self.mode != AgentState.MODE_STARTING:
+            self.heartbeat.cancel()
+
+    # ---- one step ------------------------------------------------------------------------
+    def _try_step(self) -> None:
+        slot = self.pending.get(self.next_step)
+        if not slot or 'state' not in slot or 'readings' not in slot or 'inbox' not in slot:
+            return
+        if self.mode == AgentState.MODE_DONE:
+            return
+        del self.pending[self.next_step]
+        step = self.next_step
+        self.mode = AgentState.MODE_SEARCHING
+        x, y, h = slot['state']
+        decision = self.core.decide(step, x, y, h, slot['readings'], slot['inbox'])
+        self.last_state = (x, y, h)
+        speed = self.mission.agents.speed
+        self.pub_share.publish(conv.share_msg(decision.share, self.res, self.dt, self.nh, speed, self.mode))
+        self.pub_state.publish(conv.state_msg(self.agent_id, step, x, y, h, self.nh, speed, self.mode,
+                                              self.res, self.dt))
+        self.pub_action.publish(conv.action_msg(self.agent_id, decision, self.res, self.dt))
+        self.pub_plan.publish(conv.plan_path(decision, x, y, self.res, self.dt))
+        every = self.mission.record.belief_every
+        if every and step % every == 0:
+            self._publish_belief(step)
+        self.next_step = step + 1
+        self._try_step()
+
+    def _publish_belief(self, step: int) -> None:
+        names = [f'target_{i + 1}' for i in range(self.core.n_real)]
+        if self.mission.targets.virtual:
+            names.append('virtual')
+        self.pub_belief.publish(conv.belief_msg(self.agent_id, step, self.core.maps.version,
+                                                self.core.maps.probabilities(), names, self.res, self.dt))
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = AgentNode()
+        rclpy.spin_until_future_complete(node, node.done)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,47 @@
+"""Topic names and their (type, QoS profile name), in one place.
+
+Per-agent topics are relative names under the agent's namespace ``/agent_<id>``.
+"""
+
+SIM_STATE = 'sim/state'          # coopsearch_msgs/AgentState     sim -> agent (true pose)
+SIM_READING = 'sim/reading'      # coopsearch_msgs/SensorReading  sim -> agent (emulated sensor)
+INBOX = 'comms/inbox'            # coopsearch_msgs/TeamInbox      sim (channel) -> agent
+OUTBOX = 'comms/outbox'          # coopsearch_msgs/TeamShare      agent -> sim (channel)
+STATE = 'state'                  # coopsearch_msgs/AgentState     agent -> team, tools
+ACTION = 'action'                # coopsearch_msgs/AgentAction    agent -> sim
+BELIEF = 'belief'                # coopsearch_msgs/BeliefMap      agent -> tools (latched)
+PLAN = 'plan'                    # nav_msgs/Path                  agent -> tools (the chosen plan)
+
+CLOCK = '/clock'                 # rosgraph_msgs/Clock            sim
+STATUS = '/mission/status'       # coopsearch_msgs/MissionStatus  sim
+TARGETS = '/mission/targets'     # geometry_msgs/PoseArray        sim (ground truth, latched)
+
+# relative name -> (type, qos profile name)
+AGENT_TOPICS = {
+    SIM_STATE: ('coopsearch_msgs/msg/AgentState', 'step'),
+    SIM_READING: ('coopsearch_msgs/msg/SensorReading', 'step'),
+    INBOX: ('coopsearch_msgs/msg/TeamInbox', 'step'),
+    OUTBOX: ('coopsearch_msgs/msg/TeamShare', 'step'),
+    STATE: ('coopsearch_msgs/msg/AgentState', 'step'),
+    ACTION: ('coopsearch_msgs/msg/AgentAction', 'step'),
+    BELIEF: ('coopsearch_msgs/msg/BeliefMap', 'latched'),
+    PLAN: ('nav_msgs/msg/Path', 'step'),
+}
+GLOBAL_TOPICS = {
+    CLOCK: ('rosgraph_msgs/msg/Clock', 'clock'),
+    STATUS: ('coopsearch_msgs/msg/MissionStatus', 'step'),
+    TARGETS: ('geometry_msgs/msg/PoseArray', 'latched'),
+}
+
+
+def agent_ns(agent_id: int) -> str:
+    return f'/agent_{agent_id}'
+
+
+def mission_topics(n_agents: int) -> dict:
+    """Every topic of a mission: absolute name -> (type, qos profile name)."""
+    out = dict(GLOBAL_TOPICS)
+    for i in range(1, n_agents + 1):
+        for rel, spec in AGENT_TOPICS.items():
+            out[f'{agent_ns(i)}/{rel}'] = spec
+    return out

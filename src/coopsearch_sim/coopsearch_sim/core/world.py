@@ -1,0 +1,203 @@
+"""Ground truth, sensor emulation, the communication channel and the mission clock.
+
+The simulator node and the in-process runner both drive :class:`MissionSim`,
+so the two produce the same trajectories for the same seed.  Random draws come
+from generators seeded by the mission seed, one stream per purpose, in a fixed
+order (agents by id, cells ascending), so a run is reproducible bit for bit.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from coopsearch_agent.core.agent import motion_model
+from coopsearch_agent.core.mission import Mission, resolve
+from coopsearch_agent.core.types import Found, Reading
+
+# SeedSequence spawn keys of the simulator's independent random streams
+_STREAM_TRUTH, _STREAM_SENSOR, _STREAM_COMMS = 2, 3, 4
+
+
+class MissionState(enum.IntEnum):
+    """Mirrors coopsearch_msgs/MissionStatus STATE_*."""
+
+    WAITING = 0
+    RUNNING = 1
+    FINISHED = 2
+    TIMED_OUT = 3
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """What happened at one step (one row of steps.csv, one MissionStatus message)."""
+
+    step: int
+    state: MissionState
+    n_targets: int
+    found_true: int
+    found_false: int
+    live_agents: int
+    positives: int
+    cells_sensed: int
+    agent_ids: tuple
+    x_m: tuple
+    y_m: tuple
+    heading_index: tuple
+
+
+def draw_truth(mission: Mission, rng: np.random.Generator) -> np.ndarray:
+    """True target cells, ``(count,)`` flat indices: given, or uniform in each region."""
+    w = mission.grid.width
+    t = mission.targets
+    if t.positions:
+        return np.array([int(r) * w + int(c) for c, r in t.positions], dtype=np.int64)
+    cells = []
+    for c0, r0, nc, nr in t.regions:
+        cells.append((r0 + int(rng.integers(0, nr))) * w + c0 + int(rng.integers(0, nc)))
+    return np.array(cells, dtype=np.int64)
+
+
+class Channel:
+    """Relays shares to teammates ``delay + 1`` steps later, with drop and range limits.
+
+    Whether a message reaches a receiver is drawn at send time (receivers in id
+    order), from the positions at send time.
+    """
+
+    def __init__(self, n_agents: int, delay: int, drop: float, range_cells: float, rng: np.random.Generator):
+        self.n_agents = n_agents
+        self.delay = int(delay)
+        self.drop = float(drop)
+        self.range_cells = float(range_cells)
+        self.rng = rng
+        self._queue: dict[int, list] = {}    # delivery step -> [(send_step, sender, receiver, payload)]
+        self.sent = 0
+        self.dropped = 0
+
+    def send(self, step: int, sender: int, payload, positions: dict) -> None:
+        due = step + 1 + self.delay
+        sx, sy = positions[sender]
+        for receiver in sorted(positions):
+            if receiver == sender:
+                continue
+            self.sent += 1
+            rx, ry = positions[receiver]
+            lost = self.drop > 0.0 and self.rng.random() < self.drop
+            if self.range_cells > 0.0 and np.hypot(rx - sx, ry - sy) > self.range_cells:
+                lost = True
+            if lost:
+                self.dropped += 1
+                continue
+            self._queue.setdefault(due, []).append((step, sender, receiver, payload))
+
+    def deliver(self, step: int) -> dict:
+        """Messages due at ``step``: ``{receiver: [payload, ...]}`` sorted by (send step, sender)."""
+        out: dict[int, list] = {}
+        for send_step, sender, receiver, payload in sorted(self._queue.pop(step, []), key=lambda m: m[:3]):
+            out.setdefault(receiver, []).append(payload)
+        return out
+
+
+class MissionSim:
+    """The whole simulated world of one mission, advanced one step at a time."""
+
+    def __init__(self, mission: Mission):
+        self.mission = m = resolve(mission)
+        self.motion = motion_model(m)
+        self.ids = tuple(range(1, m.agents.count + 1))
+        self.truth = draw_truth(m, np.random.default_rng([m.seed, _STREAM_TRUTH]))
+        self._is_target = np.zeros(self.motion.n_cells, dtype=bool)
+        self._is_target[self.truth] = True
+        self._sensor_rng = np.random.default_rng([m.seed, _STREAM_SENSOR])
+        res = m.grid.resolution_m
+        self.channel = Channel(m.agents.count, m.comms.delay, m.comms.drop, m.comms.range_m / res,
+                               np.random.default_rng([m.seed, _STREAM_COMMS]))
+        self.x = {i: float(s[0]) for i, s in zip(self.ids, m.agents.start)}
+        self.y = {i: float(s[1]) for i, s in zip(self.ids, m.agents.start)}
+        self.h = {i: int(s[2]) for i, s in zip(self.ids, m.agents.start)}
+        self.live = {i: True for i in self.ids}
+        self.seq = {i: 0 for i in self.ids}
+        self.step = 0
+        self.state = MissionState.RUNNING
+        self.declared: dict[int, tuple] = {}      # target_id -> (Found, truly found)
+        self.time_to_find_all: int | None = None
+        self.trajectories = {i: [(self.x[i], self.y[i])] for i in self.ids}
+        self.readings = {i: self._sense(i, self.motion.footprint_cells(self.x[i], self.y[i])) for i in self.ids}
+        self.inbox: dict[int, list] = {}
+
+    # ---- sensing -------------------------------------------------------------------------
+    def _sense(self, agent_id: int, cells: np.ndarray) -> Reading:
+        rate = np.where(self._is_target[cells], self.mission.sensor.gamma, self.mission.sensor.epsilon)
+        outcomes = (self._sensor_rng.random(cells.size) < rate).astype(np.int64)
+        self.seq[agent_id] += 1
+        return Reading(agent_id=agent_id, step=self.step, seq=self.seq[agent_id], x=self.x[agent_id],
+                       y=self.y[agent_id], heading_index=self.h[agent_id], cells=cells, outcomes=outcomes)
+
+    # ---- one step ------------------------------------------------------------------------
+    @property
+    def done(self) -> bool:
+        return self.state in (MissionState.FINISHED, MissionState.TIMED_OUT)
+
+    def live_ids(self) -> tuple:
+        return tuple(i for i in self.ids if self.live[i])
+
+    def fail_agent(self, agent_id: int) -> None:
+        """Take an agent out of the mission (it stopped answering)."""
+        self.live[agent_id] = False
+
+    def advance(self, turns: dict, shares: dict, found: list) -> None:
+        """Apply the live agents' turns for the current step and move to the next.
+
+        ``turns``: {agent_id: -1|0|+1} (missing = straight); ``shares``: {agent_id:
+        payload} handed to the channel; ``found``: Found declarations of this step.
+        """
+        if self.done:
+            raise RuntimeError('the mission is over')
+        positions = {i: (self.x[i], self.y[i]) for i in self.live_ids()}
+        for i in sorted(shares):
+            if i in positions:
+                self.channel.send(self.step, i, shares[i], positions)
+        for f in sorted(found, key=lambda f: (f.agent_id, f.target_id)):
+            if 1 <= f.target_id <= len(self.truth) and f.target_id not in self.declared:
+                self.declared[f.target_id] = (f, int(f.cell) == int(self.truth[f.target_id - 1]))
+        moves = {}
+        for i in self.live_ids():
+            turn = int(turns.get(i, 0))
+            if turn not in (-1, 0, 1):
+                turn = 0
+            x1, y1, h1 = self.motion.step(self.x[i], self.y[i], self.h[i], turn)
+            x1, y1 = self.motion.clip(float(x1), float(y1))
+            moves[i] = (x1, y1, int(h1))
+        self.step += 1
+        for i, (x1, y1, h1) in moves.items():
+            cells = self.motion.swept_cells(self.x[i], self.y[i], x1, y1)
+            self.x[i], self.y[i], self.h[i] = x1, y1, h1
+            self.trajectories[i].append((x1, y1))
+            self.readings[i] = self._sense(i, cells)
+        for i in self.ids:
+            if not self.live[i]:
+                self.readings.pop(i, None)
+        self.inbox = self.channel.deliver(self.step)
+        if self.truly_found == len(self.truth) and self.time_to_find_all is None:
+            self.time_to_find_all = self.step
+        if len(self.declared) == len(self.truth):
+            self.state = MissionState.FINISHED
+        elif self.step >= self.mission.steps or not self.live_ids():
+            self.state = MissionState.TIMED_OUT
+
+    @property
+    def truly_found(self) -> int:
+        return sum(1 for _, ok in self.declared.values() if ok)
+
+    def record(self) -> StepRecord:
+        res = self.mission.grid.resolution_m
+        ids = self.live_ids()
+        return StepRecord(step=self.step, state=self.state, n_targets=len(self.truth),
+                          found_true=self.truly_found, found_false=len(self.declared) - self.truly_found,
+                          live_agents=len(ids),
+                          positives=int(sum(int(self.readings[i].outcomes.sum()) for i in ids)),
+                          cells_sensed=int(sum(self.readings[i].cells.size for i in ids)),
+                          agent_ids=ids, x_m=tuple(self.x[i] * res for i in ids),
+                          y_m=tuple(self.y[i] * res for i in ids), heading_index=tuple(self.h[i] for i in ids))

@@ -1,0 +1,119 @@
+"""The ``coopsearch`` command: one verb per task.
+
+    coopsearch launch MISSION.yaml [--out DIR]   distributed run: sim + one process per agent, recorded
+    coopsearch run MISSION.yaml [--out DIR]      the same mission in one process (no DDS)
+    coopsearch replay BAG [--rate R]             republish a recorded bag with its timing
+    coopsearch validate MISSION.yaml             check a mission file and print it resolved
+    coopsearch bench belief|planner [--json F]   benchmarks
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import pathlib
+import sys
+
+from coopsearch_agent.core.mission import MissionError
+
+
+def _existing_file(text: str) -> pathlib.Path:
+    path = pathlib.Path(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f'{text}: no such file')
+    return path
+
+
+def _domain_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be an integer in [0, 101], got {text!r}') from None
+    if not 0 <= value <= 101:
+        raise argparse.ArgumentTypeError(f'must be an integer in [0, 101], got {value}')
+    return value
+
+
+def cmd_launch(args) -> int:
+    from coopsearch_tools.launcher import launch
+    return launch(args.mission, args.out, domain_id=args.domain_id, record=not args.no_record)
+
+
+def cmd_run(args) -> int:
+    from coopsearch_agent.core.mission import resolve
+    from coopsearch_agent.mission_io import dump_mission, load_mission
+    from coopsearch_tools.launcher import Progress
+    from coopsearch_tools.runner import run_mission, write_run
+
+    mission = resolve(load_mission(args.mission))
+    result = run_mission(mission, progress=Progress(mission.steps))
+    write_run(result, args.out, dump_mission(mission))
+    last = result.records[-1]
+    print(f'run: {last.state.name} at step {last.step}: {last.found_true}/{last.n_targets} targets found '
+          f'({last.found_false} falsely), wall time {result.wall_time_s:.2f} s; results in {args.out}/')
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from coopsearch_agent.core.mission import resolve
+    from coopsearch_agent.mission_io import dump_mission, load_mission
+    print(dump_mission(resolve(load_mission(args.mission))), end='')
+    return 0
+
+
+def cmd_replay(args) -> int:
+    from coopsearch_tools.replay import run
+    return run(args)
+
+
+BENCHES = {'belief': 'coopsearch_tools.bench.belief', 'planner': 'coopsearch_tools.bench.planner'}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='coopsearch', description='cooperative multi-robot search and coverage')
+    sub = parser.add_subparsers(dest='verb', required=True)
+
+    p = sub.add_parser('launch', help='run a mission as separate ROS 2 processes, recorded')
+    p.add_argument('mission', type=_existing_file)
+    p.add_argument('--out', type=pathlib.Path, default=pathlib.Path('runs/latest'))
+    p.add_argument('--domain-id', type=_domain_id, default=None, help='ROS_DOMAIN_ID (default: from env or pid)')
+    p.add_argument('--no-record', action='store_true', help='do not record a bag')
+    p.set_defaults(func=cmd_launch)
+
+    p = sub.add_parser('run', help='run a mission in one process with the same cores')
+    p.add_argument('mission', type=_existing_file)
+    p.add_argument('--out', type=pathlib.Path, default=pathlib.Path('runs/latest-run'))
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser('validate', help='check a mission file and print it resolved')
+    p.add_argument('mission', type=_existing_file)
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser('replay', help='republish a recorded bag')
+    from coopsearch_tools.replay import add_arguments
+    add_arguments(p)
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser('bench', help='benchmarks')
+    bench = p.add_subparsers(dest='bench', required=True)
+    for name, module in BENCHES.items():
+        bp = bench.add_parser(name)
+        try:
+            mod = importlib.import_module(module)
+        except ImportError:
+            continue
+        mod.add_arguments(bp)
+        bp.set_defaults(func=mod.main)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except MissionError as exc:
+        print(f'coopsearch: invalid mission: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

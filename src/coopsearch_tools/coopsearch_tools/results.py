@@ -1,0 +1,70 @@
+"""Rebuild a distributed run's results from its bag (read with rosbags, independently of rclpy)."""
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+from rosbags.rosbag2 import Reader
+
+from coopsearch_agent import topics
+from coopsearch_sim.conversions import status_from_msg
+from coopsearch_tools.bag import typestore
+from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
+
+
+def read_topic(bag_dir: pathlib.Path, topic: str, store=None) -> list:
+    """Every message on ``topic`` as ``(timestamp_ns, message)``, in bag order."""
+    store = store or typestore()
+    out = []
+    with Reader(bag_dir) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        for conn, t_ns, data in reader.messages(connections=conns):
+            out.append((t_ns, store.deserialize_cdr(data, conn.msgtype)))
+    return out
+
+
+def bag_counts(bag_dir: pathlib.Path) -> dict:
+    with Reader(bag_dir) as reader:
+        return {c.topic: c.msgcount for c in reader.connections}
+
+
+def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: dict) -> dict:
+    store = typestore()
+    by_step = {}
+    for _, msg in read_topic(bag_dir, topics.STATUS, store):
+        by_step[int(msg.step)] = status_from_msg(msg)
+    records = [by_step[k] for k in sorted(by_step)]
+    if not records or [r.step for r in records] != list(range(records[-1].step + 1)):
+        raise RuntimeError(f'the bag {bag_dir} misses mission status steps: got {sorted(by_step)[:10]}...')
+    res, w = mission.grid.resolution_m, mission.grid.width
+    targets = read_topic(bag_dir, topics.TARGETS, store)
+    truth = [int(p.position.y / res) * w + int(p.position.x / res) for p in targets[-1][1].poses] if targets else []
+    found = []
+    for i in range(1, mission.agents.count + 1):
+        for _, msg in read_topic(bag_dir, f'{topics.agent_ns(i)}/{topics.ACTION}', store):
+            for f in msg.newly_found:
+                found.append((int(msg.step), int(msg.agent_id), int(f.target_id), int(f.cell)))
+    declared = {}
+    for step, agent, target, cell in sorted(found):
+        if target not in declared:
+            declared[target] = {'target_id': target, 'cell': cell, 'step': step, 'agent_id': agent,
+                                'true': 1 <= target <= len(truth) and cell == truth[target - 1]}
+    summary = mission_summary(records, truth, w)
+    counts = bag_counts(bag_dir)
+    write_outputs(out, records, mission.agents.count, summary,
+                  {**extra, 'mission': mission.name, 'seed': mission.seed,
+                   'found': [declared[t] for t in sorted(declared)], 'bag_message_counts': counts})
+    beliefs = read_topic(bag_dir, f'{topics.agent_ns(1)}/{topics.BELIEF}', store)
+    belief, names = None, []
+    if beliefs:
+        msg = beliefs[-1][1]
+        names = list(msg.layer_names)
+        belief = np.asarray(msg.data, dtype=np.float32).reshape(len(names), msg.height, msg.width)
+    traj = {}
+    for r in records:
+        for a, x, y in zip(r.agent_ids, r.x_m, r.y_m):
+            traj.setdefault(a, []).append((x, y))
+    summary_png(out / 'summary.png', mission, belief, names, truth, traj, [declared[t] for t in sorted(declared)],
+                f'{mission.name} (launch, seed {mission.seed}): {summary["found_true"]}/{summary["n_targets"]} '
+                f'found in {summary["steps"]} steps')
+    return summary

@@ -1,0 +1,78 @@
+"""``coopsearch run``: a whole mission in one process, with the same cores as the nodes.
+
+No DDS: the runner calls :class:`AgentCore` and :class:`MissionSim` in the
+order the lockstep nodes do, so for the same seed a distributed lockstep run
+and an in-process run give the same trajectories and metrics.
+"""
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import time
+
+from coopsearch_agent.core.agent import AgentCore
+from coopsearch_agent.core.mission import Mission
+from coopsearch_sim.core.world import MissionSim
+
+
+@dataclasses.dataclass
+class RunResult:
+    mission: Mission
+    records: list
+    truth: list
+    trajectories: dict
+    agents: dict
+    found: list
+    wall_time_s: float
+    decision_times_s: list
+
+
+def run_mission(mission: Mission, progress=None) -> RunResult:
+    """Run one mission to its end.  ``progress(record)`` is called after every step."""
+    t0 = time.perf_counter()
+    sim = MissionSim(mission)
+    m = sim.mission
+    agents = {i: AgentCore(m, i) for i in sim.ids}
+    records = [sim.record()]
+    decision_times = []
+    if progress:
+        progress(records[-1])
+    while not sim.done:
+        turns, shares, found = {}, {}, []
+        for i in sim.live_ids():
+            d = agents[i].decide(sim.step, sim.x[i], sim.y[i], sim.h[i], [sim.readings[i]], sim.inbox.get(i, []))
+            turns[i], shares[i] = d.turn, d.share
+            found.extend(d.newly_found)
+            decision_times.append(d.decision_time_s)
+        sim.advance(turns, shares, found)
+        records.append(sim.record())
+        if progress:
+            progress(records[-1])
+    declared = [{'target_id': t, 'cell': int(f.cell), 'step': f.step, 'agent_id': f.agent_id, 'true': ok}
+                for t, (f, ok) in sorted(sim.declared.items())]
+    return RunResult(mission=m, records=records, truth=[int(q) for q in sim.truth],
+                     trajectories={i: list(p) for i, p in sim.trajectories.items()}, agents=agents,
+                     found=declared, wall_time_s=time.perf_counter() - t0, decision_times_s=decision_times)
+
+
+def write_run(result: RunResult, out: pathlib.Path, config_text: str) -> None:
+    """Write config.yaml, steps.csv, metrics.json and summary.png for an in-process run."""
+    from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
+    import numpy as np
+
+    m = result.mission
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'config.yaml').write_text(config_text)
+    summary = mission_summary(result.records, result.truth, m.grid.width)
+    dt = np.asarray(result.decision_times_s) if result.decision_times_s else np.zeros(1)
+    extra = {'mode': 'run', 'mission': m.name, 'seed': m.seed, 'found': result.found,
+             'wall_time_s': result.wall_time_s, 'decision_time_mean_s': float(dt.mean()),
+             'decision_time_max_s': float(dt.max())}
+    write_outputs(out, result.records, m.agents.count, summary, extra)
+    a1 = result.agents[1]
+    names = [f'target_{i + 1}' for i in range(a1.n_real)] + (['virtual'] if m.targets.virtual else [])
+    res = m.grid.resolution_m
+    traj = {i: [(x * res, y * res) for x, y in pts] for i, pts in result.trajectories.items()}
+    summary_png(out / 'summary.png', m, a1.maps.probabilities(), names, result.truth, traj, result.found,
+                f'{m.name} (run, seed {m.seed}): {summary["found_true"]}/{summary["n_targets"]} found '
+                f'in {summary["steps"]} steps')
