@@ -20,7 +20,7 @@ $(STAMP_REQ): requirements.txt constraints.txt
 
 $(STAMP_BUILD): $(STAMP_REQ) $(SRC)
 	source scripts/env.sh --no-overlay && colcon --log-base build/log build \
-	    --build-base build --install-base install \
+	    --build-base build --install-base install --symlink-install \
 	    --event-handlers console_cohesion- console_direct- console_stderr+ \
 	    --cmake-args -DPython3_EXECUTABLE=$(VENV)/bin/python -DBUILD_TESTING=OFF
 	ln -sf ../../scripts/coopsearch $(VENV)/bin/coopsearch

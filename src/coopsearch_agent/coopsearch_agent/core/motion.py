@@ -21,10 +21,8 @@ import numpy as np
 #: Turns an agent can choose: clockwise by phi, straight, counter-clockwise by phi.
 TURNS = (-1, 0, 1)
 
-#: Spacing of the points sampled along a step to build its swept footprint [cells].
-#: Half a cell guarantees that no cell the square footprint passes over is skipped.
-SWEEP_SPACING = 0.5
-
+#: Direction cosines smaller than this are rounding noise and taken as zero.
+DIRECTION_SNAP = 1e-12
 
 @dataclass(frozen=True)
 class MotionModel:
@@ -83,8 +81,12 @@ class MotionModel:
         """
         h1 = (np.asarray(heading_index) + np.asarray(turn) * self.turn_steps) % self.n_headings
         theta = self.heading_angle(h1)
-        return (np.asarray(x, dtype=float) + self.speed * np.cos(theta),
-                np.asarray(y, dtype=float) + self.speed * np.sin(theta), h1)
+        # snap the rounding noise of cos/sin at multiples of 90 degrees (cos(3 pi / 2) = -1.8e-16),
+        # so an agent flying along a grid line stays on it
+        c, s = np.cos(theta), np.sin(theta)
+        c = np.where(np.abs(c) < DIRECTION_SNAP, 0.0, c)
+        s = np.where(np.abs(s) < DIRECTION_SNAP, 0.0, s)
+        return (np.asarray(x, dtype=float) + self.speed * c, np.asarray(y, dtype=float) + self.speed * s, h1)
 
     def inside(self, x, y):
         """True where a position lies in the grid."""
@@ -108,14 +110,29 @@ class MotionModel:
     def swept_cells(self, x0, y0, x1, y1):
         """Cells the footprint covers while moving from (x0, y0) to (x1, y1).
 
-        The start position is excluded (it was sensed at the end of the previous
-        step); points are sampled every :data:`SWEEP_SPACING` cells up to and
-        including the end.  Returns a sorted ``(N,) int64`` array of flat indices.
+        Exact for the snapped square footprint: the block is constant between
+        the times its corner crosses a cell boundary, so it is evaluated once in
+        each such interval and at the end point.  Cells of the start block are
+        left out (they were read at the end of the previous step) unless the end
+        block holds them again.  Returns a sorted ``(N,) int64`` array.
         """
-        dist = float(np.hypot(x1 - x0, y1 - y0))
-        n = max(1, int(np.ceil(dist / SWEEP_SPACING)))
-        t = np.arange(1, n + 1, dtype=float) / n
-        return self._cells_at(x0 + t * (x1 - x0), y0 + t * (y1 - y0))
+        s = self.footprint
+        ts = [np.array([0.0, 1.0])]
+        for p0, p1 in ((x0, x1), (y0, y1)):
+            a = p0 - s / 2.0 + 0.5              # the corner coordinate whose floor is the block's index
+            d = p1 - p0
+            if d != 0.0:
+                lo, hi = sorted((a, a + d))
+                ks = np.arange(np.floor(lo) + 1.0, np.ceil(hi))
+                ts.append((ks - a) / d)
+        t = np.unique(np.clip(np.concatenate(ts), 0.0, 1.0))
+        mid = (t[:-1] + t[1:]) / 2.0
+        xs = np.append(x0 + mid * (x1 - x0), x1)
+        ys = np.append(y0 + mid * (y1 - y0), y1)
+        swept = self._cells_at(xs, ys)
+        start = self._cells_at(np.array([float(x0)]), np.array([float(y0)]))
+        end = self._cells_at(np.array([float(x1)]), np.array([float(y1)]))
+        return np.union1d(np.setdiff1d(swept, start, assume_unique=True), end)
 
     def _cells_at(self, xs, ys):
         s = self.footprint
