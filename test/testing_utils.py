@@ -1,4 +1,6 @@
 """Helpers shared by the tests (importable because test/ is on sys.path)."""
+import itertools
+import os
 import time
 
 import pytest
@@ -14,3 +16,12 @@ def wait_for(predicate, timeout_s: float, step=None, what: str = 'condition'):
             step()
         else:
             time.sleep(0.02)
+
+
+# Domains 1..101 are valid everywhere; a pytest process starts at an offset taken from its pid so
+# that two runs on one machine are unlikely to collide, and every test takes the next one.
+_DOMAINS = itertools.count((os.getpid() * 7) % 101)
+
+
+def next_domain() -> int:
+    return 1 + next(_DOMAINS) % 101

@@ -1,0 +1,115 @@
+"""The standalone recorder and `coopsearch replay`, as real processes."""
+import os
+import signal
+import subprocess
+
+import pytest
+import rclpy
+import yaml
+from rclpy.executors import SingleThreadedExecutor
+from rosbags.rosbag2 import Reader
+
+from coopsearch_agent import qos
+from coopsearch_msgs.msg import MissionStatus
+from system_helpers import coopsearch_cmd, run_cli, write_mission
+from testing_utils import next_domain, wait_for
+
+pytestmark = pytest.mark.system
+
+
+def executable(pkg, exe):
+    from ament_index_python.packages import get_package_prefix
+    return os.path.join(get_package_prefix(pkg), 'lib', pkg, exe)
+
+
+class Peer:
+    """An rclpy participant in its own context for the duration of a test."""
+
+    def __init__(self, domain):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('peer', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin(self):
+        self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self):
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def peer_domain():
+    domain = next_domain()
+    peer = Peer(domain)
+    yield peer, domain
+    peer.close()
+
+
+def test_standalone_recorder_records_discovered_and_latched_topics(tmp_path, peer_domain):
+    from std_msgs.msg import String
+    peer, domain = peer_domain
+    pub = peer.node.create_publisher(String, '/chatter', 10)
+    latched = peer.node.create_publisher(MissionStatus, '/mission/status', qos.LATCHED)
+    latched.publish(MissionStatus(step=7))
+    bag = tmp_path / 'bag'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    rec = subprocess.Popen([executable('coopsearch_tools', 'recorder_node'), '--ros-args', '-p', f'output:={bag}',
+                            '-p', "topics:=['/chatter', '/mission/status']"], env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        wait_for(lambda: pub.get_subscription_count() >= 1, 30, peer.spin, 'the recorder to subscribe')
+        for k in range(20):
+            pub.publish(String(data=f'hello {k}'))
+            peer.spin()
+        wait_for(lambda: False if rec.poll() is not None else True, 1, peer.spin)   # let the last ones land
+        rec.send_signal(signal.SIGINT)
+        out, _ = rec.communicate(timeout=30)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+            rec.communicate()
+    assert rec.returncode == 0, out
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        conns = {c.topic: c for c in reader.connections}
+    assert counts == {'/chatter': 20, '/mission/status': 1}
+    assert conns['/mission/status'].ext.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'
+
+
+def test_replay_republishes_a_launched_mission(tmp_path, peer_domain):
+    mission = write_mission(tmp_path / 'm.yaml', steps=10)
+    proc = run_cli(['launch', str(mission), '--out', str(tmp_path / 'out')], next_domain())
+    assert proc.returncode == 0, proc.stderr
+    peer, domain = peer_domain
+    got = []
+    peer.node.create_subscription(MissionStatus, '/mission/status', got.append, qos.STEP)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    play = subprocess.Popen([coopsearch_cmd(), 'replay', str(tmp_path / 'out' / 'bag'), '--rate', '20',
+                             '--wait-subscribers', '10', '--topics', '/mission/status', '/agent_1/action'],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        wait_for(lambda: play.poll() is not None, 60, peer.spin, 'the replay to finish')
+        out, _ = play.communicate()
+    finally:
+        if play.poll() is None:
+            play.kill()
+            play.communicate()
+    assert play.returncode == 0, out
+    wait_for(lambda: len(got) >= 11, 10, peer.spin, 'every status message')
+    assert [m.step for m in got] == list(range(11))
+    assert 'published 21 messages' in out
+
+
+def test_replay_rejects_a_folder_that_is_not_a_bag(tmp_path):
+    proc = run_cli(['replay', str(tmp_path)], next_domain(), timeout=60)
+    assert proc.returncode == 2 and 'not a rosbag2 folder' in proc.stderr
+
+
+def test_replay_rejects_a_bad_rate(tmp_path):
+    proc = run_cli(['replay', str(tmp_path), '--rate', '0'], next_domain(), timeout=60)
+    assert proc.returncode == 2 and '--rate: must be > 0' in proc.stderr
