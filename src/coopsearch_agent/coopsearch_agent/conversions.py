@@ -103,6 +103,7 @@ def share_msg(s: Share, res: float, dt_s: float, n_headings: int, speed: float, 
     msg.readings = [reading_msg(r, res, dt_s, n_headings) for r in s.readings]
     msg.found = [found_msg(f) for f in s.found]
     msg.intent = [Point(x=float(x * res), y=float(y * res), z=0.0) for x, y in s.intent]
+    msg.plan = [int(t) for t in s.plan]
     return msg
 
 
@@ -110,10 +111,13 @@ def share_from_msg(msg: TeamShare, res: float, n_headings: int) -> Share:
     agent_id, step, x, y, h = state_from_msg(msg.state, res)
     for p in msg.intent:
         _finite('intent', p.x, p.y)
+    if any(t not in (-1, 0, 1) for t in msg.plan):
+        raise ConversionError(f'plan turns must be -1, 0 or +1, got {list(msg.plan)}')
     return Share(agent_id=int(msg.agent_id), step=int(msg.step), x=x, y=y, heading_index=h,
                  readings=tuple(reading_from_msg(r, res, n_headings) for r in msg.readings),
                  found=tuple(found_from_msg(f) for f in msg.found),
-                 intent=tuple((p.x / res, p.y / res) for p in msg.intent))
+                 intent=tuple((p.x / res, p.y / res) for p in msg.intent),
+                 plan=tuple(int(t) for t in msg.plan))
 
 
 def inbox_msg(agent_id: int, step: int, shares: list, dt_s: float) -> TeamInbox:

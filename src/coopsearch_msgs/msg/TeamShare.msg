@@ -8,3 +8,4 @@ coopsearch_msgs/AgentState state            # sender's state at step k
 coopsearch_msgs/SensorReading[] readings    # the sender's own readings taken at step k (usually one)
 coopsearch_msgs/FoundTarget[] found         # targets the sender has declared found so far
 geometry_msgs/Point[] intent                # sender's planned positions for steps k+1..k+T [m] (empty if not shared)
+int8[] plan                                 # sender's chosen turns for steps k..k+T-1 (-1, 0, +1); plan[0] is executed at k

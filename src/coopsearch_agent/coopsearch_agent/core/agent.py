@@ -12,9 +12,15 @@ from collections import Counter
 import numpy as np
 
 from coopsearch_agent.core.belief import KnownTargetMaps, found_targets, uniform_region_prior
+from coopsearch_agent.core.cooperation import CoopParams, learn_transition_kernel, plan_cooperative
+from coopsearch_agent.core.delay import DelayEstimate, update_delay_estimate
 from coopsearch_agent.core.mission import Mission
-from coopsearch_agent.core.motion import TURNS, MotionModel
+from coopsearch_agent.core.motion import MotionModel
+from coopsearch_agent.core.planner import miss_posterior_after_look
 from coopsearch_agent.core.types import Decision, Found, Reading, Share
+
+#: SeedSequence key of the stream that learns the probabilistic transition kernel.
+_STREAM_KERNEL = 5
 
 
 def motion_model(mission: Mission) -> MotionModel:
@@ -34,30 +40,6 @@ def build_priors(mission: Mission) -> np.ndarray:
     return np.array(maps).reshape((len(maps),) + shape)
 
 
-def greedy_plan(motion: MotionModel, value: np.ndarray, x: float, y: float, h: int):
-    """The myopic baseline: the turn whose swept cells hold the most value.
-
-    Infeasible moves (leaving the grid) are never chosen; if all are, the one
-    ending closest to the grid centre is.  Ties go to the first of TURNS.
-    Returns ``(turn, gain, (x1, y1))``.
-    """
-    flat = value.ravel()
-    best = None
-    for turn in TURNS:
-        x1, y1, _ = motion.step(x, y, h, turn)
-        if not motion.inside(x1, y1):
-            continue
-        gain = float(flat[motion.swept_cells(x, y, float(x1), float(y1))].sum())
-        if best is None or gain > best[1]:
-            best = (turn, gain, (float(x1), float(y1)))
-    if best is None:
-        cx, cy = motion.width / 2.0, motion.height / 2.0
-        ends = [motion.step(x, y, h, t)[:2] for t in TURNS]
-        i = int(np.argmin([np.hypot(ex - cx, ey - cy) for ex, ey in ends]))
-        best = (TURNS[i], 0.0, (float(ends[i][0]), float(ends[i][1])))
-    return best
-
-
 class AgentCore:
     """The decision core of agent ``agent_id`` (1-based) for one mission."""
 
@@ -75,6 +57,16 @@ class AgentCore:
         self.teammates: dict[int, Share] = {}
         self.dropped: Counter = Counter()
         self.applied = 0
+        p = mission.planner
+        self.horizon = 1 if p.kind == 'greedy' else p.T
+        self.coop = CoopParams(mode=p.cooperation, alpha=p.alpha, beta=p.beta, gain_k=p.K,
+                               intent_gain_k=p.K_intent)
+        self.after_look = miss_posterior_after_look(mission.sensor.gamma, mission.sensor.epsilon)
+        # every agent learns the same kernel from the mission seed (an offline, shared model)
+        self.kernel = (learn_transition_kernel(self.motion, np.random.default_rng([mission.seed, _STREAM_KERNEL]),
+                                               n_samples=p.kernel_samples)
+                       if p.cooperation == 'probabilistic' else None)
+        self.delay_estimates: dict[int, DelayEstimate] = {}
 
     # ---- input ---------------------------------------------------------------------------
     def check_reading(self, r: Reading) -> str | None:
@@ -120,6 +112,36 @@ class AgentCore:
         if prev is None or s.step >= prev.step:
             self.teammates[s.agent_id] = s
 
+    def _teammate_inputs(self, step: int):
+        """Teammates' states for the planner, the age of that information, and their plans.
+
+        A share sent at step s carries the sender's state at s and its chosen turns, so its
+        state at s + 1 is known exactly; the information is then ``step - s - 1`` steps old
+        (the channel's delay d).  Delay compensation uses that age ('known': the mission's d,
+        'estimated': a running median of the observed ages), else it is taken as current.
+        """
+        ids = sorted(self.teammates)
+        states, ages, starts, plans = [], [], [], []
+        mode = self.mission.planner.delay_compensation
+        for j in ids:
+            s = self.teammates[j]
+            if s.plan and s.intent:
+                x1, y1 = self.motion.clip(*s.intent[0])       # the simulator clips a forced move
+                h1 = (s.heading_index + s.plan[0] * self.motion.turn_steps) % self.motion.n_headings
+            else:
+                x1, y1, h1 = s.x, s.y, s.heading_index
+            states.append((x1, y1, h1))
+            age = max(0, step - s.step - 1)
+            if mode == 'known':
+                ages.append(self.mission.comms.delay)
+            elif mode == 'estimated':
+                ages.append(int(self.delay_estimates[j].delay) if j in self.delay_estimates else age)
+            else:
+                ages.append(0)
+            starts.append((s.x, s.y, s.heading_index))
+            plans.append(np.asarray(s.intent, dtype=float).reshape(-1, 2))
+        return ids, np.asarray(states, dtype=float).reshape(-1, 3), np.asarray(ages, dtype=np.int64), starts, plans
+
     # ---- one step ------------------------------------------------------------------------
     def decide(self, step: int, x: float, y: float, heading_index: int,
                own: list[Reading], inbox: list[Share]) -> Decision:
@@ -130,6 +152,9 @@ class AgentCore:
         """
         t0 = time.perf_counter()
         for s in sorted(inbox, key=lambda s: (s.step, s.agent_id)):
+            if 1 <= s.agent_id <= self.mission.agents.count:
+                est = self.delay_estimates.get(s.agent_id, DelayEstimate(()))
+                self.delay_estimates[s.agent_id] = update_delay_estimate(est, s.step + 1, step)
             self.apply_share(s)
         for r in own:
             self.apply_reading(r)
@@ -142,13 +167,35 @@ class AgentCore:
             self.found[f.target_id] = f
             self.searching[m] = False
             newly.append(f)
-        value = self.value_map()
-        turn, gain, end = greedy_plan(self.motion, value, x, y, heading_index)
+        plan = self.plan(step, x, y, heading_index)
+        positions = tuple((float(px), float(py)) for px, py in plan.positions)
         share = Share(agent_id=self.agent_id, step=step, x=x, y=y, heading_index=heading_index,
                       readings=tuple(own), found=tuple(sorted(self.found.values(), key=lambda f: f.target_id)),
-                      intent=(end,))
-        return Decision(step=step, turn=turn, plan=(turn,), plan_positions=(end,), expected_gain=gain,
+                      intent=positions, plan=tuple(int(t) for t in plan.turns))
+        return Decision(step=step, turn=int(plan.turn), plan=tuple(int(t) for t in plan.turns),
+                        plan_positions=positions, expected_gain=float(plan.expected_gain),
                         newly_found=tuple(newly), share=share, decision_time_s=time.perf_counter() - t0)
+
+    def plan(self, step: int, x: float, y: float, heading_index: int):
+        """One rolling-horizon decision with the mission's cooperation mode."""
+        maps = self.maps.probabilities()[self.searching]
+        ids, states, ages, starts, plans = self._teammate_inputs(step)
+        mode = self.coop.mode
+        if mode == 'full':
+            # the joint tree needs every teammate's current state, in team order
+            if len(ids) != self.mission.agents.count - 1:
+                mode = 'none'
+        params = self.coop if mode == self.coop.mode else CoopParams(mode='none')
+        if mode == 'intent':
+            states_for_mode, delays = np.asarray(starts, dtype=float).reshape(-1, 3), \
+                np.array([max(1, step - self.teammates[j].step) for j in ids], dtype=np.int64)
+        else:
+            states_for_mode, delays = states, ages
+        self_index = sum(1 for j in ids if j < self.agent_id)
+        return plan_cooperative(self.motion, (x, y, heading_index), maps, self.horizon,
+                                after_look=self.after_look, params=params, teammates=states_for_mode,
+                                plans=plans, kernel=self.kernel, delays=delays, self_index=self_index,
+                                discount=self.mission.planner.lam)
 
     def value_map(self) -> np.ndarray:
         """Search value per cell ``(H, W)``: the summed maps of the targets still searched."""

@@ -69,6 +69,8 @@ class PlannerConfig:
     K: float = 0.25                  # geometric discount gain, >= 0
     alpha: float = 0.0               # arc-angle growth (3-13), >= 0
     beta: float = 0.5                # beta_tau (3-15), > 0
+    K_intent: float = 1.0            # discount per planned look of a teammate (intent sharing), >= 0
+    kernel_samples: int = 2000       # Monte Carlo samples per heading for the probabilistic kernel
     delay_compensation: str = 'none' # 'none', 'known', 'estimated'
 
 
@@ -157,6 +159,8 @@ _RANGES = {
     ('planner', 'K'): (0, math.inf, True, False),
     ('planner', 'alpha'): (0, math.inf, True, False),
     ('planner', 'beta'): (0, math.inf, False, False),
+    ('planner', 'K_intent'): (0, math.inf, True, False),
+    ('planner', 'kernel_samples'): (1, 10**7, True, True),
     ('comms', 'delay'): (0, 1000, True, True),
     ('comms', 'drop'): (0, 1, True, False),
     ('comms', 'range_m'): (0, math.inf, True, False),
@@ -297,9 +301,36 @@ def _check_consistency(m: Mission) -> None:
                                f'got {h!r}')
     if m.sensor.footprint > min(g.width, g.height):
         raise MissionError(f'sensor.footprint: must be in [1, {min(g.width, g.height)}], got {m.sensor.footprint}')
+    if m.planner.cooperation == 'full':
+        if m.comms.delay or m.comms.drop or m.comms.range_m:
+            raise MissionError('planner.cooperation: full cooperation plans from every teammate\'s current state; '
+                               'it needs comms.delay = 0, comms.drop = 0 and comms.range_m = 0')
+        horizon = 1 if m.planner.kind == 'greedy' else m.planner.T
+        if m.agents.count * horizon > 14:
+            raise MissionError(f'planner.T: full cooperation expands 3^(agents.count * T) joint paths; '
+                               f'agents.count * T must be <= 14, got {m.agents.count} * {horizon}')
     if m.sensor.gamma == 1.0 and m.sensor.epsilon == 0.0:
         raise MissionError('sensor.gamma/sensor.epsilon: a perfect sensor (1, 0) is not supported; use gamma < 1 '
                            'or epsilon > 0')
+
+
+#: Attempts at placing one more random region before giving up.
+REGION_TRIES = 1000
+
+
+def _disjoint_regions(width: int, height: int, size: int, count: int, rng: np.random.Generator) -> tuple:
+    """``count`` random square regions that do not overlap (Remark 2 of thesis 2.2.1.2)."""
+    regions = []
+    for _ in range(count):
+        for _ in range(REGION_TRIES):
+            c0, r0 = int(rng.integers(0, width - size + 1)), int(rng.integers(0, height - size + 1))
+            if all(c0 + size <= c or c + n <= c0 or r0 + size <= r or r + m <= r0 for c, r, n, m in regions):
+                regions.append((c0, r0, size, size))
+                break
+        else:
+            raise MissionError(f'targets.region_size: cannot place {count} disjoint {size}x{size} regions in the '
+                               f'{width}x{height} grid; use fewer or smaller regions')
+    return tuple(regions)
 
 
 def resolve(m: Mission) -> Mission:
@@ -311,9 +342,7 @@ def resolve(m: Mission) -> Mission:
     rng = np.random.default_rng([m.seed, 1])
     regions = t.regions
     if not regions:
-        s = t.region_size
-        regions = tuple((int(rng.integers(0, g.width - s + 1)), int(rng.integers(0, g.height - s + 1)), s, s)
-                        for _ in range(t.count))
+        regions = _disjoint_regions(g.width, g.height, t.region_size, t.count, rng)
     start = a.start
     if not start:
         # spread along the south edge, heading north (index n/4)

@@ -49,6 +49,7 @@ class Share:
     readings: tuple = ()     # tuple[Reading, ...]
     found: tuple = ()        # tuple[Found, ...]
     intent: tuple = ()       # ((x, y), ...) planned positions for steps k+1..k+T [cells]
+    plan: tuple = ()         # the chosen turns for steps k..k+T-1; plan[0] is executed
 
 
 @dataclass(frozen=True)
