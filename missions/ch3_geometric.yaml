@@ -8,7 +8,7 @@ steps: 25
 grid: {width: 80, height: 80}
 targets: {count: 3, region_size: 15, virtual: true}
 agents: {count: 3, speed: 3.0, phi_deg: 45.0, n_headings: 8,
-         start: [[20.0, 0.5, 2], [40.0, 0.5, 2], [60.0, 0.5, 2]]}
+         start: [[38.5, 0.5, 2], [40.5, 0.5, 2], [42.5, 0.5, 2]]}   # not given in the thesis: together, heading north
 sensor: {gamma: 0.9, epsilon: 0.05, footprint: 2}
 belief: {scenario: 7, form: relative, threshold: 0.9}
 planner: {kind: dp, T: 4, cooperation: geometric, K: 0.25, alpha: 0.0, beta: 0.5, lambda: 1.0}

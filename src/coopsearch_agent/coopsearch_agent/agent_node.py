@@ -8,6 +8,7 @@ READY (heartbeat on ``state``) until the first step arrives, then SEARCHING.
 """
 from __future__ import annotations
 
+import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -193,8 +194,12 @@ class AgentNode(Node):
         names = [f'target_{i + 1}' for i in range(self.core.n_real)]
         if self.mission.targets.virtual:
             names.append('virtual')
+        layers = self.core.maps.probabilities()
+        if self.core.uncertainty is not None:
+            names.append('uncertainty')
+            layers = np.concatenate([layers, self.core.uncertainty.reshape((1,) + self.core.maps.shape)])
         self.pub_belief.publish(conv.belief_msg(self.agent_id, step, self.core.maps.version,
-                                                self.core.maps.probabilities(), names, self.res, self.dt))
+                                                layers, names, self.res, self.dt))
 
 
 def main(args=None):

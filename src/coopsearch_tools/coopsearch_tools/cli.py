@@ -4,6 +4,7 @@
     coopsearch run MISSION.yaml [--out DIR]      the same mission in one process (no DDS)
     coopsearch replay BAG [--rate R]             republish a recorded bag with its timing
     coopsearch validate MISSION.yaml             check a mission file and print it resolved
+    coopsearch experiment NAME [--runs N]        a thesis experiment (ch3-geometric, ch3-table31, ...)
     coopsearch bench belief|planner [--json F]   benchmarks
 """
 from __future__ import annotations
@@ -92,6 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
     from coopsearch_tools.replay import add_arguments
     add_arguments(p)
     p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser('experiment', help="reproduce one of the thesis's experiments")
+    from coopsearch_tools import experiments
+    experiments.add_arguments(p)
+    p.set_defaults(func=experiments.main)
 
     p = sub.add_parser('bench', help='benchmarks')
     bench = p.add_subparsers(dest='bench', required=True)

@@ -27,8 +27,12 @@ class RunResult:
     decision_times_s: list
 
 
-def run_mission(mission: Mission, progress=None) -> RunResult:
-    """Run one mission to its end.  ``progress(record)`` is called after every step."""
+def run_mission(mission: Mission, progress=None, observer=None) -> RunResult:
+    """Run one mission to its end.
+
+    ``progress(record)`` is called after every step, ``observer(sim, agents)`` too (for
+    experiments that measure more than the step records).
+    """
     t0 = time.perf_counter()
     sim = MissionSim(mission)
     m = sim.mission
@@ -37,6 +41,8 @@ def run_mission(mission: Mission, progress=None) -> RunResult:
     decision_times = []
     if progress:
         progress(records[-1])
+    if observer:
+        observer(sim, agents)
     while not sim.done:
         turns, shares, found = {}, {}, []
         for i in sim.live_ids():
@@ -48,6 +54,8 @@ def run_mission(mission: Mission, progress=None) -> RunResult:
         records.append(sim.record())
         if progress:
             progress(records[-1])
+        if observer:
+            observer(sim, agents)
     declared = [{'target_id': t, 'cell': int(f.cell), 'step': f.step, 'agent_id': f.agent_id, 'true': ok}
                 for t, (f, ok) in sorted(sim.declared.items())]
     return RunResult(mission=m, records=records, truth=[int(q) for q in sim.truth],

@@ -16,7 +16,7 @@ from coopsearch_agent.core.cooperation import CoopParams, learn_transition_kerne
 from coopsearch_agent.core.delay import DelayEstimate, update_delay_estimate
 from coopsearch_agent.core.mission import Mission
 from coopsearch_agent.core.motion import MotionModel
-from coopsearch_agent.core.planner import miss_posterior_after_look
+from coopsearch_agent.core.planner import dempster_after_look, miss_posterior_after_look
 from coopsearch_agent.core.types import Decision, Found, Reading, Share
 
 #: SeedSequence key of the stream that learns the probabilistic transition kernel.
@@ -40,6 +40,16 @@ def build_priors(mission: Mission) -> np.ndarray:
     return np.array(maps).reshape((len(maps),) + shape)
 
 
+def uncertainty_prior(mission: Mission) -> np.ndarray:
+    """Initial uncertainty map ``(H, W)``: ``belief.zeta_region`` inside the targets' regions,
+    ``belief.zeta_outside`` elsewhere (section 3.4.1.2)."""
+    b = mission.belief
+    zeta = np.full((mission.grid.height, mission.grid.width), b.zeta_outside)
+    for c0, r0, nc, nr in mission.targets.regions:
+        zeta[r0:r0 + nr, c0:c0 + nc] = b.zeta_region
+    return zeta
+
+
 class AgentCore:
     """The decision core of agent ``agent_id`` (1-based) for one mission."""
 
@@ -61,7 +71,14 @@ class AgentCore:
         self.horizon = 1 if p.kind == 'greedy' else p.T
         self.coop = CoopParams(mode=p.cooperation, alpha=p.alpha, beta=p.beta, gain_k=p.K,
                                intent_gain_k=p.K_intent)
-        self.after_look = miss_posterior_after_look(mission.sensor.gamma, mission.sensor.epsilon)
+        b = mission.belief
+        self.uncertainty = None
+        if b.objective == 'uncertainty':
+            # chapter 3.3.1: the uncertainty map zeta, reduced by mu at every look (Dempster, 3-7)
+            self.uncertainty = uncertainty_prior(mission).ravel()
+            self.after_look = dempster_after_look(b.mu)
+        else:
+            self.after_look = miss_posterior_after_look(mission.sensor.gamma, mission.sensor.epsilon)
         # every agent learns the same kernel from the mission seed (an offline, shared model)
         self.kernel = (learn_transition_kernel(self.motion, np.random.default_rng([mission.seed, _STREAM_KERNEL]),
                                                n_samples=p.kernel_samples)
@@ -90,6 +107,9 @@ class AgentCore:
             self.dropped[reason] += 1
             return False
         self.maps.update(r.cells, r.outcomes, active=self.searching)
+        if self.uncertainty is not None:
+            # one look per reading cell; m looks in one step compose to mu^m (3-8)
+            self.uncertainty[r.cells] *= self.mission.belief.mu
         self.last_seq[r.agent_id] = r.seq
         self.applied += 1
         return True
@@ -178,7 +198,7 @@ class AgentCore:
 
     def plan(self, step: int, x: float, y: float, heading_index: int):
         """One rolling-horizon decision with the mission's cooperation mode."""
-        maps = self.maps.probabilities()[self.searching]
+        maps = self.value_layers()
         ids, states, ages, starts, plans = self._teammate_inputs(step)
         mode = self.coop.mode
         if mode == 'full':
@@ -197,6 +217,9 @@ class AgentCore:
                                 plans=plans, kernel=self.kernel, delays=delays, self_index=self_index,
                                 discount=self.mission.planner.lam)
 
-    def value_map(self) -> np.ndarray:
-        """Search value per cell ``(H, W)``: the summed maps of the targets still searched."""
-        return self.maps.probabilities()[self.searching].sum(axis=0)
+    def value_layers(self) -> np.ndarray:
+        """What the planner collects, ``(M, H, W)``: the maps of the targets still searched,
+        or the uncertainty map when the objective is uncertainty reduction."""
+        if self.uncertainty is not None:
+            return self.uncertainty.reshape((1,) + self.maps.shape)
+        return self.maps.probabilities()[self.searching]

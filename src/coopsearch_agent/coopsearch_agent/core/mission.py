@@ -58,6 +58,10 @@ class BeliefConfig:
     scenario: int = 7                # thesis chapter 2 scenario number
     form: str = 'relative'           # 'relative' (2-25/2-26) or 'full' (2-24)
     threshold: float = 0.9           # a target is found when its map passes this, (0.5, 1)
+    objective: str = 'targets'       # 'targets' (locate them, 3.3.2) or 'uncertainty' (reduce it, 3.3.1)
+    mu: float = 0.1                  # uncertainty reduction rate per look (3-7), (0, 1)
+    zeta_region: float = 0.1         # initial uncertainty inside the targets' regions, [0, 1]
+    zeta_outside: float = 0.01       # initial uncertainty elsewhere, [0, 1]
 
 
 @dataclass(frozen=True)
@@ -130,6 +134,7 @@ _CHOICES = {
     ('sensor', 'model'): ('bernoulli',),
     ('belief', 'scenario'): (7,),
     ('belief', 'form'): ('relative', 'full'),
+    ('belief', 'objective'): ('targets', 'uncertainty'),
     ('planner', 'kind'): ('greedy', 'dp'),
     ('planner', 'cooperation'): ('none', 'geometric', 'probabilistic', 'full', 'intent'),
     ('planner', 'delay_compensation'): ('none', 'known', 'estimated'),
@@ -154,6 +159,9 @@ _RANGES = {
     ('sensor', 'epsilon'): (0, 0.5, True, True),
     ('sensor', 'footprint'): (1, 64, True, True),
     ('belief', 'threshold'): (0.5, 1, False, False),
+    ('belief', 'mu'): (0, 1, False, False),
+    ('belief', 'zeta_region'): (0, 1, True, True),
+    ('belief', 'zeta_outside'): (0, 1, True, True),
     ('planner', 'T'): (1, 10, True, True),
     ('planner', 'lam'): (0, 1, False, True),
     ('planner', 'K'): (0, math.inf, True, False),
