@@ -114,8 +114,15 @@ def test_steps_csv_has_no_wall_clock_columns(ran):
     assert header[:3] == ['step', 'state', 'found_true'] and f'agent_{N_AGENTS}_heading' in header
 
 
-def test_delayed_channel_launch_matches_run(tmp_path):
-    mission = write_mission(tmp_path / 'delay.yaml', steps=15, comms={'delay': 2})
+@pytest.mark.parametrize('over', [
+    pytest.param({'comms': {'delay': 2}, 'planner': {'T': 3, 'cooperation': 'geometric'}}, id='delay-2-geometric'),
+    pytest.param({'belief': {'scenario': 3}}, id='scenario-3-whole-footprint-unknown-number'),
+    pytest.param({'belief': {'scenario': 10}, 'targets': {'virtual': False},
+                  'sensor': {'model': 'categorical', 'confusion': [[0.9, 0.05, 0.05], [0.1, 0.85, 0.05],
+                                                                   [0.1, 0.05, 0.85]]}}, id='scenario-10-categorical'),
+])
+def test_other_settings_launch_matches_run(tmp_path, over):
+    mission = write_mission(tmp_path / 'm.yaml', steps=15, **over)
     a = run_cli(['launch', str(mission), '--out', str(tmp_path / 'l')], next_domain())
     b = run_cli(['run', str(mission), '--out', str(tmp_path / 'r')], next_domain())
     assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr

@@ -191,9 +191,7 @@ class AgentNode(Node):
         self._try_step()
 
     def _publish_belief(self, step: int) -> None:
-        names = [f'target_{i + 1}' for i in range(self.core.n_real)]
-        if self.mission.targets.virtual:
-            names.append('virtual')
+        names = list(self.core.maps.names)
         layers = self.core.maps.probabilities()
         if self.core.uncertainty is not None:
             names.append('uncertainty')

@@ -61,7 +61,7 @@ def state_from_msg(msg: AgentState, res: float) -> tuple:
 
 def reading_msg(r: Reading, res: float, dt_s: float, n_headings: int) -> SensorReading:
     msg = SensorReading(agent_id=int(r.agent_id), step=int(r.step), seq=int(r.seq),
-                        kind=SensorReading.KIND_PER_CELL)
+                        kind=SensorReading.KIND_WHOLE_FOOTPRINT if r.whole else SensorReading.KIND_PER_CELL)
     msg.header.stamp = stamp(r.step, dt_s)
     msg.header.frame_id = FRAME
     msg.sensor_pose = Pose2D(x=float(r.x * res), y=float(r.y * res),
@@ -73,15 +73,18 @@ def reading_msg(r: Reading, res: float, dt_s: float, n_headings: int) -> SensorR
 
 def reading_from_msg(msg: SensorReading, res: float, n_headings: int) -> Reading:
     _finite('sensor_pose', msg.sensor_pose.x, msg.sensor_pose.y, msg.sensor_pose.theta)
-    if msg.kind != SensorReading.KIND_PER_CELL:
-        raise ConversionError(f'kind {msg.kind} is not supported by this agent (expected KIND_PER_CELL)')
+    if msg.kind not in (SensorReading.KIND_PER_CELL, SensorReading.KIND_WHOLE_FOOTPRINT):
+        raise ConversionError(f'kind must be KIND_PER_CELL (0) or KIND_WHOLE_FOOTPRINT (1), got {msg.kind}')
+    whole = msg.kind == SensorReading.KIND_WHOLE_FOOTPRINT
     cells = np.asarray(msg.cells, dtype=np.int64)
     outcomes = np.asarray(msg.outcomes, dtype=np.int64)
-    if cells.shape != outcomes.shape:
+    if whole and outcomes.size != 1:
+        raise ConversionError(f'a whole-footprint reading has one outcome, got {outcomes.size}')
+    if not whole and cells.shape != outcomes.shape:
         raise ConversionError(f'cells ({cells.size}) and outcomes ({outcomes.size}) differ in length')
     heading = int(round(msg.sensor_pose.theta / (2 * math.pi / n_headings))) % n_headings
     return Reading(agent_id=int(msg.agent_id), step=int(msg.step), seq=int(msg.seq), x=msg.sensor_pose.x / res,
-                   y=msg.sensor_pose.y / res, heading_index=heading, cells=cells, outcomes=outcomes)
+                   y=msg.sensor_pose.y / res, heading_index=heading, cells=cells, outcomes=outcomes, whole=whole)
 
 
 def found_msg(f: Found) -> FoundTarget:

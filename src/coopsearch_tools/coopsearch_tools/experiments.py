@@ -184,7 +184,36 @@ def summarise(exp: Experiment, rows: list) -> dict:
             entry['uncertainty'] = _band(unc)
             entry['final_uncertainty_mean'] = float(unc[:, -1].mean())
         out[label] = entry
+    _paired(exp, rows, out)
     return out
+
+
+#: The variant every other is compared with, when the experiment has it.
+BASELINE = 'non-cooperative'
+
+
+def _paired(exp: Experiment, rows: list, out: dict) -> None:
+    """Paired differences of the final metric against the baseline (same seeds), with a 95 %
+    confidence interval (normal approximation of the mean difference)."""
+    key = 'uncertainty' if exp.metric == 'uncertainty' else 'found_true'
+    cap = exp.base['steps'] + 1
+    final = {}
+    for r in rows:
+        final.setdefault(r['variant'], {})[r['seed']] = float(_pad(r[key], cap)[-1])
+    base = final.get(BASELINE) or final.get(next(iter(exp.variants)))
+    base_label = BASELINE if BASELINE in final else next(iter(exp.variants))
+    for label, values in final.items():
+        if label == base_label:
+            continue
+        seeds = sorted(set(values) & set(base))
+        d = np.array([values[k] - base[k] for k in seeds])
+        if d.size == 0:
+            continue
+        half = 1.96 * d.std(ddof=1) / math.sqrt(d.size) if d.size > 1 else float('nan')
+        ref = np.mean([base[k] for k in seeds])
+        out[label]['paired_vs'] = {'baseline': base_label, 'runs': int(d.size), 'mean_difference': float(d.mean()),
+                                   'ci95': [float(d.mean() - half), float(d.mean() + half)],
+                                   'relative': float(d.mean() / ref) if ref else None}
 
 
 def _slug(text: str) -> str:
@@ -222,11 +251,22 @@ def plot(exp: Experiment, summary: dict, path: pathlib.Path) -> None:
 
 
 def table(exp: Experiment, summary: dict) -> str:
-    head = '| variant | runs | found at the end | falsely found | steps to find all | runs hitting the cap | ms per decision (median) |'
-    lines = [head, '|' + '---|' * 7]
+    """A Markdown table of the summary (the final metric, its paired difference to the baseline)."""
+    unc = exp.metric == 'uncertainty'
+    first = 'uncertainty at the end' if unc else 'found at the end'
+    head = (f'| variant | runs | {first} | vs baseline (95 % CI) | falsely found | steps to find all | '
+            f'runs hitting the cap | ms per decision (median) |')
+    lines = [head, '|' + '---|' * 8]
     for label, s in summary.items():
         ttfa = f'{s["time_to_find_all_mean"]:.1f}' if s['time_to_find_all_mean'] is not None else '-'
-        lines.append(f'| {label} | {s["runs"]} | {s["final_found_mean"]:.2f} | {s["final_found_false_mean"]:.2f} | '
+        value = s['final_uncertainty_mean'] if unc else s['final_found_mean']
+        p = s.get('paired_vs')
+        if p:
+            rel = f' ({100 * p["relative"]:+.0f} %)' if p['relative'] is not None else ''
+            vs = f'{p["mean_difference"]:+.2f} [{p["ci95"][0]:+.2f}, {p["ci95"][1]:+.2f}]{rel}'
+        else:
+            vs = 'baseline'
+        lines.append(f'| {label} | {s["runs"]} | {value:.3g} | {vs} | {s["final_found_false_mean"]:.2f} | '
                      f'{ttfa} | {s["runs_hitting_cap"]} | {s["decision_time_median_ms"]:.2f} |')
     return '\n'.join(lines)
 

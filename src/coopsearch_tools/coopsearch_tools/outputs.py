@@ -56,40 +56,47 @@ def write_outputs(out: pathlib.Path, records, n_agents: int, summary: dict, extr
 
 def summary_png(path: pathlib.Path, mission, belief: np.ndarray | None, layer_names, truth_cells,
                 trajectories: dict, found: list, title: str) -> None:
-    """Final probability map (real targets summed), uncertainty regions, truth, trajectories."""
+    """Two panels: the real targets' final maps (summed) and the explored terrain (the virtual
+    target's map, or the uncertainty map), each with the regions, the truth and the trajectories."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
     w, h, res = mission.grid.width, mission.grid.height, mission.grid.resolution_m
-    fig, ax = plt.subplots(figsize=(6.4, 6.0), dpi=110)
-    if belief is not None:
-        real = [k for k, n in enumerate(layer_names) if n.startswith('target_')]
-        img = belief[real].sum(axis=0) if real else belief.sum(axis=0)
-        im = ax.imshow(img, origin='lower', extent=(0, w * res, 0, h * res), cmap='viridis',
-                       vmin=0.0, vmax=max(float(img.max()), 1e-12))
-        fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label='P(target) (real targets, summed)')
-    for c0, r0, nc, nr in mission.targets.regions:
-        ax.add_patch(Rectangle((c0 * res, r0 * res), nc * res, nr * res, fill=False, ec='white', ls='--', lw=1))
-    tx = [(q % w + 0.5) * res for q in truth_cells]
-    ty = [(q // w + 0.5) * res for q in truth_cells]
-    ax.plot(tx, ty, '*', ms=14, mfc='red', mec='white', label='true target')
-    for f in found:
-        ax.plot((f['cell'] % w + 0.5) * res, (f['cell'] // w + 0.5) * res, 'o', ms=12, mfc='none',
-                mec='lime' if f['true'] else 'orange', mew=2)
-    styles = ['-', ':', '--', '-.']
-    for k, (i, pts) in enumerate(sorted(trajectories.items())):
-        pts = np.asarray(pts)
-        ax.plot(pts[:, 0], pts[:, 1], styles[k % 4], color='white', lw=1.4)
-        ax.plot(pts[0, 0], pts[0, 1], '>', color='white', ms=8)
-        ax.annotate(f'{i}', pts[-1], color='white', fontsize=9)
-    ax.set_xlim(0, w * res)
-    ax.set_ylim(0, h * res)
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('y [m]')
-    ax.set_title(title, fontsize=10)
-    ax.legend(loc='upper right', fontsize=8)
+    names = list(layer_names)
+    panels = [('P(target), real targets summed', [k for k, n in enumerate(names) if n.startswith('target_')], 'viridis')]
+    second = 'uncertainty' if 'uncertainty' in names else ('virtual' if 'virtual' in names else None)
+    if second:
+        panels.append(('uncertainty' if second == 'uncertainty' else 'virtual target: dark = searched',
+                       [names.index(second)], 'magma'))
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.2 * len(panels), 5.6), dpi=100, squeeze=False)
+    for ax, (label, layers, cmap) in zip(axes[0], panels):
+        if belief is not None and layers:
+            img = belief[layers].sum(axis=0)
+            im = ax.imshow(img, origin='lower', extent=(0, w * res, 0, h * res), cmap=cmap,
+                           vmin=0.0, vmax=max(float(img.max()), 1e-12))
+            fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label=label)
+        for c0, r0, nc, nr in mission.targets.regions:
+            ax.add_patch(Rectangle((c0 * res, r0 * res), nc * res, nr * res, fill=False, ec='white', ls='--', lw=1))
+        tx = [(q % w + 0.5) * res for q in truth_cells]
+        ty = [(q // w + 0.5) * res for q in truth_cells]
+        ax.plot(tx, ty, '*', ms=14, mfc='red', mec='white', label='true target')
+        for f in found:
+            ax.plot((f['cell'] % w + 0.5) * res, (f['cell'] // w + 0.5) * res, 'o', ms=12, mfc='none',
+                    mec='lime' if f['true'] else 'orange', mew=2)
+        styles = ['-', ':', '--', '-.']
+        for k, (i, pts) in enumerate(sorted(trajectories.items())):
+            pts = np.asarray(pts)
+            ax.plot(pts[:, 0], pts[:, 1], styles[k % 4], color='white', lw=1.3)
+            ax.plot(pts[0, 0], pts[0, 1], '>', color='white', ms=8)
+            ax.annotate(f'{i}', pts[-1], color='white', fontsize=9)
+        ax.set_xlim(0, w * res)
+        ax.set_ylim(0, h * res)
+        ax.set_xlabel('x [m]')
+        ax.set_ylabel('y [m]')
+        ax.legend(loc='upper right', fontsize=8)
+    fig.suptitle(title + '   (ring: declared found; green = true cell, orange = wrong cell)', fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

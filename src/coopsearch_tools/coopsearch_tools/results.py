@@ -7,7 +7,10 @@ import numpy as np
 from rosbags.rosbag2 import Reader
 
 from coopsearch_agent import topics
+from coopsearch_agent.core.mission import KNOWN_NUMBER
+from coopsearch_agent.core.types import Found
 from coopsearch_sim.conversions import status_from_msg
+from coopsearch_sim.core.world import Scoreboard
 from coopsearch_tools.bag import typestore
 from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
 
@@ -42,18 +45,17 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
     found = []
     for i in range(1, mission.agents.count + 1):
         for _, msg in read_topic(bag_dir, f'{topics.agent_ns(i)}/{topics.ACTION}', store):
-            for f in msg.newly_found:
-                found.append((int(msg.step), int(msg.agent_id), int(f.target_id), int(f.cell)))
-    declared = {}
-    for step, agent, target, cell in sorted(found):
-        if target not in declared:
-            declared[target] = {'target_id': target, 'cell': cell, 'step': step, 'agent_id': agent,
-                                'true': 1 <= target <= len(truth) and cell == truth[target - 1]}
+            found.extend(Found(target_id=int(f.target_id), cell=int(f.cell), probability=float(f.probability),
+                               step=int(msg.step), agent_id=int(msg.agent_id)) for f in msg.newly_found)
+    score = Scoreboard(truth, mission.belief.scenario in KNOWN_NUMBER)
+    for step in sorted({f.step for f in found}):       # step by step, as the simulator scored them
+        score.declare([f for f in found if f.step == step])
+    declared = score.as_list()
     summary = mission_summary(records, truth, w)
     counts = bag_counts(bag_dir)
     write_outputs(out, records, mission.agents.count, summary,
                   {**extra, 'mission': mission.name, 'seed': mission.seed,
-                   'found': [declared[t] for t in sorted(declared)], 'bag_message_counts': counts})
+                   'found': declared, 'bag_message_counts': counts})
     beliefs = read_topic(bag_dir, f'{topics.agent_ns(1)}/{topics.BELIEF}', store)
     belief, names = None, []
     if beliefs:
@@ -64,7 +66,7 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
     for r in records:
         for a, x, y in zip(r.agent_ids, r.x_m, r.y_m):
             traj.setdefault(a, []).append((x, y))
-    summary_png(out / 'summary.png', mission, belief, names, truth, traj, [declared[t] for t in sorted(declared)],
+    summary_png(out / 'summary.png', mission, belief, names, truth, traj, declared,
                 f'{mission.name} (launch, seed {mission.seed}): {summary["found_true"]}/{summary["n_targets"]} '
                 f'found in {summary["steps"]} steps')
     return summary

@@ -56,8 +56,7 @@ def run_mission(mission: Mission, progress=None, observer=None) -> RunResult:
             progress(records[-1])
         if observer:
             observer(sim, agents)
-    declared = [{'target_id': t, 'cell': int(f.cell), 'step': f.step, 'agent_id': f.agent_id, 'true': ok}
-                for t, (f, ok) in sorted(sim.declared.items())]
+    declared = sim.score.as_list()
     return RunResult(mission=m, records=records, truth=[int(q) for q in sim.truth],
                      trajectories={i: list(p) for i, p in sim.trajectories.items()}, agents=agents,
                      found=declared, wall_time_s=time.perf_counter() - t0, decision_times_s=decision_times)
@@ -78,9 +77,13 @@ def write_run(result: RunResult, out: pathlib.Path, config_text: str) -> None:
              'decision_time_max_s': float(dt.max())}
     write_outputs(out, result.records, m.agents.count, summary, extra)
     a1 = result.agents[1]
-    names = [f'target_{i + 1}' for i in range(a1.n_real)] + (['virtual'] if m.targets.virtual else [])
+    names = list(a1.maps.names)
+    layers = a1.maps.probabilities()
+    if a1.uncertainty is not None:
+        names.append('uncertainty')
+        layers = np.concatenate([layers, a1.uncertainty.reshape((1,) + a1.maps.shape)])
     res = m.grid.resolution_m
     traj = {i: [(x * res, y * res) for x, y in pts] for i, pts in result.trajectories.items()}
-    summary_png(out / 'summary.png', m, a1.maps.probabilities(), names, result.truth, traj, result.found,
+    summary_png(out / 'summary.png', m, layers, names, result.truth, traj, result.found,
                 f'{m.name} (run, seed {m.seed}): {summary["found_true"]}/{summary["n_targets"]} found '
                 f'in {summary["steps"]} steps')

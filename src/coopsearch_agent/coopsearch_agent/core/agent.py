@@ -11,12 +11,12 @@ from collections import Counter
 
 import numpy as np
 
-from coopsearch_agent.core.belief import KnownTargetMaps, found_targets, uniform_region_prior
 from coopsearch_agent.core.cooperation import CoopParams, learn_transition_kernel, plan_cooperative
 from coopsearch_agent.core.delay import DelayEstimate, update_delay_estimate
 from coopsearch_agent.core.mission import Mission
 from coopsearch_agent.core.motion import MotionModel
 from coopsearch_agent.core.planner import dempster_after_look, miss_posterior_after_look
+from coopsearch_agent.core.scenario import Belief, detection_rates
 from coopsearch_agent.core.types import Decision, Found, Reading, Share
 
 #: SeedSequence key of the stream that learns the probabilistic transition kernel.
@@ -28,16 +28,6 @@ def motion_model(mission: Mission) -> MotionModel:
     return MotionModel(width=mission.grid.width, height=mission.grid.height, speed=a.speed,
                        n_headings=a.n_headings, turn_steps=mission.turn_steps,
                        footprint=mission.sensor.footprint)
-
-
-def build_priors(mission: Mission) -> np.ndarray:
-    """Prior maps ``(n_maps, H, W)``: one per real target, then the virtual target."""
-    shape = (mission.grid.height, mission.grid.width)
-    t = mission.targets
-    maps = [uniform_region_prior(shape, region, t.prior_mass) for region in t.regions]
-    if t.virtual:
-        maps.append(np.full(shape, t.virtual_mass / (shape[0] * shape[1])))
-    return np.array(maps).reshape((len(maps),) + shape)
 
 
 def uncertainty_prior(mission: Mission) -> np.ndarray:
@@ -59,10 +49,9 @@ class AgentCore:
         self.mission = mission
         self.agent_id = agent_id
         self.motion = motion_model(mission)
-        self.maps = KnownTargetMaps(build_priors(mission), mission.sensor.gamma, mission.sensor.epsilon)
+        self.maps = Belief(mission)
         self.n_real = mission.targets.count
-        self.searching = np.ones(self.maps.n_maps, dtype=bool)
-        self.found: dict[int, Found] = {}
+        self.found: dict[tuple, Found] = {}      # (target_id, cell if target_id == 0 else -1) -> Found
         self.last_seq: dict[int, int] = {}
         self.teammates: dict[int, Share] = {}
         self.dropped: Counter = Counter()
@@ -78,7 +67,7 @@ class AgentCore:
             self.uncertainty = uncertainty_prior(mission).ravel()
             self.after_look = dempster_after_look(b.mu)
         else:
-            self.after_look = miss_posterior_after_look(mission.sensor.gamma, mission.sensor.epsilon)
+            self.after_look = miss_posterior_after_look(*detection_rates(mission))
         # every agent learns the same kernel from the mission seed (an offline, shared model)
         self.kernel = (learn_transition_kernel(self.motion, np.random.default_rng([mission.seed, _STREAM_KERNEL]),
                                                n_samples=p.kernel_samples)
@@ -94,11 +83,7 @@ class AgentCore:
             return 'non-finite sensor pose'
         if r.seq <= self.last_seq.get(r.agent_id, -1):
             return 'duplicate or stale sequence number'
-        try:
-            self.maps.validate(r.cells, r.outcomes)
-        except ValueError:
-            return 'cells outside the grid or bad outcomes'
-        return None
+        return self.maps.check(r)
 
     def apply_reading(self, r: Reading) -> bool:
         """Fuse one reading (own or a teammate's) into the maps; False if dropped."""
@@ -106,7 +91,7 @@ class AgentCore:
         if reason is not None:
             self.dropped[reason] += 1
             return False
-        self.maps.update(r.cells, r.outcomes, active=self.searching)
+        self.maps.apply(r)
         if self.uncertainty is not None:
             # one look per reading cell; m looks in one step compose to mu^m (3-8)
             self.uncertainty[r.cells] *= self.mission.belief.mu
@@ -125,9 +110,10 @@ class AgentCore:
         for r in sorted(s.readings, key=lambda r: (r.step, r.agent_id, r.seq)):
             self.apply_reading(r)
         for f in s.found:
-            if 1 <= f.target_id <= self.n_real and f.target_id not in self.found:
-                self.found[f.target_id] = f
-                self.searching[f.target_id - 1] = False
+            key = (f.target_id, f.cell if f.target_id == 0 else -1)
+            if 0 <= f.target_id <= self.n_real and key not in self.found:
+                self.found[key] = f
+                self.maps.mark_found(f)
         prev = self.teammates.get(s.agent_id)
         if prev is None or s.step >= prev.step:
             self.teammates[s.agent_id] = s
@@ -178,19 +164,13 @@ class AgentCore:
             self.apply_share(s)
         for r in own:
             self.apply_reading(r)
-        newly = []
-        real = self.searching.copy()
-        if self.mission.targets.virtual:
-            real[-1] = False            # the virtual target is never declared
-        for m, cell, p in found_targets(self.maps, self.mission.belief.threshold, real):
-            f = Found(target_id=m + 1, cell=cell, probability=p, step=step, agent_id=self.agent_id)
-            self.found[f.target_id] = f
-            self.searching[m] = False
-            newly.append(f)
+        newly = self.maps.detect(step, self.agent_id)
+        for f in newly:
+            self.found[(f.target_id, f.cell if f.target_id == 0 else -1)] = f
         plan = self.plan(step, x, y, heading_index)
         positions = tuple((float(px), float(py)) for px, py in plan.positions)
         share = Share(agent_id=self.agent_id, step=step, x=x, y=y, heading_index=heading_index,
-                      readings=tuple(own), found=tuple(sorted(self.found.values(), key=lambda f: f.target_id)),
+                      readings=tuple(own), found=tuple(self.found[k] for k in sorted(self.found)),
                       intent=positions, plan=tuple(int(t) for t in plan.turns))
         return Decision(step=step, turn=int(plan.turn), plan=tuple(int(t) for t in plan.turns),
                         plan_positions=positions, expected_gain=float(plan.expected_gain),
@@ -222,4 +202,4 @@ class AgentCore:
         or the uncertainty map when the objective is uncertainty reduction."""
         if self.uncertainty is not None:
             return self.uncertainty.reshape((1,) + self.maps.shape)
-        return self.maps.probabilities()[self.searching]
+        return self.maps.value_layers()

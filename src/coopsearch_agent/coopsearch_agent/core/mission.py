@@ -31,6 +31,7 @@ class TargetsConfig:
     region_size: int = 10            # side of each random square uncertainty region [cells]
     regions: tuple = ()              # explicit regions ((col, row, n_cols, n_rows), ...); drawn from seed if empty
     positions: tuple = ()            # explicit true cells ((col, row), ...); drawn uniformly in the regions if empty
+    types: tuple = ()                # target type (1..m) of each target, for categorical sensors; default 1, 2, ...
     prior_mass: float = 1.0          # total prior probability that each target exists, (0, 1]
     virtual: bool = True             # add the thesis's virtual target over the whole terrain
     virtual_mass: float = 1.0        # its prior mass, (0, 1]
@@ -47,9 +48,11 @@ class AgentsConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    model: str = 'bernoulli'
-    gamma: float = 0.9               # true-positive rate, [0.5, 1]
-    epsilon: float = 0.05            # false-positive rate, [0, 0.5]
+    model: str = 'bernoulli'         # 'bernoulli', 'range' (2-3, 2-4) or 'categorical' (2-12, 2-13)
+    gamma: float = 0.9               # true-positive rate, [0.5, 1] (peak value for 'range')
+    epsilon: float = 0.05            # false-positive rate, [0, 0.5] (bottom value for 'range')
+    range_m: float = 0.0             # sensing range [m] of 'range' and 'categorical' (0: constant rates)
+    confusion: tuple = ()            # 'categorical': (m+1)x(m+1) P(reported class | true class), class 0 = none
     footprint: int = 2               # side of the square footprint [cells]
 
 
@@ -131,8 +134,8 @@ _SECTIONS = {
 # YAML key -> dataclass field where they differ (the thesis's lambda is a Python keyword)
 _ALIASES = {('planner', 'lambda'): 'lam'}
 _CHOICES = {
-    ('sensor', 'model'): ('bernoulli',),
-    ('belief', 'scenario'): (7,),
+    ('sensor', 'model'): ('bernoulli', 'range', 'categorical'),
+    ('belief', 'scenario'): tuple(range(1, 11)),
     ('belief', 'form'): ('relative', 'full'),
     ('belief', 'objective'): ('targets', 'uncertainty'),
     ('planner', 'kind'): ('greedy', 'dp'),
@@ -158,6 +161,7 @@ _RANGES = {
     ('sensor', 'gamma'): (0.5, 1, True, True),
     ('sensor', 'epsilon'): (0, 0.5, True, True),
     ('sensor', 'footprint'): (1, 64, True, True),
+    ('sensor', 'range_m'): (0, math.inf, True, False),
     ('belief', 'threshold'): (0.5, 1, False, False),
     ('belief', 'mu'): (0, 1, False, False),
     ('belief', 'zeta_region'): (0, 1, True, True),
@@ -230,6 +234,28 @@ def _int_rows(path: str, value, width: int) -> tuple:
     return tuple(rows)
 
 
+def _int_list(path: str, value) -> tuple:
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+        raise MissionError(f'{path}: expected a list of integers, got {value!r}')
+    return tuple(value)
+
+
+def _matrix(path: str, value) -> tuple:
+    if isinstance(value, (list, tuple)) and not value:
+        return ()                                        # not given: the sensor is not categorical
+    if not isinstance(value, (list, tuple)):
+        raise MissionError(f'{path}: expected a square list of lists of probabilities, got {value!r}')
+    rows = []
+    for i, row in enumerate(value):
+        if not isinstance(row, (list, tuple)) or len(row) != len(value) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and 0 <= v <= 1 for v in row):
+            raise MissionError(f'{path}[{i}]: expected {len(value)} probabilities in [0, 1], got {row!r}')
+        if abs(sum(row) - 1.0) > 1e-9:
+            raise MissionError(f'{path}[{i}]: a row of the confusion matrix must sum to 1, got {sum(row):.6g}')
+        rows.append(tuple(float(v) for v in row))
+    return tuple(rows)
+
+
 def _section(name: str, cls, raw) -> object:
     if raw is None:
         raw = {}
@@ -245,8 +271,13 @@ def _section(name: str, cls, raw) -> object:
         default = fields[attr].default
         path = f'{name}.{key}'
         if isinstance(default, tuple):
-            width = {'regions': 4, 'positions': 2, 'start': 3}[attr]
-            values[attr] = _int_rows(path, value, width)
+            if attr == 'types':
+                values[attr] = _int_list(path, value)
+            elif attr == 'confusion':
+                values[attr] = _matrix(path, value)
+            else:
+                width = {'regions': 4, 'positions': 2, 'start': 3}[attr]
+                values[attr] = _int_rows(path, value, width)
         else:
             values[attr] = _coerce(path, (name, attr), default, value)
     return cls(**values)
@@ -317,6 +348,7 @@ def _check_consistency(m: Mission) -> None:
         if m.agents.count * horizon > 14:
             raise MissionError(f'planner.T: full cooperation expands 3^(agents.count * T) joint paths; '
                                f'agents.count * T must be <= 14, got {m.agents.count} * {horizon}')
+    _check_scenario(m)
     if m.sensor.gamma == 1.0 and m.sensor.epsilon == 0.0:
         raise MissionError('sensor.gamma/sensor.epsilon: a perfect sensor (1, 0) is not supported; use gamma < 1 '
                            'or epsilon > 0')
@@ -339,6 +371,44 @@ def _disjoint_regions(width: int, height: int, size: int, count: int, rng: np.ra
             raise MissionError(f'targets.region_size: cannot place {count} disjoint {size}x{size} regions in the '
                                f'{width}x{height} grid; use fewer or smaller regions')
     return tuple(regions)
+
+
+#: Scenarios of thesis chapter 2 by their assumptions.
+SINGLE_CELL = frozenset({1, 4, 6, 9})
+WHOLE_FOOTPRINT = frozenset({3, 8})
+KNOWN_NUMBER = frozenset({6, 7, 8, 9, 10})
+CATEGORICAL = frozenset({4, 5, 9, 10})
+
+
+def _check_scenario(m: Mission) -> None:
+    sc, s, t = m.belief.scenario, m.sensor, m.targets
+    if sc in SINGLE_CELL and s.footprint != 1:
+        raise MissionError(f'sensor.footprint: scenario {sc} has a single-cell footprint; must be 1, got {s.footprint}')
+    if sc in CATEGORICAL:
+        if s.model != 'categorical':
+            raise MissionError(f"sensor.model: scenario {sc} has several target types and needs 'categorical', "
+                               f'got {s.model!r}')
+        types = t.types or tuple(range(1, t.count + 1))
+        if len(types) != t.count:
+            raise MissionError(f'targets.types: {len(types)} types given for targets.count = {t.count}')
+        n_types = len(s.confusion) - 1
+        if n_types < 1 or any(not 1 <= k <= n_types for k in types):
+            raise MissionError(f'targets.types: each must be in [1, {max(n_types, 1)}] (the confusion matrix has '
+                               f'{n_types + 1} classes), got {list(types)}')
+        if sc in KNOWN_NUMBER and len(set(types)) != len(types):
+            raise MissionError(f'targets.types: scenario {sc} knows at most one target of each type; '
+                               f'types must be distinct, got {list(types)}')
+        if sc in KNOWN_NUMBER and t.virtual:
+            raise MissionError(f'targets.virtual: scenario {sc} keeps one map per target type and has no virtual '
+                               f'target; set it to false')
+        for i in range(len(s.confusion)):
+            if s.confusion[i][i] < 0.5:
+                raise MissionError(f'sensor.confusion[{i}][{i}]: the correct class must be reported with '
+                                   f'probability in [0.5, 1], got {s.confusion[i][i]}')
+    elif s.model == 'categorical':
+        raise MissionError(f"sensor.model: 'categorical' is for scenarios 4, 5, 9 and 10, not {sc}")
+    if s.model == 'range' and s.range_m <= 0:
+        raise MissionError("sensor.range_m: a 'range' sensor needs a range in (0, inf) [m]")
 
 
 def resolve(m: Mission) -> Mission:
@@ -371,7 +441,9 @@ def to_dict(m: Mission) -> dict:
             for sf in dataclasses.fields(value):
                 key = next((k for (s, k), attr in _ALIASES.items() if s == f.name and attr == sf.name), sf.name)
                 v = getattr(value, sf.name)
-                sec[key] = [list(r) for r in v] if isinstance(v, tuple) else v
+                if isinstance(v, tuple):
+                    v = [list(r) if isinstance(r, tuple) else r for r in v]
+                sec[key] = v
             out[f.name] = sec
         else:
             out[f.name] = value

@@ -17,12 +17,13 @@ class Reading:
     y: float
     heading_index: int
     cells: np.ndarray        # (N,) int64 flat indices, sorted, distinct
-    outcomes: np.ndarray     # (N,) int64, 0 or 1
+    outcomes: np.ndarray     # (N,) int64: 0/1 or the reported class per cell; (1,) for a whole footprint
+    whole: bool = False      # one outcome for the whole footprint (single-sensor scenarios 3 and 8)
 
     def __eq__(self, other):
         return (isinstance(other, Reading)
-                and (self.agent_id, self.step, self.seq, self.x, self.y, self.heading_index)
-                == (other.agent_id, other.step, other.seq, other.x, other.y, other.heading_index)
+                and (self.agent_id, self.step, self.seq, self.x, self.y, self.heading_index, self.whole)
+                == (other.agent_id, other.step, other.seq, other.x, other.y, other.heading_index, other.whole)
                 and np.array_equal(self.cells, other.cells) and np.array_equal(self.outcomes, other.outcomes))
 
 

@@ -12,8 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coopsearch_agent.core import sensors
 from coopsearch_agent.core.agent import motion_model
-from coopsearch_agent.core.mission import Mission, resolve
+from coopsearch_agent.core.mission import KNOWN_NUMBER, WHOLE_FOOTPRINT, Mission, resolve
+from coopsearch_agent.core.scenario import make_sensor, truth_labels
 from coopsearch_agent.core.types import Found, Reading
 
 # SeedSequence spawn keys of the simulator's independent random streams
@@ -100,6 +102,57 @@ class Channel:
         return out
 
 
+class Scoreboard:
+    """Scores the agents' found declarations against the truth (ERRATA 5: truly and falsely
+    found are counted apart).
+
+    With a known number of targets a declaration names a target map; the first declaration
+    of each target counts, truly if it names the target's cell.  With an unknown number it
+    names a cell: it finds a not-yet-found target there, else it is a false find (once per
+    cell).  Declarations of one step are scored in (agent, target, cell) order.
+    """
+
+    def __init__(self, truth_cells, known_number: bool):
+        self.truth = [int(q) for q in truth_cells]
+        self.known_number = known_number
+        self.declared: dict[int, tuple] = {}      # target_id -> (Found, truly found)
+        self.false_cells: dict[int, Found] = {}   # unknown number: declarations at empty cells
+
+    def declare(self, found) -> None:
+        for f in sorted(found, key=lambda f: (f.agent_id, f.target_id, f.cell)):
+            if f.target_id == 0:
+                hits = [t + 1 for t, q in enumerate(self.truth) if q == int(f.cell) and t + 1 not in self.declared]
+                if hits:
+                    self.declared[hits[0]] = (f, True)
+                else:
+                    self.false_cells.setdefault(int(f.cell), f)
+            elif 1 <= f.target_id <= len(self.truth) and f.target_id not in self.declared:
+                self.declared[f.target_id] = (f, int(f.cell) == self.truth[f.target_id - 1])
+
+    @property
+    def found_true(self) -> int:
+        return sum(1 for _, ok in self.declared.values() if ok)
+
+    @property
+    def found_false(self) -> int:
+        return len(self.declared) - self.found_true + len(self.false_cells)
+
+    @property
+    def complete(self) -> bool:
+        """Every target declared (known number) or truly found (unknown number)."""
+        if self.known_number:
+            return len(self.declared) == len(self.truth)
+        return self.found_true == len(self.truth)
+
+    def as_list(self) -> list:
+        """Every scored declaration, JSON-ready, targets first."""
+        out = [{'target_id': t, 'cell': int(f.cell), 'step': int(f.step), 'agent_id': int(f.agent_id), 'true': ok}
+               for t, (f, ok) in sorted(self.declared.items())]
+        out += [{'target_id': 0, 'cell': q, 'step': int(f.step), 'agent_id': int(f.agent_id), 'true': False}
+                for q, f in sorted(self.false_cells.items())]
+        return out
+
+
 class MissionSim:
     """The whole simulated world of one mission, advanced one step at a time."""
 
@@ -108,8 +161,10 @@ class MissionSim:
         self.motion = motion_model(m)
         self.ids = tuple(range(1, m.agents.count + 1))
         self.truth = draw_truth(m, np.random.default_rng([m.seed, _STREAM_TRUTH]))
-        self._is_target = np.zeros(self.motion.n_cells, dtype=bool)
-        self._is_target[self.truth] = True
+        self.labels = truth_labels(m, self.truth)
+        self.sensor = make_sensor(m)
+        self.whole_footprint = m.belief.scenario in WHOLE_FOOTPRINT
+        self.known_number = m.belief.scenario in KNOWN_NUMBER
         self._sensor_rng = np.random.default_rng([m.seed, _STREAM_SENSOR])
         res = m.grid.resolution_m
         self.channel = Channel(m.agents.count, m.comms.delay, m.comms.drop, m.comms.range_m / res,
@@ -121,7 +176,7 @@ class MissionSim:
         self.seq = {i: 0 for i in self.ids}
         self.step = 0
         self.state = MissionState.RUNNING
-        self.declared: dict[int, tuple] = {}      # target_id -> (Found, truly found)
+        self.score = Scoreboard(self.truth, self.known_number)
         self.time_to_find_all: int | None = None
         self.trajectories = {i: [(self.x[i], self.y[i])] for i in self.ids}
         self.readings = {i: self._sense(i, self.motion.footprint_cells(self.x[i], self.y[i])) for i in self.ids}
@@ -129,11 +184,18 @@ class MissionSim:
 
     # ---- sensing -------------------------------------------------------------------------
     def _sense(self, agent_id: int, cells: np.ndarray) -> Reading:
-        rate = np.where(self._is_target[cells], self.mission.sensor.gamma, self.mission.sensor.epsilon)
-        outcomes = (self._sensor_rng.random(cells.size) < rate).astype(np.int64)
+        xy = (self.x[agent_id], self.y[agent_id])
+        if cells.size == 0:
+            outcomes = np.zeros(1 if self.whole_footprint else 0, dtype=np.int64)
+        elif self.whole_footprint:
+            outcomes = np.array([sensors.emulate_footprint_outcome(self.sensor, self.labels, cells,
+                                                                   self._sensor_rng, xy)], dtype=np.int64)
+        else:
+            outcomes = np.asarray(sensors.emulate_cell_outcomes(self.sensor, self.labels, cells, self._sensor_rng, xy),
+                                  dtype=np.int64)
         self.seq[agent_id] += 1
-        return Reading(agent_id=agent_id, step=self.step, seq=self.seq[agent_id], x=self.x[agent_id],
-                       y=self.y[agent_id], heading_index=self.h[agent_id], cells=cells, outcomes=outcomes)
+        return Reading(agent_id=agent_id, step=self.step, seq=self.seq[agent_id], x=xy[0], y=xy[1],
+                       heading_index=self.h[agent_id], cells=cells, outcomes=outcomes, whole=self.whole_footprint)
 
     # ---- one step ------------------------------------------------------------------------
     @property
@@ -159,9 +221,7 @@ class MissionSim:
         for i in sorted(shares):
             if i in positions:
                 self.channel.send(self.step, i, shares[i], positions)
-        for f in sorted(found, key=lambda f: (f.agent_id, f.target_id)):
-            if 1 <= f.target_id <= len(self.truth) and f.target_id not in self.declared:
-                self.declared[f.target_id] = (f, int(f.cell) == int(self.truth[f.target_id - 1]))
+        self.score.declare(found)
         moves = {}
         for i in self.live_ids():
             turn = int(turns.get(i, 0))
@@ -182,20 +242,21 @@ class MissionSim:
         self.inbox = self.channel.deliver(self.step)
         if self.truly_found == len(self.truth) and self.time_to_find_all is None:
             self.time_to_find_all = self.step
-        if len(self.declared) == len(self.truth):
+        done = self.score.complete
+        if done:
             self.state = MissionState.FINISHED
         elif self.step >= self.mission.steps or not self.live_ids():
             self.state = MissionState.TIMED_OUT
 
     @property
     def truly_found(self) -> int:
-        return sum(1 for _, ok in self.declared.values() if ok)
+        return self.score.found_true
 
     def record(self) -> StepRecord:
         res = self.mission.grid.resolution_m
         ids = self.live_ids()
         return StepRecord(step=self.step, state=self.state, n_targets=len(self.truth),
-                          found_true=self.truly_found, found_false=len(self.declared) - self.truly_found,
+                          found_true=self.score.found_true, found_false=self.score.found_false,
                           live_agents=len(ids),
                           positives=int(sum(int(self.readings[i].outcomes.sum()) for i in ids)),
                           cells_sensed=int(sum(self.readings[i].cells.size for i in ids)),
