@@ -82,7 +82,10 @@ def _delay_variants() -> dict:
 
 EXPERIMENTS = {e.name: e for e in [
     Experiment('ch3-geometric', 'Geometric cooperation, 80x80 (thesis 3.4.1.2, Figure 3-5)', _CH3_GEOMETRIC,
-               {'cooperative (geometric)': {}, 'non-cooperative': {'planner': {'cooperation': 'none'}}},
+               {'cooperative (geometric)': {},
+                'geometric, K = 2 (stronger discount)': {'planner': {'K': 2.0}},
+                'intent sharing (ours)': {'planner': {'cooperation': 'intent'}},
+                'non-cooperative': {'planner': {'cooperation': 'none'}}},
                75, 'found', 'about +25 % found targets at the end of the mission (25 steps)'),
     Experiment('ch3-geometric-uncertainty', 'Geometric cooperation, uncertainty reduction (Figure 3-6)',
                _merge(_CH3_GEOMETRIC, {'name': 'ch3-geometric-uncertainty',
@@ -92,7 +95,9 @@ EXPERIMENTS = {e.name: e for e in [
                75, 'uncertainty', 'the cooperative team reduces the total uncertainty faster'),
     Experiment('ch3-probabilistic', 'Probabilistic cooperation, 20x20 (thesis 3.4.2.2, Figure 3-10)',
                _CH3_PROBABILISTIC,
-               {'cooperative (probabilistic)': {}, 'non-cooperative': {'planner': {'cooperation': 'none'}}},
+               {'cooperative (probabilistic)': {},
+                'intent sharing (ours)': {'planner': {'cooperation': 'intent'}},
+                'non-cooperative': {'planner': {'cooperation': 'none'}}},
                50, 'found', 'about +20 % found targets at the end of the mission (30 steps)'),
     Experiment('ch3-table31', 'Table 3-1: steps to find all targets and computation per decision',
                _merge(_CH3_PROBABILISTIC, {'name': 'ch3-table31', 'steps': TABLE31_STEP_CAP}),
@@ -176,7 +181,9 @@ def summarise(exp: Experiment, rows: list) -> dict:
                  'final_found_mean': float(found[:, -1].mean()),
                  'final_found_false_mean': float(falsely[:, -1].mean()),
                  'time_to_find_all_mean': float(np.mean(reached)) if reached else None,
-                 'runs_hitting_cap': sum(1 for t in ttfa if t is None),
+                 'runs_not_finding_all': sum(1 for t in ttfa if t is None),
+                 'runs_hitting_cap': sum(1 for r in rs if r['steps'] >= steps_cap),
+                 'runs_with_false_finds': sum(1 for r in rs if r['found_false'][-1] > 0),
                  'decision_time_mean_ms': 1e3 * float(np.mean([r['decision_time_mean_s'] for r in rs])),
                  'decision_time_median_ms': 1e3 * float(np.median([r['decision_time_median_s'] for r in rs]))}
         if exp.metric == 'uncertainty':
@@ -255,7 +262,7 @@ def table(exp: Experiment, summary: dict) -> str:
     unc = exp.metric == 'uncertainty'
     first = 'uncertainty at the end' if unc else 'found at the end'
     head = (f'| variant | runs | {first} | vs baseline (95 % CI) | falsely found | steps to find all | '
-            f'runs hitting the cap | ms per decision (median) |')
+            f'runs not finding all (cap / false find) | ms per decision (median) |')
     lines = [head, '|' + '---|' * 8]
     for label, s in summary.items():
         ttfa = f'{s["time_to_find_all_mean"]:.1f}' if s['time_to_find_all_mean'] is not None else '-'
@@ -267,7 +274,8 @@ def table(exp: Experiment, summary: dict) -> str:
         else:
             vs = 'baseline'
         lines.append(f'| {label} | {s["runs"]} | {value:.3g} | {vs} | {s["final_found_false_mean"]:.2f} | '
-                     f'{ttfa} | {s["runs_hitting_cap"]} | {s["decision_time_median_ms"]:.2f} |')
+                     f'{ttfa} | {s["runs_not_finding_all"]} ({s["runs_hitting_cap"]} / {s["runs_with_false_finds"]}) | '
+                     f'{s["decision_time_median_ms"]:.2f} |')
     return '\n'.join(lines)
 
 
