@@ -38,9 +38,11 @@ def test_uncertainty_objective_reduces_the_team_map():
 def test_variants_share_regions_and_truth_for_a_seed():
     from coopsearch_sim.core.world import MissionSim
     exp = E.EXPERIMENTS['ch3-probabilistic']
-    a, b = (MissionSim(E.mission_for(exp, label, 5)) for label in exp.variants)
-    assert a.mission.targets.regions == b.mission.targets.regions
-    assert np.array_equal(a.truth, b.truth)
+    sims = [MissionSim(E.mission_for(exp, label, 5)) for label in exp.variants]
+    assert len(sims) >= 2
+    for other in sims[1:]:
+        assert other.mission.targets.regions == sims[0].mission.targets.regions
+        assert np.array_equal(other.truth, sims[0].truth)
 
 
 @pytest.mark.parametrize('exp_name,path', [('ch3-geometric', 'missions/ch3_geometric.yaml'),
