@@ -5,6 +5,8 @@
     coopsearch replay BAG [--rate R]             republish a recorded bag with its timing
     coopsearch validate MISSION.yaml             check a mission file and print it resolved
     coopsearch experiment NAME [--runs N]        a thesis experiment (ch3-geometric, ch3-table31, ...)
+    coopsearch kernel MISSION --out K.npz        learn the probabilistic kernel offline
+    coopsearch figure 2-2 [--out PNG]            Figure 2-2 of the thesis
     coopsearch bench belief|planner [--json F]   benchmarks
 """
 from __future__ import annotations
@@ -31,6 +33,16 @@ def _domain_id(text: str) -> int:
         raise argparse.ArgumentTypeError(f'must be an integer in [0, 101], got {text!r}') from None
     if not 0 <= value <= 101:
         raise argparse.ArgumentTypeError(f'must be an integer in [0, 101], got {value}')
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be a positive integer, got {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be a positive integer, got {value}')
     return value
 
 
@@ -66,6 +78,29 @@ def cmd_replay(args) -> int:
     return run(args)
 
 
+def cmd_kernel(args) -> int:
+    """Learn the probabilistic method's transition kernel offline (thesis 3.4.2.2) and save it."""
+    import numpy as np
+    from coopsearch_agent.core.agent import motion_model
+    from coopsearch_agent.core.cooperation import learn_transition_kernel, save_kernel
+    from coopsearch_agent.core.mission import resolve
+    from coopsearch_agent.mission_io import load_mission
+
+    mission = resolve(load_mission(args.mission))
+    kernel = learn_transition_kernel(motion_model(mission), np.random.default_rng(args.seed), n_samples=args.samples)
+    save_kernel(args.out, kernel)
+    print(f'kernel: {args.samples} samples per heading, {kernel.n_headings} headings, radius {kernel.radius} cells '
+          f'-> {args.out} (use it with planner.kernel_file)')
+    return 0
+
+
+def cmd_figure(args) -> int:
+    from coopsearch_tools.figures import figure_2_2
+    path = figure_2_2(args.out)
+    print(f'figure: {path}')
+    return 0
+
+
 BENCHES = {'belief': 'coopsearch_tools.bench.belief', 'planner': 'coopsearch_tools.bench.planner'}
 
 
@@ -98,6 +133,18 @@ def build_parser() -> argparse.ArgumentParser:
     from coopsearch_tools import experiments
     experiments.add_arguments(p)
     p.set_defaults(func=experiments.main)
+
+    p = sub.add_parser('kernel', help='learn the probabilistic transition kernel offline')
+    p.add_argument('mission', type=_existing_file, help='mission whose kinematics the kernel is for')
+    p.add_argument('--out', type=pathlib.Path, required=True, help='.npz file to write')
+    p.add_argument('--samples', type=_positive_int, default=2000, help='Monte Carlo samples per heading')
+    p.add_argument('--seed', type=int, default=0)
+    p.set_defaults(func=cmd_kernel)
+
+    p = sub.add_parser('figure', help="draw a figure of the thesis (2-2: scenario 1 vs 6 after a miss and a hit)")
+    p.add_argument('name', choices=['2-2'])
+    p.add_argument('--out', type=pathlib.Path, default=pathlib.Path('docs/img/figure_2_2.png'))
+    p.set_defaults(func=cmd_figure)
 
     p = sub.add_parser('bench', help='benchmarks')
     bench = p.add_subparsers(dest='bench', required=True)

@@ -11,7 +11,7 @@ from collections import Counter
 
 import numpy as np
 
-from coopsearch_agent.core.cooperation import CoopParams, learn_transition_kernel, plan_cooperative
+from coopsearch_agent.core.cooperation import CoopParams, learn_transition_kernel, load_kernel, plan_cooperative
 from coopsearch_agent.core.delay import DelayEstimate, update_delay_estimate
 from coopsearch_agent.core.mission import Mission
 from coopsearch_agent.core.motion import MotionModel
@@ -28,6 +28,19 @@ def motion_model(mission: Mission) -> MotionModel:
     return MotionModel(width=mission.grid.width, height=mission.grid.height, speed=a.speed,
                        n_headings=a.n_headings, turn_steps=mission.turn_steps,
                        footprint=mission.sensor.footprint)
+
+
+def mission_kernel(mission: Mission, motion: MotionModel):
+    """The probabilistic method's transition kernel (3-18): the mission's kernel file, learned
+    offline with ``coopsearch kernel``, or else learned here by Monte Carlo from the mission
+    seed, so that every agent of the team holds the same one."""
+    p = mission.planner
+    if p.kernel_file:
+        kernel = load_kernel(p.kernel_file)
+        kernel.check(motion)
+        return kernel
+    return learn_transition_kernel(motion, np.random.default_rng([mission.seed, _STREAM_KERNEL]),
+                                   n_samples=p.kernel_samples)
 
 
 def uncertainty_prior(mission: Mission) -> np.ndarray:
@@ -68,10 +81,7 @@ class AgentCore:
             self.after_look = dempster_after_look(b.mu)
         else:
             self.after_look = miss_posterior_after_look(*detection_rates(mission))
-        # every agent learns the same kernel from the mission seed (an offline, shared model)
-        self.kernel = (learn_transition_kernel(self.motion, np.random.default_rng([mission.seed, _STREAM_KERNEL]),
-                                               n_samples=p.kernel_samples)
-                       if p.cooperation == 'probabilistic' else None)
+        self.kernel = mission_kernel(mission, self.motion) if p.cooperation == 'probabilistic' else None
         self.delay_estimates: dict[int, DelayEstimate] = {}
 
     # ---- input ---------------------------------------------------------------------------

@@ -78,6 +78,7 @@ class PlannerConfig:
     beta: float = 0.5                # beta_tau (3-15), > 0
     K_intent: float = 1.0            # discount per planned look of a teammate (intent sharing), >= 0
     kernel_samples: int = 2000       # Monte Carlo samples per heading for the probabilistic kernel
+    kernel_file: str = ''            # a kernel learned offline (coopsearch kernel); '' = learn it from the seed
     delay_compensation: str = 'none' # 'none', 'known', 'estimated'
 
 
