@@ -17,33 +17,7 @@ import pathlib
 import sys
 
 from coopsearch_agent.core.mission import MissionError
-
-
-def _existing_file(text: str) -> pathlib.Path:
-    path = pathlib.Path(text)
-    if not path.is_file():
-        raise argparse.ArgumentTypeError(f'{text}: no such file')
-    return path
-
-
-def _domain_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'must be an integer in [0, 101], got {text!r}') from None
-    if not 0 <= value <= 101:
-        raise argparse.ArgumentTypeError(f'must be an integer in [0, 101], got {value}')
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'must be a positive integer, got {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'must be a positive integer, got {value}')
-    return value
+from coopsearch_tools.argtypes import domain_id, existing_file, positive_int
 
 
 def cmd_launch(args) -> int:
@@ -109,19 +83,19 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='verb', required=True)
 
     p = sub.add_parser('launch', help='run a mission as separate ROS 2 processes, recorded')
-    p.add_argument('mission', type=_existing_file)
+    p.add_argument('mission', type=existing_file)
     p.add_argument('--out', type=pathlib.Path, default=pathlib.Path('runs/latest'))
-    p.add_argument('--domain-id', type=_domain_id, default=None, help='ROS_DOMAIN_ID (default: from env or pid)')
+    p.add_argument('--domain-id', type=domain_id, default=None, help='ROS_DOMAIN_ID (default: from env or pid)')
     p.add_argument('--no-record', action='store_true', help='do not record a bag')
     p.set_defaults(func=cmd_launch)
 
     p = sub.add_parser('run', help='run a mission in one process with the same cores')
-    p.add_argument('mission', type=_existing_file)
+    p.add_argument('mission', type=existing_file)
     p.add_argument('--out', type=pathlib.Path, default=pathlib.Path('runs/latest-run'))
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser('validate', help='check a mission file and print it resolved')
-    p.add_argument('mission', type=_existing_file)
+    p.add_argument('mission', type=existing_file)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser('replay', help='republish a recorded bag')
@@ -135,9 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=experiments.main)
 
     p = sub.add_parser('kernel', help='learn the probabilistic transition kernel offline')
-    p.add_argument('mission', type=_existing_file, help='mission whose kinematics the kernel is for')
+    p.add_argument('mission', type=existing_file, help='mission whose kinematics the kernel is for')
     p.add_argument('--out', type=pathlib.Path, required=True, help='.npz file to write')
-    p.add_argument('--samples', type=_positive_int, default=2000, help='Monte Carlo samples per heading')
+    p.add_argument('--samples', type=positive_int, default=2000, help='Monte Carlo samples per heading')
     p.add_argument('--seed', type=int, default=0)
     p.set_defaults(func=cmd_kernel)
 

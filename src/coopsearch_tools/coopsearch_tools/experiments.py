@@ -24,6 +24,8 @@ import time
 
 import numpy as np
 
+from coopsearch_tools.argtypes import positive_int
+
 #: Step limit for time-to-find-all (Table 3-1; ERRATA 9: the printed 30-step cap cannot give 72).
 TABLE31_STEP_CAP = 300
 
@@ -326,20 +328,10 @@ def run_experiment(name: str, runs: int | None, jobs: int, out: pathlib.Path, se
     return result
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'must be a positive integer, got {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'must be a positive integer, got {value}')
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('name', choices=sorted(EXPERIMENTS), help='which experiment')
-    parser.add_argument('--runs', type=_positive_int, default=None, help='runs per variant (default: the thesis\'s)')
-    parser.add_argument('--jobs', type=_positive_int, default=max(1, min(2, os.cpu_count() or 1)),
+    parser.add_argument('--runs', type=positive_int, default=None, help='runs per variant (default: the thesis\'s)')
+    parser.add_argument('--jobs', type=positive_int, default=max(1, min(2, os.cpu_count() or 1)),
                         help='worker processes')
     parser.add_argument('--seed', type=int, default=0, help='seed of the first run')
     parser.add_argument('--out', type=pathlib.Path, default=None, help='output folder (default runs/<name>)')

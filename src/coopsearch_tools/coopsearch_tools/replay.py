@@ -11,14 +11,8 @@ import pathlib
 import sys
 import time
 
+from coopsearch_tools.argtypes import positive_float
 from coopsearch_tools.bag import message_class
-
-
-def positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f'must be > 0, got {text}')
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -30,6 +30,7 @@ import numpy as np
 
 from coopsearch_agent.core import models as M
 from coopsearch_agent.core import sensors as S
+from coopsearch_tools.argtypes import positive_int
 
 #: Goals on the project's 2-core machine at 1000 x 1000 with a 2 x 2 footprint.
 GOAL_RELATIVE_US = 50.0
@@ -44,27 +45,17 @@ GAMMA, EPSILON, CORRECT = 0.9, 0.1, 0.8
 N_TYPES = 2
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}')
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``coopsearch bench belief``."""
     parser.add_argument('--json', type=pathlib.Path, default=None, help='write the results to this JSON file')
     parser.add_argument('--quick', action='store_true', help=f'small grids only {QUICK_SIZES}')
-    parser.add_argument('--sizes', type=_positive_int, nargs='+', default=None,
+    parser.add_argument('--sizes', type=positive_int, nargs='+', default=None,
                         help=f'grid sides to measure (default {DEFAULT_SIZES})')
-    parser.add_argument('--footprints', type=_positive_int, nargs='+', default=[2, 5],
+    parser.add_argument('--footprints', type=positive_int, nargs='+', default=[2, 5],
                         help='k for the k x k footprints of the multi-cell scenarios (default 2 5)')
-    parser.add_argument('--scenarios', type=_positive_int, nargs='+', default=list(range(1, 11)),
+    parser.add_argument('--scenarios', type=positive_int, nargs='+', default=list(range(1, 11)),
                         help='scenarios to measure (default all)')
-    parser.add_argument('--ref-max-size', type=_positive_int, default=1000,
+    parser.add_argument('--ref-max-size', type=positive_int, default=1000,
                         help='largest grid side for the plain reference (default 1000)')
     parser.add_argument('--seed', type=int, default=0)
 

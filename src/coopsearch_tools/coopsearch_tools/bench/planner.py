@@ -28,6 +28,7 @@ import numpy as np
 
 from coopsearch_agent.core import cooperation as coop
 from coopsearch_agent.core import planner as plan
+from coopsearch_tools.argtypes import positive_float, positive_int
 from coopsearch_agent.core.motion import MotionModel
 
 #: Goals on the project's 2-core machine (ms per decision, speed-up factor).
@@ -37,28 +38,8 @@ GOAL_SPEEDUP_T5 = 100.0
 GOAL_GEOMETRIC_MS = 1.0
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}')
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a positive number, got {text!r}') from None
-    if not np.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f'expected a positive number, got {text!r}')
-    return value
-
-
 def _horizon(text: str) -> int:
-    value = _positive_int(text)
+    value = positive_int(text)
     if value > plan.MAX_HORIZON:
         raise argparse.ArgumentTypeError(f'horizon must be <= {plan.MAX_HORIZON}, got {value}')
     return value
@@ -72,13 +53,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='largest horizon at which the recursive reference is timed')
     parser.add_argument('--coop-horizon', type=_horizon, default=5,
                         help='horizon of the cooperation-mode table')
-    parser.add_argument('--agents', type=_positive_int, nargs='+', default=[2, 3, 4],
+    parser.add_argument('--agents', type=positive_int, nargs='+', default=[2, 3, 4],
                         help='team sizes of the cooperation-mode table')
-    parser.add_argument('--full-max-levels', type=_positive_int, default=10,
+    parser.add_argument('--full-max-levels', type=positive_int, default=10,
                         help="run 'full' only where n_agents * T <= this")
-    parser.add_argument('--min-time', type=_positive_float, default=0.3,
+    parser.add_argument('--min-time', type=positive_float, default=0.3,
                         help='minimum time spent per measurement [s]')
-    parser.add_argument('--min-repeats', type=_positive_int, default=7)
+    parser.add_argument('--min-repeats', type=positive_int, default=7)
     parser.add_argument('--seed', type=int, default=0)
 
 
