@@ -46,6 +46,25 @@ def resolve_priors(scenario):
     return pri[0][None] if scenario in (1, 2, 3) else pri
 
 
+@pytest.mark.parametrize('scenario', [2, 5, 7, 10])
+def test_priors_put_each_target_in_its_region(scenario):
+    """Regions are (col0, row0, n_cols, n_rows): a tall region must come out tall."""
+    m = resolve(mission(scenario, targets={'regions': [[1, 2, 3, 6], [10, 0, 4, 2]], 'virtual': False,
+                                           'prior_mass': 0.8}))
+    pri = build_priors(m)
+    inside = np.zeros((2, 16, 16), bool)
+    inside[0, 2:8, 1:4] = True
+    inside[1, 0:2, 10:14] = True
+    if scenario in (2,):                       # one map of independent cells: both regions in it
+        assert np.all(pri[0][inside.any(axis=0)] > 0) and np.all(pri[0][~inside.any(axis=0)] == 0)
+    elif scenario == 5:                        # one map per type
+        for k in range(2):
+            assert np.all(pri[k][inside[k]] > 0) and np.all(pri[k][~inside[k]] == 0)
+    else:                                      # one map per target, mass prior_mass in its region
+        for k in range(2):
+            assert pri[k][inside[k]].sum() == pytest.approx(0.8) and pri[k][~inside[k]].sum() == 0
+
+
 @pytest.mark.parametrize('scenario', [3, 8])
 def test_single_sensor_scenarios_get_one_outcome_per_footprint(scenario):
     sim = MissionSim(mission(scenario))

@@ -74,7 +74,8 @@ def build_priors(mission: Mission) -> np.ndarray:
     shape = (mission.grid.height, mission.grid.width)
     t, sc = mission.targets, mission.belief.scenario
     if sc in KNOWN_NUMBER:
-        maps = [models.uniform_prior(shape, region, t.prior_mass) for region in t.regions]
+        # mission regions are (col0, row0, n_cols, n_rows); models.uniform_prior takes rows first
+        maps = [models.uniform_prior(shape, (r0, c0, nr, nc), t.prior_mass) for c0, r0, nc, nr in t.regions]
         if t.virtual and sc not in CATEGORICAL:
             maps.append(models.virtual_target_prior(shape, t.virtual_mass))
         return np.array(maps).reshape((len(maps),) + shape)
