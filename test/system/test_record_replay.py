@@ -53,7 +53,7 @@ def peer_domain():
 def test_standalone_recorder_records_discovered_and_latched_topics(tmp_path, peer_domain):
     from std_msgs.msg import String
     peer, domain = peer_domain
-    pub = peer.node.create_publisher(String, '/chatter', 10)
+    pub = peer.node.create_publisher(String, '/chatter', 100)     # deep enough that nothing is overwritten
     latched = peer.node.create_publisher(MissionStatus, '/mission/status', qos.LATCHED)
     latched.publish(MissionStatus(step=7))
     bag = tmp_path / 'bag'
@@ -66,7 +66,8 @@ def test_standalone_recorder_records_discovered_and_latched_topics(tmp_path, pee
         for k in range(20):
             pub.publish(String(data=f'hello {k}'))
             peer.spin()
-        wait_for(lambda: False if rec.poll() is not None else True, 1, peer.spin)   # let the last ones land
+        from rclpy.duration import Duration
+        assert pub.wait_for_all_acked(Duration(seconds=10))           # the recorder has them all
         rec.send_signal(signal.SIGINT)
         out, _ = rec.communicate(timeout=30)
     finally:

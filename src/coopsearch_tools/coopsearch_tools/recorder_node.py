@@ -119,18 +119,44 @@ class RecorderNode(Node):
         self.get_logger().info(f'bag closed: {total} messages on {len(self.bag.counts)} topics')
 
 
+#: After a stop request, keep taking messages that already arrived for this long [s].
+DRAIN_S = 0.5
+
+
 def main(args=None):
-    rclpy.init(args=args)
+    """Record until SIGINT/SIGTERM, then drain what has arrived and close the bag.
+
+    rclpy's own SIGINT handler would shut the context down at once and drop the messages
+    still queued; the recorder handles the signals itself so that nothing received is lost.
+    """
+    import signal
+    import threading
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
+    executor = SingleThreadedExecutor()
     try:
         node = RecorderNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        executor.add_node(node)
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        end = time.monotonic() + DRAIN_S
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
+    except ExternalShutdownException:
         pass
     finally:
         if node is not None:
             node.close()
+            executor.remove_node(node)
             node.destroy_node()
+        executor.shutdown()
         rclpy.try_shutdown()
 
 
