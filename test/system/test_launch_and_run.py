@@ -157,3 +157,23 @@ def test_ctrl_c_stops_every_process(tmp_path):
     assert proc.returncode == 130, err
     assert 'interrupted' in err
     wait_for(lambda: our_processes(str(out)) == [], 15, what='every child to exit')
+
+
+def test_killing_the_launcher_takes_its_nodes_down(tmp_path):
+    """Even a SIGKILL of the launcher leaves no orphan: the nodes get SIGTERM from the kernel."""
+    from system_helpers import coopsearch_cmd
+    import os
+    mission = write_mission(tmp_path / 'long.yaml', steps=100000, timing={'mode': 'realtime', 'rate_hz': 2.0})
+    out = tmp_path / 'killed'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain()))
+    proc = subprocess.Popen([coopsearch_cmd(), 'launch', str(mission), '--out', str(out)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_for(lambda: len(our_processes(str(out))) >= 5, 60, what='the nodes to start')
+        proc.kill()
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    wait_for(lambda: our_processes(str(out)) == [], 20, what='every node to exit')

@@ -64,6 +64,17 @@ def process_specs(mission: Mission, config_path: pathlib.Path, bag_dir: pathlib.
     return specs
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: get SIGTERM if the launcher dies, even by SIGKILL (Linux),
+    so that no node outlives it."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)      # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 class ProcessGroup:
     """Child processes in their own sessions, so a terminal Ctrl-C reaches only us."""
 
@@ -77,7 +88,8 @@ class ProcessGroup:
         log = open(self.log_dir / f'{name}.log', 'w')
         self._logs.append(log)
         self.procs[name] = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                            stdin=subprocess.DEVNULL, start_new_session=True)
+                                            stdin=subprocess.DEVNULL, start_new_session=True,
+                                            preexec_fn=_die_with_parent if sys.platform == 'linux' else None)
 
     def alive(self, name: str) -> bool:
         return self.procs[name].poll() is None
