@@ -116,3 +116,19 @@ def test_mission_over_publishes_final_belief_and_exits(ros, small_mission):
     layers = conv.belief_layers(beliefs[-1])
     assert layers.shape == (2, 16, 16) and list(beliefs[-1].layer_names) == ['target_1', 'virtual']
     np.testing.assert_allclose(layers.sum(axis=(1, 2)), [1.0, 1.0], rtol=1e-5)
+
+
+def test_planner_parameters_override_the_mission(ros, small_mission):
+    node = ros.add(AgentNode(context=ros.context, namespace='/agent_2', parameter_overrides=[
+        Parameter('agent_id', value=2), Parameter('mission_file', value=str(small_mission)),
+        Parameter('cooperation', value='intent'), Parameter('horizon', value=3)]))
+    assert node.core.coop.mode == 'intent' and node.core.horizon == 3
+    assert node.mission.planner.delay_compensation == 'none'      # not overridden
+
+
+def test_a_bad_planner_parameter_is_refused_with_its_range(ros, small_mission):
+    from coopsearch_agent.core.mission import MissionError
+    with pytest.raises(MissionError, match=r"planner\.cooperation: must be one of"):
+        AgentNode(context=ros.context, namespace='/agent_1', parameter_overrides=[
+            Parameter('agent_id', value=1), Parameter('mission_file', value=str(small_mission)),
+            Parameter('cooperation', value='telepathy')])

@@ -21,13 +21,21 @@ from nav_msgs.msg import Path
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos, topics
 from coopsearch_agent.core.agent import AgentCore
-from coopsearch_agent.core.mission import resolve
+from coopsearch_agent.core.mission import Mission, parse_mission, resolve, to_dict
 from coopsearch_agent.mission_io import load_mission
 
 #: Seconds between throttled warnings about dropped input.
 WARN_PERIOD_S = 5.0
 #: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
+
+
+def with_planner_overrides(mission: Mission, overrides: dict) -> Mission:
+    """The mission with this robot's planner parameters applied ('' or 0 = keep), validated by
+    the mission schema, so a bad value is refused with the key and its allowed range."""
+    raw = to_dict(mission)
+    raw['planner'].update({k: v for k, v in overrides.items() if v not in ('', 0)})
+    return parse_mission(raw)
 
 
 class AgentNode(Node):
@@ -43,11 +51,22 @@ class AgentNode(Node):
             integer_range=[IntegerRange(from_value=0, to_value=16, step=1)], read_only=True))
         self.declare_parameter('exit_on_done', True, ParameterDescriptor(
             description='shut the node down when the mission ends'))
+        self.declare_parameter('cooperation', '', ParameterDescriptor(
+            description="override planner.cooperation of the mission: none, geometric, probabilistic, full, "
+                        "intent ('' = the mission's)", read_only=True))
+        self.declare_parameter('horizon', 0, ParameterDescriptor(
+            description="override planner.T of the mission (0 = the mission's)",
+            integer_range=[IntegerRange(from_value=0, to_value=10, step=1)], read_only=True))
+        self.declare_parameter('delay_compensation', '', ParameterDescriptor(
+            description="override planner.delay_compensation: none, known, estimated ('' = the mission's)",
+            read_only=True))
         agent_id = self.get_parameter('agent_id').value
         mission_file = self.get_parameter('mission_file').value
         if not mission_file:
             raise ValueError('parameter mission_file is required (-p mission_file:=missions/demo.yaml)')
-        self.mission = resolve(load_mission(mission_file))
+        self.mission = resolve(with_planner_overrides(load_mission(mission_file), {
+            'cooperation': self.get_parameter('cooperation').value, 'T': self.get_parameter('horizon').value,
+            'delay_compensation': self.get_parameter('delay_compensation').value}))
         self.extra = self.get_parameter('extra_subscribers').value
         self.core = AgentCore(self.mission, agent_id)
         self.agent_id = agent_id
