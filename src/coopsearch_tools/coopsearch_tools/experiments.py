@@ -130,23 +130,30 @@ def _run_one(job) -> dict:
 
     exp = EXPERIMENTS[exp_name]
     mission = mission_for(exp, label, seed)
-    team_uncertainty = []
+    team_uncertainty, coverage = [], []
     state = {}
 
     def observe(sim, agents):
-        # the team's uncertainty Z(t) with every reading shared (3.3.1): all readings of the step
-        if 'zeta' not in state:
-            state['zeta'] = uncertainty_prior(sim.mission).ravel()
+        # distinct cells the team has read: what cooperation is meant to raise
+        if 'seen' not in state:
+            state['seen'] = np.zeros(sim.motion.n_cells, dtype=bool)
         for i in sim.live_ids():
-            state['zeta'][sim.readings[i].cells] *= sim.mission.belief.mu
-        team_uncertainty.append(float(state['zeta'].sum()))
+            state['seen'][sim.readings[i].cells] = True
+        coverage.append(int(state['seen'].sum()))
+        if exp.metric == 'uncertainty':
+            # the team's uncertainty Z(t) with every reading shared (3.3.1): all readings of the step
+            if 'zeta' not in state:
+                state['zeta'] = uncertainty_prior(sim.mission).ravel()
+            for i in sim.live_ids():
+                state['zeta'][sim.readings[i].cells] *= sim.mission.belief.mu
+            team_uncertainty.append(float(state['zeta'].sum()))
 
-    result = run_mission(mission, observer=observe if exp.metric == 'uncertainty' else None)
+    result = run_mission(mission, observer=observe)
     rec = result.records
     dt = np.asarray(result.decision_times_s) if result.decision_times_s else np.zeros(1)
     return {'variant': label, 'seed': int(seed), 'steps': rec[-1].step, 'outcome': rec[-1].state.name,
             'found_true': [r.found_true for r in rec], 'found_false': [r.found_false for r in rec],
-            'uncertainty': team_uncertainty,
+            'uncertainty': team_uncertainty, 'coverage': coverage,
             'time_to_find_all': next((r.step for r in rec if r.found_true == r.n_targets), None),
             'n_targets': rec[-1].n_targets, 'decision_time_mean_s': float(dt.mean()),
             'decision_time_median_s': float(np.median(dt)), 'wall_time_s': result.wall_time_s}
@@ -188,6 +195,9 @@ def summarise(exp: Experiment, rows: list) -> dict:
                  'runs_with_false_finds': sum(1 for r in rs if r['found_false'][-1] > 0),
                  'decision_time_mean_ms': 1e3 * float(np.mean([r['decision_time_mean_s'] for r in rs])),
                  'decision_time_median_ms': 1e3 * float(np.median([r['decision_time_median_s'] for r in rs]))}
+        cov = np.array([_pad(r['coverage'], steps_cap + 1) for r in rs])
+        entry['coverage'] = _band(cov)
+        entry['final_coverage_mean'] = float(cov[:, -1].mean())
         if exp.metric == 'uncertainty':
             unc = np.array([_pad(r['uncertainty'], steps_cap + 1) for r in rs])
             entry['uncertainty'] = _band(unc)
@@ -206,9 +216,10 @@ def _paired(exp: Experiment, rows: list, out: dict) -> None:
     confidence interval (normal approximation of the mean difference)."""
     key = 'uncertainty' if exp.metric == 'uncertainty' else 'found_true'
     cap = exp.base['steps'] + 1
-    final = {}
+    final, cov_final = {}, {}
     for r in rows:
         final.setdefault(r['variant'], {})[r['seed']] = float(_pad(r[key], cap)[-1])
+        cov_final.setdefault(r['variant'], {})[r['seed']] = r['coverage']
     base = final.get(BASELINE) or final.get(next(iter(exp.variants)))
     base_label = BASELINE if BASELINE in final else next(iter(exp.variants))
     for label, values in final.items():
@@ -220,6 +231,10 @@ def _paired(exp: Experiment, rows: list, out: dict) -> None:
             continue
         half = 1.96 * d.std(ddof=1) / math.sqrt(d.size) if d.size > 1 else float('nan')
         ref = np.mean([base[k] for k in seeds])
+        cov_d = np.array([_pad(cov_final[label][k], cap)[-1] - _pad(cov_final[base_label][k], cap)[-1] for k in seeds])
+        cov_half = 1.96 * cov_d.std(ddof=1) / math.sqrt(cov_d.size) if cov_d.size > 1 else float('nan')
+        out[label]['paired_coverage_vs'] = {'mean_difference': float(cov_d.mean()),
+                                            'ci95': [float(cov_d.mean() - cov_half), float(cov_d.mean() + cov_half)]}
         out[label]['paired_vs'] = {'baseline': base_label, 'runs': int(d.size), 'mean_difference': float(d.mean()),
                                    'ci95': [float(d.mean() - half), float(d.mean() + half)],
                                    'relative': float(d.mean() / ref) if ref else None}
@@ -230,30 +245,34 @@ def _slug(text: str) -> str:
 
 
 def write_run_csv(path: pathlib.Path, row: dict) -> None:
-    lines = ['step,found_true,found_false' + (',team_uncertainty' if row['uncertainty'] else '')]
-    for k, (t, f) in enumerate(zip(row['found_true'], row['found_false'])):
+    lines = ['step,found_true,found_false,cells_covered' + (',team_uncertainty' if row['uncertainty'] else '')]
+    for k, (t, f, c) in enumerate(zip(row['found_true'], row['found_false'], row['coverage'])):
         extra = f',{row["uncertainty"][k]!r}' if row['uncertainty'] else ''
-        lines.append(f'{k},{t},{f}{extra}')
+        lines.append(f'{k},{t},{f},{c}{extra}')
     path.write_text('\n'.join(lines) + '\n')
 
 
 def plot(exp: Experiment, summary: dict, path: pathlib.Path) -> None:
+    """The experiment's metric over time (left) and the distinct cells covered (right), each
+    variant's mean with its 95 % confidence band."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     key = 'uncertainty' if exp.metric == 'uncertainty' else 'found_true'
-    fig, ax = plt.subplots(figsize=(7.0, 4.4), dpi=110)
-    for label, s in summary.items():
-        band = s[key]
-        k = np.arange(len(band['mean']))
-        ax.plot(k, band['mean'], label=f'{label} (n={s["runs"]})')
-        ax.fill_between(k, band['ci95_low'], band['ci95_high'], alpha=0.2)
-    ax.set_xlabel('time step')
-    ax.set_ylabel('total uncertainty of the team map' if key == 'uncertainty' else 'targets found (truly)')
-    ax.set_title(exp.title, fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, 2, figsize=(12.0, 4.4), dpi=100)
+    for ax, k, ylabel in ((axes[0], key, 'total uncertainty of the team map' if key == 'uncertainty'
+                           else 'targets found (truly)'), (axes[1], 'coverage', 'distinct cells covered')):
+        for label, s in summary.items():
+            band = s[k]
+            steps = np.arange(len(band['mean']))
+            ax.plot(steps, band['mean'], label=f'{label} (n={s["runs"]})')
+            ax.fill_between(steps, band['ci95_low'], band['ci95_high'], alpha=0.2)
+        ax.set_xlabel('time step')
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(exp.title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -263,9 +282,9 @@ def table(exp: Experiment, summary: dict) -> str:
     """A Markdown table of the summary (the final metric, its paired difference to the baseline)."""
     unc = exp.metric == 'uncertainty'
     first = 'uncertainty at the end' if unc else 'found at the end'
-    head = (f'| variant | runs | {first} | vs baseline (95 % CI) | falsely found | steps to find all | '
-            f'runs not finding all (cap / false find) | ms per decision (median) |')
-    lines = [head, '|' + '---|' * 8]
+    head = (f'| variant | runs | {first} | vs baseline (95 % CI) | cells covered | vs baseline (95 % CI) | '
+            f'falsely found | steps to find all | runs not finding all (cap / false find) | ms per decision (median) |')
+    lines = [head, '|' + '---|' * 10]
     for label, s in summary.items():
         ttfa = f'{s["time_to_find_all_mean"]:.1f}' if s['time_to_find_all_mean'] is not None else '-'
         value = s['final_uncertainty_mean'] if unc else s['final_found_mean']
@@ -275,7 +294,10 @@ def table(exp: Experiment, summary: dict) -> str:
             vs = f'{p["mean_difference"]:+.2f} [{p["ci95"][0]:+.2f}, {p["ci95"][1]:+.2f}]{rel}'
         else:
             vs = 'baseline'
-        lines.append(f'| {label} | {s["runs"]} | {value:.3g} | {vs} | {s["final_found_false_mean"]:.2f} | '
+        pc = s.get('paired_coverage_vs')
+        cvs = f'{pc["mean_difference"]:+.1f} [{pc["ci95"][0]:+.1f}, {pc["ci95"][1]:+.1f}]' if pc else 'baseline'
+        lines.append(f'| {label} | {s["runs"]} | {value:.3g} | {vs} | {s["final_coverage_mean"]:.1f} | {cvs} | '
+                     f'{s["final_found_false_mean"]:.2f} | '
                      f'{ttfa} | {s["runs_not_finding_all"]} ({s["runs_hitting_cap"]} / {s["runs_with_false_finds"]}) | '
                      f'{s["decision_time_median_ms"]:.2f} |')
     return '\n'.join(lines)
