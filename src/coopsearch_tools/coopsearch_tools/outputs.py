@@ -74,8 +74,11 @@ def summary_png(path: pathlib.Path, mission, belief: np.ndarray | None, layer_na
     for ax, (label, layers, cmap) in zip(axes[0], panels):
         if belief is not None and layers:
             img = belief[layers].sum(axis=0)
+            # the explored-terrain panel: a few cells with detections would take the whole colour
+            # range, so it is scaled to the 99th percentile (those cells saturate)
+            top = float(img.max()) if cmap == 'viridis' else float(np.percentile(img, 99))
             im = ax.imshow(img, origin='lower', extent=(0, w * res, 0, h * res), cmap=cmap,
-                           vmin=0.0, vmax=max(float(img.max()), 1e-12))
+                           vmin=0.0, vmax=max(top, 1e-12))
             fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label=label)
         for c0, r0, nc, nr in mission.targets.regions:
             ax.add_patch(Rectangle((c0 * res, r0 * res), nc * res, nr * res, fill=False, ec='white', ls='--', lw=1))
