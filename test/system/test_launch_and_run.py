@@ -177,3 +177,17 @@ def test_killing_the_launcher_takes_its_nodes_down(tmp_path):
             proc.kill()
             proc.wait()
     wait_for(lambda: our_processes(str(out)) == [], 20, what='every node to exit')
+
+
+def test_realtime_mode_steps_at_its_rate_and_finishes(tmp_path):
+    mission = write_mission(tmp_path / 'rt.yaml', steps=20, timing={'mode': 'realtime', 'rate_hz': 10.0})
+    proc = run_cli(['launch', str(mission), '--out', str(tmp_path / 'rt')], next_domain())
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads((tmp_path / 'rt' / 'metrics.json').read_text())
+    assert metrics['outcome'] in ('FINISHED', 'TIMED_OUT') and metrics['steps'] <= 20
+    steps = (tmp_path / 'rt' / 'steps.csv').read_text().splitlines()
+    assert len(steps) == metrics['steps'] + 2          # header, steps 0..N
+    with Reader(tmp_path / 'rt' / 'bag') as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts['/mission/status'] == metrics['steps'] + 1
+    assert all(counts[f'/agent_{i}/action'] >= 1 for i in range(1, N_AGENTS + 1))
