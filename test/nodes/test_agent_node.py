@@ -106,8 +106,10 @@ def test_mission_over_publishes_final_belief_and_exits(ros, small_mission):
     from coopsearch_msgs.msg import BeliefMap
     sim = FakeSim(ros)
     agent = make_agent(ros, small_mission)
-    beliefs = []
+    from nav_msgs.msg import OccupancyGrid
+    beliefs, grids = [], []
     sim.node.create_subscription(BeliefMap, 'belief', beliefs.append, qos.LATCHED)
+    sim.node.create_subscription(OccupancyGrid, 'belief_grid', grids.append, qos.LATCHED)
     wait_for(lambda: agent.mode == AgentState.MODE_READY, 10, ros.spin, 'READY')
     msg = MissionStatus(step=4, state=MissionStatus.STATE_FINISHED)
     sim.status.publish(msg)
@@ -116,6 +118,10 @@ def test_mission_over_publishes_final_belief_and_exits(ros, small_mission):
     layers = conv.belief_layers(beliefs[-1])
     assert layers.shape == (2, 16, 16) and list(beliefs[-1].layer_names) == ['target_1', 'virtual']
     np.testing.assert_allclose(layers.sum(axis=(1, 2)), [1.0, 1.0], rtol=1e-5)
+    wait_for(lambda: grids, 10, ros.spin, 'the occupancy grid')
+    grid = np.asarray(grids[-1].data).reshape(16, 16)
+    assert grid.max() == 100 and grid.min() >= 0          # the most valuable cell is 100
+    assert (grids[-1].info.width, grids[-1].info.height) == (16, 16)
 
 
 def test_planner_parameters_override_the_mission(ros, small_mission):

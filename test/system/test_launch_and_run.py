@@ -78,6 +78,8 @@ def test_bag_reads_back_with_rosbags(launched):
         assert counts[f'{ns}/sim/reading'] == steps and counts[f'{ns}/comms/inbox'] == steps
         assert counts[f'{ns}/plan'] == steps and counts[f'{ns}/belief'] >= steps // 5
         assert types[f'{ns}/belief'] == 'coopsearch_msgs/msg/BeliefMap'
+        assert counts[f'{ns}/belief_grid'] == counts[f'{ns}/belief']
+        assert types[f'{ns}/belief_grid'] == 'nav_msgs/msg/OccupancyGrid'
     assert last == sum(counts.values())
 
 

@@ -16,7 +16,7 @@ from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.task import Future
 
 from coopsearch_msgs.msg import AgentAction, AgentState, BeliefMap, MissionStatus, SensorReading, TeamInbox, TeamShare
-from nav_msgs.msg import Path
+from nav_msgs.msg import OccupancyGrid, Path
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos, topics
@@ -85,6 +85,7 @@ class AgentNode(Node):
         self.pub_share = self.create_publisher(TeamShare, topics.OUTBOX, qos.STEP)
         self.pub_action = self.create_publisher(AgentAction, topics.ACTION, qos.STEP)
         self.pub_belief = self.create_publisher(BeliefMap, topics.BELIEF, qos.LATCHED)
+        self.pub_grid = self.create_publisher(OccupancyGrid, topics.BELIEF_GRID, qos.LATCHED)
         self.pub_plan = self.create_publisher(Path, topics.PLAN, qos.STEP)
         self.sub_state = self.create_subscription(AgentState, topics.SIM_STATE, self._on_state, qos.STEP)
         self.sub_reading = self.create_subscription(SensorReading, topics.SIM_READING, self._on_reading, qos.STEP)
@@ -217,6 +218,7 @@ class AgentNode(Node):
             layers = np.concatenate([layers, self.core.uncertainty.reshape((1,) + self.core.maps.shape)])
         self.pub_belief.publish(conv.belief_msg(self.agent_id, step, self.core.maps.version,
                                                 layers, names, self.res, self.dt))
+        self.pub_grid.publish(conv.occupancy_grid(step, self.core.value_layers().sum(axis=0), self.res, self.dt))
 
 
 def main(args=None):

@@ -15,7 +15,7 @@ from builtin_interfaces.msg import Time
 from coopsearch_msgs.msg import (AgentAction, AgentState, BeliefMap, FoundTarget, MissionStatus,
                                  SensorReading, TeamInbox, TeamShare)
 from geometry_msgs.msg import Point, Pose, Pose2D, PoseStamped
-from nav_msgs.msg import Path
+from nav_msgs.msg import OccupancyGrid, Path
 
 from coopsearch_agent.core.types import Decision, Found, Reading, Share
 
@@ -182,4 +182,21 @@ def status_msg(rec, dt_s: float) -> MissionStatus:
                         heading_index=[int(v) for v in rec.heading_index])
     msg.header.stamp = stamp(rec.step, dt_s)
     msg.header.frame_id = FRAME
+    return msg
+
+
+def occupancy_grid(step: int, search_value: np.ndarray, res: float, dt_s: float) -> OccupancyGrid:
+    """The search value of a map as an OccupancyGrid for RViz and Foxglove: 0..100 = the cell's
+    share of the largest value (the probability maps themselves are in BeliefMap)."""
+    h, w = search_value.shape
+    top = float(search_value.max())
+    scaled = np.zeros((h, w)) if top <= 0 else search_value / top * 100.0
+    msg = OccupancyGrid()
+    msg.header.stamp = stamp(step, dt_s)
+    msg.header.frame_id = FRAME
+    msg.info.resolution = float(res)
+    msg.info.width = int(w)
+    msg.info.height = int(h)
+    msg.info.origin.orientation.w = 1.0
+    msg.data = _array('b', np.clip(np.round(scaled), 0, 100).ravel(), np.int8)
     return msg

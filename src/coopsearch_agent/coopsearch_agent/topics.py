@@ -10,6 +10,7 @@ OUTBOX = 'comms/outbox'          # coopsearch_msgs/TeamShare      agent -> sim (
 STATE = 'state'                  # coopsearch_msgs/AgentState     agent -> team, tools
 ACTION = 'action'                # coopsearch_msgs/AgentAction    agent -> sim
 BELIEF = 'belief'                # coopsearch_msgs/BeliefMap      agent -> tools (latched)
+BELIEF_GRID = 'belief_grid'      # nav_msgs/OccupancyGrid         agent -> RViz / Foxglove (latched)
 PLAN = 'plan'                    # nav_msgs/Path                  agent -> tools (the chosen plan)
 
 CLOCK = '/clock'                 # rosgraph_msgs/Clock            sim
@@ -25,6 +26,7 @@ AGENT_TOPICS = {
     STATE: ('coopsearch_msgs/msg/AgentState', 'step'),
     ACTION: ('coopsearch_msgs/msg/AgentAction', 'step'),
     BELIEF: ('coopsearch_msgs/msg/BeliefMap', 'latched'),
+    BELIEF_GRID: ('nav_msgs/msg/OccupancyGrid', 'latched'),
     PLAN: ('nav_msgs/msg/Path', 'step'),
 }
 GLOBAL_TOPICS = {
