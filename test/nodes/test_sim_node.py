@@ -5,7 +5,6 @@ from rclpy.parameter import Parameter
 
 from coopsearch_msgs.msg import AgentAction, AgentState, MissionStatus, SensorReading, TeamInbox, TeamShare
 from testing_utils import wait_for
-from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos
 from coopsearch_agent.core.mission import resolve
 from coopsearch_agent.mission_io import load_mission

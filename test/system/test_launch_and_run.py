@@ -4,7 +4,6 @@ The launch runs once per module; the tests read its outputs and its bag with
 rosbags, a reader independent of our writer and of rclpy.
 """
 import json
-import pathlib
 import signal
 import subprocess
 import time

@@ -5,7 +5,6 @@ import subprocess
 
 import pytest
 import rclpy
-import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rosbags.rosbag2 import Reader
 

@@ -109,7 +109,7 @@ class ProcessGroup:
         return {n: self.procs[n].returncode for n in names}
 
     def close(self) -> None:
-        for n, p in self.procs.items():
+        for p in self.procs.values():
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()

@@ -97,7 +97,7 @@ class Channel:
     def deliver(self, step: int) -> dict:
         """Messages due at ``step``: ``{receiver: [payload, ...]}`` sorted by (send step, sender)."""
         out: dict[int, list] = {}
-        for send_step, sender, receiver, payload in sorted(self._queue.pop(step, []), key=lambda m: m[:3]):
+        for _, _, receiver, payload in sorted(self._queue.pop(step, []), key=lambda m: m[:3]):
             out.setdefault(receiver, []).append(payload)
         return out
 
