@@ -7,7 +7,7 @@
     coopsearch experiment NAME [--runs N]        a thesis experiment (ch3-geometric, ch3-table31, ...)
     coopsearch kernel MISSION --out K.npz        learn the probabilistic kernel offline
     coopsearch figure 2-2 [--out PNG]            Figure 2-2 of the thesis
-    coopsearch bench belief|planner [--json F]   benchmarks
+    coopsearch bench belief|planner|mission      benchmarks (--json F)
 """
 from __future__ import annotations
 
@@ -75,7 +75,8 @@ def cmd_figure(args) -> int:
     return 0
 
 
-BENCHES = {'belief': 'coopsearch_tools.bench.belief', 'planner': 'coopsearch_tools.bench.planner'}
+BENCHES = {'belief': 'coopsearch_tools.bench.belief', 'planner': 'coopsearch_tools.bench.planner',
+           'mission': 'coopsearch_tools.bench.mission'}
 
 
 def build_parser() -> argparse.ArgumentParser:
