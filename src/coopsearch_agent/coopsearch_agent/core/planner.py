@@ -429,11 +429,13 @@ def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
     # The value table only for the grid part of the window (after_look runs on real cells).
     gr0, gc0 = max(r0, 0), max(c0, 0)
     gr1, gc1 = min(r0 + wh, model.height), min(c0 + ww, model.width)
-    values = np.zeros((n * horizon, model.height, model.width))
-    values[:, gr0:gr1, gc0:gc1] = value_table(maps[:, gr0:gr1, gc0:gc1], after_look, n * horizon)
-    v_loc = _to_window(model, values, r0, c0, wh, ww)
-    rho_loc = _to_window(model, rho, r0, c0, wh, ww)
     n_loc = wh * ww + 1
+    # value table straight into window coordinates (zero off the grid and in the dummy slot)
+    v_loc = np.zeros((n * horizon, n_loc))
+    v_win = v_loc[:, :-1].reshape(n * horizon, wh, ww)
+    if gr1 > gr0 and gc1 > gc0:
+        v_win[:, gr0 - r0:gr1 - r0, gc0 - c0:gc1 - c0] = value_table(maps[:, gr0:gr1, gc0:gc1], after_look,
+                                                                     n * horizon)
     dummy = n_loc - 1                               # slot for dropped samples; value 0
     s = model.footprint
     foot_r = np.repeat(np.arange(s), s)             # footprint offsets, row-major
@@ -444,11 +446,16 @@ def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
     ax = [np.array([x]) for x in xs]
     ay = [np.array([y]) for y in ys]
     ah = [np.array([h], dtype=np.int64) for h in hs]
+    # one step's displacement per heading, computed as MotionModel.step computes it
+    _, _, all_h = model.step(0.0, 0.0, np.arange(model.n_headings), 0)
+    step_x, step_y, _ = model.step(np.zeros(model.n_headings), np.zeros(model.n_headings), all_h, 0)
+    turn_offsets = _TURNS * model.turn_steps
     levels, seg0x, seg0y = [], [], []
     for lev in range(n_levels):
         a = lev % n
-        x1, y1, h1 = model.step(ax[a][:, None], ay[a][:, None], ah[a][:, None], _TURNS[None, :])
-        x1, y1, h1 = x1.ravel(), y1.ravel(), h1.ravel()
+        h1 = ((ah[a][:, None] + turn_offsets[None, :]) % model.n_headings).ravel()
+        x1 = np.repeat(ax[a], 3) + step_x[h1]
+        y1 = np.repeat(ay[a], 3) + step_y[h1]
         seg0x.append(np.repeat(ax[a], 3))
         seg0y.append(np.repeat(ay[a], 3))
         levels.append((a, x1, y1, h1))
@@ -474,7 +481,11 @@ def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
     first_all = np.ones(loc_all.shape, dtype=bool)
     first_all[:, 1:] = loc_all[:, 1:] != loc_all[:, :-1]
     n_looks = v_loc.shape[0]
-    vr = (v_loc[None, :, :] * rho_loc[:, None, :]).ravel()      # (T, looks, window)
+    if rho is None or not np.any(rho != 1.0):       # no cooperation: the same table every step
+        vr, tau_stride = v_loc.ravel(), 0
+    else:
+        rho_loc = _to_window(model, rho, r0, c0, wh, ww)
+        vr, tau_stride = (v_loc[None, :, :] * rho_loc[:, None, :]).ravel(), n_looks   # (T, looks, window)
 
     # Phase 3: look counts and gains, level by level.
     counts = np.zeros((1, n_loc), dtype=np.int16)
@@ -491,7 +502,7 @@ def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
         lo += n_child
         child = np.arange(n_child)[:, None]
         looks = counts[child // 3, loc].astype(np.intp)
-        g = np.where(first, vr[(tau * n_looks + looks) * n_loc + loc], 0.0).sum(axis=1)
+        g = np.where(first, vr[(tau * tau_stride + looks) * n_loc + loc], 0.0).sum(axis=1)
         pdepth = np.repeat(depth, 3)
         step_ok = (pdepth == lev) & inside
         value = np.repeat(value, 3) + np.where(step_ok, weights[tau] * g, 0.0)
