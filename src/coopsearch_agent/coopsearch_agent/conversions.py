@@ -12,8 +12,8 @@ from array import array
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from coopsearch_msgs.msg import (AgentAction, AgentState, BeliefMap, FoundTarget, MissionStatus,
-                                 SensorReading, TeamInbox, TeamShare)
+from coopsearch_msgs.msg import (AgentAction, AgentState, BeliefMap, FoundTarget, SensorReading, TeamInbox,
+                                 TeamShare)
 from geometry_msgs.msg import Point, Pose, Pose2D, PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
 
@@ -171,18 +171,6 @@ def belief_layers(msg: BeliefMap) -> np.ndarray:
     """``(n_layers, height, width)`` float32 view of a BeliefMap."""
     data = np.asarray(msg.data, dtype=np.float32)
     return data.reshape(len(msg.layer_names), msg.height, msg.width)
-
-
-def status_msg(rec, dt_s: float) -> MissionStatus:
-    msg = MissionStatus(step=int(rec.step), state=int(rec.state), n_targets=int(rec.n_targets),
-                        found_true=int(rec.found_true), found_false=int(rec.found_false),
-                        live_agents=int(rec.live_agents), positives=int(rec.positives),
-                        cells_sensed=int(rec.cells_sensed), agent_ids=[int(i) for i in rec.agent_ids],
-                        x=[float(v) for v in rec.x_m], y=[float(v) for v in rec.y_m],
-                        heading_index=[int(v) for v in rec.heading_index])
-    msg.header.stamp = stamp(rec.step, dt_s)
-    msg.header.frame_id = FRAME
-    return msg
 
 
 def occupancy_grid(step: int, search_value: np.ndarray, res: float, dt_s: float) -> OccupancyGrid:

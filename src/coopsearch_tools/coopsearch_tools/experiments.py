@@ -125,7 +125,7 @@ def mission_for(exp: Experiment, label: str, seed: int):
 def _run_one(job) -> dict:
     """One seeded run of one variant (top level so that worker processes can take it)."""
     exp_name, label, seed = job
-    from coopsearch_agent.core.agent import uncertainty_prior
+    from coopsearch_agent.core.scenario import uncertainty_prior
     from coopsearch_tools.runner import run_mission
 
     exp = EXPERIMENTS[exp_name]

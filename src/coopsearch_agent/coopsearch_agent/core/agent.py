@@ -16,7 +16,7 @@ from coopsearch_agent.core.delay import DelayEstimate, update_delay_estimate
 from coopsearch_agent.core.mission import Mission
 from coopsearch_agent.core.motion import MotionModel
 from coopsearch_agent.core.planner import dempster_after_look, miss_posterior_after_look
-from coopsearch_agent.core.scenario import Belief, detection_rates
+from coopsearch_agent.core.scenario import Belief, detection_rates, uncertainty_prior
 from coopsearch_agent.core.types import Decision, Found, Reading, Share
 
 #: SeedSequence key of the stream that learns the probabilistic transition kernel.
@@ -41,16 +41,6 @@ def mission_kernel(mission: Mission, motion: MotionModel):
         return kernel
     return learn_transition_kernel(motion, np.random.default_rng([mission.seed, _STREAM_KERNEL]),
                                    n_samples=p.kernel_samples)
-
-
-def uncertainty_prior(mission: Mission) -> np.ndarray:
-    """Initial uncertainty map ``(H, W)``: ``belief.zeta_region`` inside the targets' regions,
-    ``belief.zeta_outside`` elsewhere (section 3.4.1.2)."""
-    b = mission.belief
-    zeta = np.full((mission.grid.height, mission.grid.width), b.zeta_outside)
-    for c0, r0, nc, nr in mission.targets.regions:
-        zeta[r0:r0 + nr, c0:c0 + nc] = b.zeta_region
-    return zeta
 
 
 class AgentCore:

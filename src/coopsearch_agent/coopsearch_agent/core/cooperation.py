@@ -98,6 +98,14 @@ def _steps_needed(horizon: int, delays: np.ndarray, future: bool) -> int:
 
 # ----------------------------------------------------------------------------- geometric
 
+def _discount_inputs(model, teammates, horizon, delays, gain_k, future):
+    """Validated ``(horizon, teammates, delays, K, steps of presence needed)`` of a discount."""
+    horizon = _horizon(horizon)
+    mates = _teammates(model, teammates)
+    d = _delays(delays, len(mates))
+    return horizon, mates, d, _gain_k(gain_k), _steps_needed(horizon, d, future)
+
+
 def _geometric_rings(model, mate, n_steps, alpha, beta, phi):
     """Rings and (3-15) for one teammate on the box of cells its rings can reach.
 
@@ -202,11 +210,7 @@ def geometric_discount(model: MotionModel, teammates, horizon: int, *, alpha: fl
     -------
     (T, H, W) ndarray in [0, 1]
     """
-    horizon = _horizon(horizon)
-    mates = _teammates(model, teammates)
-    d = _delays(delays, len(mates))
-    k = _gain_k(gain_k)
-    n_steps = _steps_needed(horizon, d, future)
+    horizon, mates, d, k, n_steps = _discount_inputs(model, teammates, horizon, delays, gain_k, future)
     alpha, b, phi = _geometric_args(model, alpha, beta, phi, n_steps)
     cum = np.zeros((horizon, model.height, model.width))
     tau = np.arange(1, horizon + 1)[:, None, None] if future else np.zeros((horizon, 1, 1), int)
@@ -406,11 +410,7 @@ def probabilistic_discount(model: MotionModel, kernel: TransitionKernel, teammat
     -------
     (T, H, W) ndarray in [0, 1]
     """
-    horizon = _horizon(horizon)
-    mates = _teammates(model, teammates)
-    d = _delays(delays, len(mates))
-    k = _gain_k(gain_k)
-    n_steps = _steps_needed(horizon, d, future)
+    horizon, mates, d, k, n_steps = _discount_inputs(model, teammates, horizon, delays, gain_k, future)
     pres = probabilistic_presence(model, kernel, mates, n_steps)     # (N, S, H, W)
     cum = np.zeros((horizon, model.height, model.width))
     if n_steps:

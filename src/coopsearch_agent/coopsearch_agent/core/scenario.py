@@ -91,6 +91,16 @@ def build_priors(mission: Mission) -> np.ndarray:
     return prior * scale
 
 
+def uncertainty_prior(mission: Mission) -> np.ndarray:
+    """Initial uncertainty map ``(H, W)``: ``belief.zeta_region`` inside the targets' regions,
+    ``belief.zeta_outside`` elsewhere (section 3.4.1.2)."""
+    b = mission.belief
+    zeta = np.full((mission.grid.height, mission.grid.width), b.zeta_outside)
+    for c0, r0, nc, nr in mission.targets.regions:
+        zeta[r0:r0 + nr, c0:c0 + nc] = b.zeta_region
+    return zeta
+
+
 class Belief:
     """An agent's probability maps and its search list."""
 
