@@ -3,23 +3,24 @@
 Every test that touches DDS gets its own ROS_DOMAIN_ID (``ros_domain``), with
 discovery limited to this host, so tests never see each other or a concurrent
 run.  Tests wait on conditions with a monotonic deadline, never a bare sleep.
+Hypothesis has a ``ci`` profile (``HYPOTHESIS_PROFILE=ci``, set by CI=true) that
+prints the reproduction blob of a failure.
 """
-import itertools
 import os
 import pathlib
+
 import pytest
+from hypothesis import settings
+from testing_utils import next_domain
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-# Domains 1..101 are valid on every platform; this process takes a block by pid so that
-# two pytest runs on one machine do not collide.
-_DOMAINS = itertools.count(1 + (os.getpid() * 7) % 60)
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ['ROS_PYTHON_CHECK_FIELDS'] = '1'
 
-
-def next_domain() -> int:
-    return 1 + (next(_DOMAINS) - 1) % 101
+settings.register_profile('ci', print_blob=True, derandomize=False, deadline=None)
+settings.register_profile('dev', print_blob=True, deadline=None)
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'ci' if os.environ.get('CI') else 'dev'))
 
 
 @pytest.fixture

@@ -3,7 +3,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from coopsearch_agent.core import grid
 from coopsearch_agent.core import sensors as S
+from coopsearch_sim.core import emulation
 
 CONF3 = np.array([[0.8, 0.1, 0.1], [0.2, 0.7, 0.1], [0.15, 0.15, 0.7]])
 
@@ -13,7 +15,7 @@ CONF3 = np.array([[0.8, 0.1, 0.1], [0.2, 0.7, 0.1], [0.15, 0.15, 0.7]])
 def test_cell_centres_follow_the_grid_convention():
     shape = (3, 4)
     q = np.array([0, 3, 4, 11])           # (0,0) (0,3) (1,0) (2,3)
-    assert_allclose(S.cell_centres(q, shape), [[0.5, 0.5], [3.5, 0.5], [0.5, 1.5], [3.5, 2.5]])
+    assert_allclose(grid.cell_centres(q, shape), [[0.5, 0.5], [3.5, 0.5], [0.5, 1.5], [3.5, 2.5]])
 
 
 @pytest.mark.parametrize('cells, match', [
@@ -25,18 +27,18 @@ def test_cell_centres_follow_the_grid_convention():
 ])
 def test_check_cells_rejects(cells, match):
     with pytest.raises(ValueError, match=match):
-        S.check_cells(cells, (3, 4))
+        grid.check_cells(cells, (3, 4))
 
 
 def test_check_shape_and_xy():
     with pytest.raises(ValueError, match='shape'):
-        S.check_shape((0, 3))
+        grid.check_shape((0, 3))
     with pytest.raises(ValueError, match='shape'):
-        S.check_shape(5)
+        grid.check_shape(5)
     with pytest.raises(ValueError, match='sensor_xy'):
-        S.check_xy([1.0, np.nan])
+        grid.check_xy([1.0, np.nan])
     with pytest.raises(ValueError, match='sensor_xy'):
-        S.check_xy([1.0, 2.0, 3.0])
+        grid.check_xy([1.0, 2.0, 3.0])
 
 
 # -- Bernoulli ---------------------------------------------------------------------------
@@ -168,7 +170,7 @@ def test_emulated_detector_frequencies_match_the_rates():
     shape = (200, 200)
     truth = _block_truth(shape, 1)
     cells = np.arange(shape[0] * shape[1])
-    out = S.emulate_cell_outcomes(S.BernoulliSensor(0.8, 0.1), truth, cells, np.random.default_rng(3))
+    out = emulation.emulate_cell_outcomes(S.BernoulliSensor(0.8, 0.1), truth, cells, np.random.default_rng(3))
     has = truth.ravel() > 0
     n = has.sum()
     assert out.dtype == np.int64 and set(np.unique(out)) <= {0, 1}
@@ -179,12 +181,12 @@ def test_emulated_detector_frequencies_match_the_rates():
 def test_emulation_is_reproducible_and_uses_the_passed_rng():
     truth = _block_truth((10, 10), 1)
     sensor = S.BernoulliSensor(0.7, 0.3)
-    a = S.emulate_cell_outcomes(sensor, truth, np.arange(100), np.random.default_rng(5))
-    b = S.emulate_cell_outcomes(sensor, truth, np.arange(100), np.random.default_rng(5))
-    c = S.emulate_cell_outcomes(sensor, truth, np.arange(100), np.random.default_rng(6))
+    a = emulation.emulate_cell_outcomes(sensor, truth, np.arange(100), np.random.default_rng(5))
+    b = emulation.emulate_cell_outcomes(sensor, truth, np.arange(100), np.random.default_rng(5))
+    c = emulation.emulate_cell_outcomes(sensor, truth, np.arange(100), np.random.default_rng(6))
     assert np.array_equal(a, b) and not np.array_equal(a, c)
     with pytest.raises(ValueError, match='rng'):
-        S.emulate_cell_outcomes(sensor, truth, np.arange(3), np.random.RandomState(0))
+        emulation.emulate_cell_outcomes(sensor, truth, np.arange(3), np.random.RandomState(0))
 
 
 def test_emulated_classifier_frequencies_match_the_confusion_rows():
@@ -193,7 +195,7 @@ def test_emulated_classifier_frequencies_match_the_confusion_rows():
     truth[:50] = 1
     truth[50:100] = 2
     cells = np.arange(truth.size)
-    out = S.emulate_cell_outcomes(S.CategoricalSensor(CONF3), truth, cells, np.random.default_rng(11))
+    out = emulation.emulate_cell_outcomes(S.CategoricalSensor(CONF3), truth, cells, np.random.default_rng(11))
     labels = truth.ravel()
     for true in range(3):
         sel = out[labels == true]
@@ -207,7 +209,7 @@ def test_emulated_range_sensor_is_uninformative_beyond_range():
     truth = np.zeros(shape, dtype=np.int64)
     cells = np.arange(400)
     sensor = S.RangeBernoulliSensor(0.99, 0.0, 1.0)
-    out = S.emulate_cell_outcomes(sensor, truth, cells, np.random.default_rng(2), sensor_xy=(0.5, 0.5))
+    out = emulation.emulate_cell_outcomes(sensor, truth, cells, np.random.default_rng(2), sensor_xy=(0.5, 0.5))
     assert out[0] == 0                       # epsilon(0) = 0: never a false alarm at the sensor
     far = out[2:]
     assert abs(far.mean() - 0.5) < 5 * np.sqrt(0.25 / far.size)
@@ -219,18 +221,18 @@ def test_single_sensor_outcome_is_the_or_of_virtual_sensors():
     truth[0, 0] = 1
     sensor = S.BernoulliSensor(0.6, 0.2)
     cells = np.array([0, 1, 2])
-    draws = np.array([S.emulate_footprint_outcome(sensor, truth, cells, rng) for _ in range(20000)])
+    draws = np.array([emulation.emulate_footprint_outcome(sensor, truth, cells, rng) for _ in range(20000)])
     want = 1 - (1 - 0.6) * (1 - 0.2) ** 2
     assert abs(draws.mean() - want) < 5 * np.sqrt(want * (1 - want) / draws.size)
     with pytest.raises(ValueError, match='Bernoulli'):
-        S.emulate_footprint_outcome(S.CategoricalSensor(CONF3), truth, cells, rng)
+        emulation.emulate_footprint_outcome(S.CategoricalSensor(CONF3), truth, cells, rng)
 
 
 def test_emulation_rejects_bad_truth():
     rng = np.random.default_rng(0)
     with pytest.raises(ValueError, match='truth'):
-        S.emulate_cell_outcomes(S.CategoricalSensor(CONF3), np.full((2, 2), 3), [0], rng)
+        emulation.emulate_cell_outcomes(S.CategoricalSensor(CONF3), np.full((2, 2), 3), [0], rng)
     with pytest.raises(ValueError, match='truth'):
-        S.emulate_cell_outcomes(S.BernoulliSensor(0.9, 0.1), np.zeros(4, dtype=int), [0], rng)
+        emulation.emulate_cell_outcomes(S.BernoulliSensor(0.9, 0.1), np.zeros(4, dtype=int), [0], rng)
     with pytest.raises(ValueError, match='cells'):
-        S.emulate_cell_outcomes(S.BernoulliSensor(0.9, 0.1), np.zeros((2, 2), dtype=int), [4], rng)
+        emulation.emulate_cell_outcomes(S.BernoulliSensor(0.9, 0.1), np.zeros((2, 2), dtype=int), [4], rng)

@@ -10,8 +10,8 @@ from testing_utils import wait_for
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos
 from coopsearch_agent.agent_node import AgentNode
-from coopsearch_agent.core.agent import AgentCore
-from coopsearch_agent.core.mission import resolve
+from coopsearch_agent.core.search.agent import AgentCore
+from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.types import Reading
 from coopsearch_agent.mission_io import load_mission
 
@@ -133,7 +133,7 @@ def test_planner_parameters_override_the_mission(ros, small_mission):
 
 
 def test_a_bad_planner_parameter_is_refused_with_its_range(ros, small_mission):
-    from coopsearch_agent.core.mission import MissionError
+    from coopsearch_agent.core.mission.schema import MissionError
     with pytest.raises(MissionError, match=r"planner\.cooperation: must be one of"):
         AgentNode(context=ros.context, namespace='/agent_1', parameter_overrides=[
             Parameter('agent_id', value=1), Parameter('mission_file', value=str(small_mission)),

@@ -6,7 +6,7 @@ from rclpy.parameter import Parameter
 from coopsearch_msgs.msg import AgentAction, AgentState, MissionStatus, SensorReading, TeamInbox, TeamShare
 from testing_utils import wait_for
 from coopsearch_agent import qos
-from coopsearch_agent.core.mission import resolve
+from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_sim.core.world import MissionSim
 from coopsearch_sim.sim_node import SimNode

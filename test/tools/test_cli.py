@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 import yaml
 
-from coopsearch_agent.core.agent import AgentCore
-from coopsearch_agent.core.mission import parse_mission, resolve
+from coopsearch_agent.core.search.agent import AgentCore
+from coopsearch_agent.core.mission.schema import parse_mission
+from coopsearch_agent.core.mission.world import resolve
 from coopsearch_tools import cli
 
 
@@ -61,3 +62,10 @@ def test_bad_arguments_are_rejected_before_anything_runs(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(argv)
     assert exc.value.code == 2
+
+
+def test_figure_2_2_writes_a_png(tmp_path):
+    pytest.importorskip('matplotlib')
+    from coopsearch_tools.figures import figure_2_2
+    out = figure_2_2(tmp_path / 'fig.png')
+    assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and out.stat().st_size > 10_000

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import yaml
 
-from coopsearch_agent.core.mission import parse_mission
+from coopsearch_agent.core.mission.schema import parse_mission
 from coopsearch_tools import experiments as E
 
 

@@ -20,8 +20,9 @@ from nav_msgs.msg import OccupancyGrid, Path
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos, topics
-from coopsearch_agent.core.agent import AgentCore
-from coopsearch_agent.core.mission import Mission, parse_mission, resolve, to_dict
+from coopsearch_agent.core.search.agent import AgentCore
+from coopsearch_agent.core.mission.schema import Mission, parse_mission, to_dict
+from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import load_mission
 
 #: Seconds between throttled warnings about dropped input.

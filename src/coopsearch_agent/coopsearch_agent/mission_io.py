@@ -5,7 +5,7 @@ import pathlib
 
 import yaml
 
-from coopsearch_agent.core.mission import Mission, MissionError, parse_mission, to_dict
+from coopsearch_agent.core.mission.schema import Mission, MissionError, parse_mission, to_dict
 
 
 def load_mission(path) -> Mission:

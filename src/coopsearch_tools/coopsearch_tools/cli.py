@@ -16,7 +16,7 @@ import importlib
 import pathlib
 import sys
 
-from coopsearch_agent.core.mission import MissionError
+from coopsearch_agent.core.mission.schema import MissionError
 from coopsearch_tools.argtypes import domain_id, existing_file, positive_int
 
 
@@ -26,7 +26,7 @@ def cmd_launch(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from coopsearch_agent.core.mission import resolve
+    from coopsearch_agent.core.mission.world import resolve
     from coopsearch_agent.mission_io import dump_mission, load_mission
     from coopsearch_tools.launcher import Progress
     from coopsearch_tools.runner import run_mission, write_run
@@ -41,7 +41,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from coopsearch_agent.core.mission import resolve
+    from coopsearch_agent.core.mission.world import resolve
     from coopsearch_agent.mission_io import dump_mission, load_mission
     print(dump_mission(resolve(load_mission(args.mission))), end='')
     return 0
@@ -55,9 +55,9 @@ def cmd_replay(args) -> int:
 def cmd_kernel(args) -> int:
     """Learn the probabilistic method's transition kernel offline (thesis 3.4.2.2) and save it."""
     import numpy as np
-    from coopsearch_agent.core.agent import motion_model
-    from coopsearch_agent.core.cooperation import learn_transition_kernel, save_kernel
-    from coopsearch_agent.core.mission import resolve
+    from coopsearch_agent.core.search.motion import motion_model
+    from coopsearch_agent.core.search.kernel import learn_transition_kernel, save_kernel
+    from coopsearch_agent.core.mission.world import resolve
     from coopsearch_agent.mission_io import load_mission
 
     mission = resolve(load_mission(args.mission))

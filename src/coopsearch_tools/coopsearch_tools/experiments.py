@@ -118,14 +118,14 @@ EXPERIMENTS = {e.name: e for e in [
 
 
 def mission_for(exp: Experiment, label: str, seed: int):
-    from coopsearch_agent.core.mission import parse_mission
+    from coopsearch_agent.core.mission.schema import parse_mission
     return parse_mission(_merge(exp.base, {**exp.variants[label], 'seed': int(seed)}))
 
 
 def _run_one(job) -> dict:
     """One seeded run of one variant (top level so that worker processes can take it)."""
     exp_name, label, seed = job
-    from coopsearch_agent.core.scenario import uncertainty_prior
+    from coopsearch_agent.core.belief.priors import uncertainty_prior
     from coopsearch_tools.runner import run_mission
 
     exp = EXPERIMENTS[exp_name]

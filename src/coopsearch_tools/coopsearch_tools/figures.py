@@ -12,12 +12,14 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from coopsearch_agent.core import models as M
+from coopsearch_agent.core.belief.factory import make_model
+from coopsearch_agent.core.belief.priors import uniform_prior
+from coopsearch_agent.core.region import Region
 from coopsearch_agent.core import sensors as S
 
 #: Scene of the figure: grid, uncertainty region (row0, col0, n_rows, n_cols), sensor, looks.
 FIG_2_2_SHAPE = (10, 10)
-FIG_2_2_REGION = (3, 3, 4, 4)
+FIG_2_2_REGION = Region(3, 3, 4, 4)   # (col0, row0, n_cols, n_rows)
 FIG_2_2_GAMMA, FIG_2_2_EPSILON = 0.9, 0.1
 FIG_2_2_MISS_CELL = (4, 4)
 FIG_2_2_HIT_CELL = (5, 6)
@@ -38,13 +40,13 @@ def figure_2_2(path) -> pathlib.Path:
     """
     path = pathlib.Path(path)
     h, w = FIG_2_2_SHAPE
-    prior = M.uniform_prior(FIG_2_2_SHAPE, FIG_2_2_REGION, mass=1.0)
+    prior = uniform_prior(FIG_2_2_SHAPE, FIG_2_2_REGION, mass=1.0)
     sensor = S.BernoulliSensor(FIG_2_2_GAMMA, FIG_2_2_EPSILON)
     miss = FIG_2_2_MISS_CELL[0] * w + FIG_2_2_MISS_CELL[1]
     hit = FIG_2_2_HIT_CELL[0] * w + FIG_2_2_HIT_CELL[1]
     columns = []
     for scenario in (1, 6):
-        model = M.make_model(scenario, FIG_2_2_SHAPE, prior, sensor)
+        model = make_model(scenario, FIG_2_2_SHAPE, prior, sensor)
         maps = [model.probabilities()[0]]
         model.update([miss], [0])
         maps.append(model.probabilities()[0])
@@ -63,7 +65,7 @@ def figure_2_2(path) -> pathlib.Path:
             ax = axes[r, c]
             image = ax.imshow(p, origin='upper', cmap='viridis', vmin=0.0, vmax=vmax,
                               extent=(0, w, h, 0), interpolation='nearest')
-            r0, c0, nr, nc = FIG_2_2_REGION
+            c0, r0, nc, nr = FIG_2_2_REGION
             region = p[r0:r0 + nr, c0:c0 + nc].copy()
             if r > 0:     # the other cells of the region: unchanged (left) or moved (right)
                 for cell in (FIG_2_2_MISS_CELL, FIG_2_2_HIT_CELL)[:r]:

@@ -18,7 +18,9 @@ import subprocess
 import sys
 import time
 
-from coopsearch_agent.core.mission import Mission, resolve
+from coopsearch_agent.core.mission.schema import Mission
+
+from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import dump_mission, load_mission
 
 #: How long processes get to exit after SIGINT before they are killed [s].

@@ -7,10 +7,10 @@ from rosbags.rosbag2 import Reader
 
 from coopsearch_agent import topics
 from coopsearch_agent.conversions import belief_layers
-from coopsearch_agent.core.mission import KNOWN_NUMBER
+from coopsearch_agent.core.belief.base import KNOWN_NUMBER
 from coopsearch_agent.core.types import Found
 from coopsearch_sim.conversions import status_from_msg
-from coopsearch_sim.core.world import Scoreboard
+from coopsearch_sim.core.truth import Scoreboard
 from coopsearch_tools.bag import typestore
 from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
 

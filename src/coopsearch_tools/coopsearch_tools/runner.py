@@ -10,8 +10,8 @@ import dataclasses
 import pathlib
 import time
 
-from coopsearch_agent.core.agent import AgentCore
-from coopsearch_agent.core.mission import Mission
+from coopsearch_agent.core.search.agent import AgentCore
+from coopsearch_agent.core.mission.schema import Mission
 from coopsearch_sim.core.world import MissionSim
 
 

@@ -1,4 +1,4 @@
-"""Sensor models of thesis chapter 2, and emulation of their readings.
+"""Sensor models of thesis chapter 2: their rates and the likelihood of a reading.
 
 Four models, all ROS-free (numpy only):
 
@@ -13,13 +13,9 @@ Four models, all ROS-free (numpy only):
   ``w(r) = max(0, 1 - r^2 / r_eta^2)`` and ``U = 1/(m+1)`` everywhere: the categorical
   analogue of (2-3), uninformative beyond the range (2.1.2.2.1).
 
-Grid conventions (shared by the whole stack): a grid of ``H`` rows by ``W`` columns,
-cell ``(i, j)`` has flat index ``q = i * W + j`` and centre ``x = j + 0.5``,
-``y = i + 0.5`` in grid units (cells).  Distances and ranges are in the same units.
-
-Emulation (:func:`emulate_cell_outcomes`, :func:`emulate_footprint_outcome`) draws
-readings from a ground-truth label map with a caller-supplied ``numpy.random.Generator``;
-it never touches a global random state.
+Cells follow :mod:`coopsearch_agent.core.grid`; distances and ranges are in grid units.
+Drawing readings from the ground truth is the simulator's job
+(:mod:`coopsearch_sim.core.emulation`).
 """
 from __future__ import annotations
 
@@ -27,95 +23,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coopsearch_agent.core import grid as _grid
+
+
 #: Lower bound of a true-positive rate (a detector no better than a coin is useless).
 MIN_TRUE_POSITIVE = 0.5
+
+
 #: Upper bound of a false-positive rate.
 MAX_FALSE_POSITIVE = 0.5
+
+
 #: Bernoulli rate of a sensor that carries no information (beyond its range).
 UNINFORMATIVE_RATE = 0.5
+
+
 #: Tolerance on the row sums of a confusion matrix.
 ROW_SUM_TOL = 1e-9
+
+
 #: Lower bound of the diagonal of a confusion matrix: the thesis expects
 #: ``eta_j^j > 0.5`` for every class; with m = 1 this is exactly gamma >= 0.5, epsilon <= 0.5.
 MIN_CORRECT_RATE = 0.5
-
-
-# ----------------------------------------------------------------------------------------
-# grid helpers
-# ----------------------------------------------------------------------------------------
-
-def check_shape(shape) -> tuple[int, int]:
-    """Validate a grid shape ``(H, W)`` and return it as a tuple of ints."""
-    try:
-        h, w = (int(v) for v in shape)
-    except (TypeError, ValueError):
-        raise ValueError(f'shape must be a pair (H, W) of positive integers, got {shape!r}') from None
-    if h < 1 or w < 1:
-        raise ValueError(f'shape must be a pair (H, W) of positive integers, got {shape!r}')
-    return h, w
-
-
-def check_cells(cells, shape, *, unique: bool = True) -> np.ndarray:
-    """Validate flat cell indices of a footprint.
-
-    Parameters
-    ----------
-    cells : (N,) array_like of int
-        Flat indices ``q = i * W + j``.
-    shape : (H, W)
-        Grid shape.
-    unique : bool
-        Reject repeated indices (a footprint is a set of cells).
-
-    Returns
-    -------
-    (N,) int64 ndarray
-    """
-    h, w = shape
-    arr = np.asarray(cells)
-    if arr.ndim != 1:
-        raise ValueError(f'cells must be a 1-D array of flat indices, got shape {arr.shape}')
-    if arr.size == 0:
-        return np.zeros(0, dtype=np.int64)
-    if arr.dtype.kind not in 'iu':
-        raise ValueError(f'cells must be integer flat indices, got dtype {arr.dtype}')
-    lo, hi = int(arr.min()), int(arr.max())
-    if lo < 0 or hi >= h * w:
-        raise ValueError(f'cells must lie in the grid, flat indices in [0, {h * w - 1}]; got [{lo}, {hi}]')
-    arr = arr.astype(np.int64, copy=False)
-    if unique and arr.size > 1:
-        srt = np.sort(arr)
-        if np.any(srt[1:] == srt[:-1]):
-            raise ValueError('cells must not repeat within one reading')
-    return arr
-
-
-def cell_centres(cells, shape) -> np.ndarray:
-    """Centres of cells in grid units.
-
-    Parameters
-    ----------
-    cells : (N,) array_like of int
-        Flat indices ``q = i * W + j``.
-    shape : (H, W)
-
-    Returns
-    -------
-    (N, 2) float64 ndarray
-        ``(x, y) = (j + 0.5, i + 0.5)``.
-    """
-    shape = check_shape(shape)
-    cells = check_cells(cells, shape, unique=False)
-    i, j = np.divmod(cells, shape[1])
-    return np.stack([j + 0.5, i + 0.5], axis=1).astype(np.float64)
-
-
-def check_xy(sensor_xy, name: str = 'sensor_xy') -> np.ndarray:
-    """Validate a finite position ``(x, y)`` in grid units; returns a (2,) float64 array."""
-    xy = np.asarray(sensor_xy, dtype=np.float64)
-    if xy.shape != (2,) or not np.all(np.isfinite(xy)):
-        raise ValueError(f'{name} must be a finite (x, y) pair in grid units, got {sensor_xy!r}')
-    return xy
 
 
 def _check_centres(centres_xy) -> np.ndarray:
@@ -129,7 +58,7 @@ def _range_weight(centres_xy, sensor_xy, sensing_range) -> np.ndarray:
     """``max(0, 1 - r^2 / R^2)`` per centre: 1 at the sensor, 0 at and beyond the range."""
     if sensor_xy is None:
         raise ValueError('sensor_xy is required by a range-dependent sensor')
-    xy = check_xy(sensor_xy)
+    xy = _grid.check_xy(sensor_xy)
     d = _check_centres(centres_xy) - xy
     r2 = d[:, 0] ** 2 + d[:, 1] ** 2
     return np.maximum(0.0, 1.0 - r2 / (sensing_range * sensing_range))
@@ -169,10 +98,6 @@ def check_confusion(confusion, name: str = 'confusion') -> np.ndarray:
     c.setflags(write=False)
     return c
 
-
-# ----------------------------------------------------------------------------------------
-# sensor models
-# ----------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class BernoulliSensor:
@@ -345,6 +270,8 @@ class RangeCategoricalSensor:
 
 
 BERNOULLI_SENSORS = (BernoulliSensor, RangeBernoulliSensor)
+
+
 CATEGORICAL_SENSORS = (CategoricalSensor, RangeCategoricalSensor)
 
 
@@ -365,7 +292,7 @@ def footprint_rates(sensor, centres_xy, sensor_xy=None):
     ----------
     sensor : one of the four sensor models
     centres_xy : (N, 2) array_like
-        Cell centres in grid units (see :func:`cell_centres`).
+        Cell centres in grid units (see :func:`coopsearch_agent.core.grid.cell_centres`).
     sensor_xy : (2,) array_like, optional
         Sensor position in grid units; required by range-dependent sensors.
 
@@ -383,11 +310,6 @@ def footprint_rates(sensor, centres_xy, sensor_xy=None):
     raise ValueError(f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}')
 
 
-def _centres_unchecked(cells, width) -> np.ndarray:
-    i, j = np.divmod(cells, width)
-    return np.stack([j + 0.5, i + 0.5], axis=1).astype(np.float64)
-
-
 def cell_rates(sensor, cells, shape, sensor_xy=None) -> tuple[np.ndarray, np.ndarray]:
     """Per-cell ``(gamma, epsilon)`` of a Bernoulli sensor over footprint cells.
 
@@ -395,7 +317,7 @@ def cell_rates(sensor, cells, shape, sensor_xy=None) -> tuple[np.ndarray, np.nda
     ----------
     sensor : BernoulliSensor or RangeBernoulliSensor
     cells : (N,) int64 ndarray
-        Validated flat indices (see :func:`check_cells`).
+        Validated flat indices (see :func:`coopsearch_agent.core.grid.check_cells`).
     shape : (H, W)
     sensor_xy : (2,) ndarray, optional
         Validated sensor position; required by a range-dependent sensor.
@@ -408,7 +330,7 @@ def cell_rates(sensor, cells, shape, sensor_xy=None) -> tuple[np.ndarray, np.nda
         n = len(cells)
         return np.full(n, sensor.gamma), np.full(n, sensor.epsilon)
     if isinstance(sensor, RangeBernoulliSensor):
-        return sensor.rates(_centres_unchecked(cells, shape[1]), sensor_xy)
+        return sensor.rates(_grid.flat_centres(cells, shape[1]), sensor_xy)
     raise ValueError(f'sensor must be a Bernoulli sensor, got {type(sensor).__name__}')
 
 
@@ -436,90 +358,10 @@ def cell_likelihoods(sensor, cells, shape, outcomes, sensor_xy=None) -> np.ndarr
     if isinstance(sensor, CategoricalSensor):
         return sensor.confusion[:, outcomes]
     if isinstance(sensor, RangeBernoulliSensor):
-        gamma, epsilon = sensor.rates(_centres_unchecked(cells, shape[1]), sensor_xy)
+        gamma, epsilon = sensor.rates(_grid.flat_centres(cells, shape[1]), sensor_xy)
         hit = outcomes == 1
         return np.stack([np.where(hit, epsilon, 1.0 - epsilon), np.where(hit, gamma, 1.0 - gamma)])
     if isinstance(sensor, RangeCategoricalSensor):
-        conf = sensor.confusions(_centres_unchecked(cells, shape[1]), sensor_xy)
+        conf = sensor.confusions(_grid.flat_centres(cells, shape[1]), sensor_xy)
         return conf[np.arange(conf.shape[0]), :, outcomes].T
     raise ValueError(f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}')
-
-
-# ----------------------------------------------------------------------------------------
-# emulation
-# ----------------------------------------------------------------------------------------
-
-def _check_truth(truth, sensor) -> np.ndarray:
-    t = np.asarray(truth)
-    if t.ndim != 2 or t.dtype.kind not in 'iub':
-        raise ValueError(f'truth must be an (H, W) integer label map, got shape {t.shape} dtype {t.dtype}')
-    m = sensor.n_types if is_categorical(sensor) else None
-    if t.size and (t.min() < 0 or (m is not None and t.max() > m)):
-        raise ValueError(f'truth labels must be in [0, {m if m is not None else "inf"}] (0 = no target)')
-    return t
-
-
-def _check_rng(rng) -> np.random.Generator:
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f'rng must be a numpy.random.Generator, got {type(rng).__name__}')
-    return rng
-
-
-def emulate_cell_outcomes(sensor, truth, cells, rng, sensor_xy=None) -> np.ndarray:
-    """Draw one outcome per footprint cell (multi-sensor readings, and classifiers).
-
-    Parameters
-    ----------
-    sensor : sensor model
-    truth : (H, W) int array_like
-        Ground truth labels: 0 = no target, k >= 1 = a target of type k (for a detector,
-        any positive label counts as a target).
-    cells : (N,) array_like of int
-        Footprint flat indices (distinct).
-    rng : numpy.random.Generator
-    sensor_xy : (2,) array_like, optional
-        Required by range-dependent sensors.
-
-    Returns
-    -------
-    (N,) int64 ndarray
-        0/1 for a detector; the reported class ``0..m`` for a classifier.
-    """
-    rng = _check_rng(rng)
-    if not (is_bernoulli(sensor) or is_categorical(sensor)):
-        raise ValueError(f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}')
-    truth = _check_truth(truth, sensor)
-    cells = check_cells(cells, truth.shape)
-    centres = cell_centres(cells, truth.shape)
-    labels = truth.reshape(-1)[cells]
-    if is_bernoulli(sensor):
-        gamma, epsilon = sensor.rates(centres, sensor_xy)
-        p_hit = np.where(labels > 0, gamma, epsilon)
-        return (rng.random(cells.size) < p_hit).astype(np.int64)
-    conf = sensor.confusions(centres, sensor_xy)
-    rows = conf[np.arange(cells.size), labels, :]           # (N, m+1)
-    cum = np.cumsum(rows, axis=1)
-    u = rng.random(cells.size)[:, None] * cum[:, -1:]      # scale guards the last cum < 1 by rounding
-    return np.minimum((cum <= u).sum(axis=1), rows.shape[1] - 1).astype(np.int64)
-
-
-def emulate_footprint_outcome(sensor, truth, cells, rng, sensor_xy=None) -> int:
-    """Draw the single outcome of a single-sensor footprint (scenarios 3 and 8).
-
-    The detection is the OR of independent virtual per-cell detectors (ERRATA 1).
-
-    Parameters
-    ----------
-    sensor : BernoulliSensor or RangeBernoulliSensor
-    truth, cells, rng, sensor_xy
-        As in :func:`emulate_cell_outcomes`.
-
-    Returns
-    -------
-    int
-        1 if any virtual sensor fired, else 0.
-    """
-    if not is_bernoulli(sensor):
-        raise ValueError('sensor must be a Bernoulli detector for a single-sensor footprint')
-    per_cell = emulate_cell_outcomes(sensor, truth, cells, rng, sensor_xy)
-    return int(per_cell.any())

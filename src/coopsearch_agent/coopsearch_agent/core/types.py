@@ -65,3 +65,10 @@ class Decision:
     newly_found: tuple       # tuple[Found, ...]
     share: Share
     decision_time_s: float = field(default=0.0, compare=False)
+
+
+def readonly(a, dtype=None) -> np.ndarray:
+    """A read-only copy of ``a``: frozen results cannot be changed by a caller."""
+    out = np.array(a, dtype=dtype)
+    out.setflags(write=False)
+    return out

@@ -1,4 +1,4 @@
-"""Ground truth, sensor emulation, the communication channel and the mission clock.
+"""The simulated world of one mission: kinematics, sensing, the channel, scoring, the clock.
 
 The simulator node and the in-process runner both drive :class:`MissionSim`,
 so the two produce the same trajectories for the same seed.  Random draws come
@@ -12,11 +12,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coopsearch_agent.core import sensors
-from coopsearch_agent.core.agent import motion_model
-from coopsearch_agent.core.mission import KNOWN_NUMBER, WHOLE_FOOTPRINT, Mission, resolve
-from coopsearch_agent.core.scenario import make_sensor, truth_labels
-from coopsearch_agent.core.types import Found, Reading
+from coopsearch_agent.core.belief.base import KNOWN_NUMBER, WHOLE_FOOTPRINT
+from coopsearch_agent.core.belief.scenario import make_sensor
+from coopsearch_agent.core.mission.schema import Mission
+from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.core.search.motion import motion_model
+from coopsearch_agent.core.types import Reading
+from coopsearch_sim.core import emulation
+from coopsearch_sim.core.channel import Channel
+from coopsearch_sim.core.truth import Scoreboard, draw_truth, truth_labels
 
 # SeedSequence spawn keys of the simulator's independent random streams
 _STREAM_TRUTH, _STREAM_SENSOR, _STREAM_COMMS = 2, 3, 4
@@ -47,110 +51,6 @@ class StepRecord:
     x_m: tuple
     y_m: tuple
     heading_index: tuple
-
-
-def draw_truth(mission: Mission, rng: np.random.Generator) -> np.ndarray:
-    """True target cells, ``(count,)`` flat indices: given, or uniform in each region."""
-    w = mission.grid.width
-    t = mission.targets
-    if t.positions:
-        return np.array([int(r) * w + int(c) for c, r in t.positions], dtype=np.int64)
-    cells = []
-    for c0, r0, nc, nr in t.regions:
-        cells.append((r0 + int(rng.integers(0, nr))) * w + c0 + int(rng.integers(0, nc)))
-    return np.array(cells, dtype=np.int64)
-
-
-class Channel:
-    """Relays shares to teammates ``delay + 1`` steps later, with drop and range limits.
-
-    Whether a message reaches a receiver is drawn at send time (receivers in id
-    order), from the positions at send time.
-    """
-
-    def __init__(self, n_agents: int, delay: int, drop: float, range_cells: float, rng: np.random.Generator):
-        self.n_agents = n_agents
-        self.delay = int(delay)
-        self.drop = float(drop)
-        self.range_cells = float(range_cells)
-        self.rng = rng
-        self._queue: dict[int, list] = {}    # delivery step -> [(send_step, sender, receiver, payload)]
-        self.sent = 0
-        self.dropped = 0
-
-    def send(self, step: int, sender: int, payload, positions: dict) -> None:
-        due = step + 1 + self.delay
-        sx, sy = positions[sender]
-        for receiver in sorted(positions):
-            if receiver == sender:
-                continue
-            self.sent += 1
-            rx, ry = positions[receiver]
-            lost = self.drop > 0.0 and self.rng.random() < self.drop
-            if self.range_cells > 0.0 and np.hypot(rx - sx, ry - sy) > self.range_cells:
-                lost = True
-            if lost:
-                self.dropped += 1
-                continue
-            self._queue.setdefault(due, []).append((step, sender, receiver, payload))
-
-    def deliver(self, step: int) -> dict:
-        """Messages due at ``step``: ``{receiver: [payload, ...]}`` sorted by (send step, sender)."""
-        out: dict[int, list] = {}
-        for _, _, receiver, payload in sorted(self._queue.pop(step, []), key=lambda m: m[:3]):
-            out.setdefault(receiver, []).append(payload)
-        return out
-
-
-class Scoreboard:
-    """Scores the agents' found declarations against the truth (ERRATA 5: truly and falsely
-    found are counted apart).
-
-    With a known number of targets a declaration names a target map; the first declaration
-    of each target counts, truly if it names the target's cell.  With an unknown number it
-    names a cell: it finds a not-yet-found target there, else it is a false find (once per
-    cell).  Declarations of one step are scored in (agent, target, cell) order.
-    """
-
-    def __init__(self, truth_cells, known_number: bool):
-        self.truth = [int(q) for q in truth_cells]
-        self.known_number = known_number
-        self.declared: dict[int, tuple] = {}      # target_id -> (Found, truly found)
-        self.false_cells: dict[int, Found] = {}   # unknown number: declarations at empty cells
-
-    def declare(self, found) -> None:
-        for f in sorted(found, key=lambda f: (f.agent_id, f.target_id, f.cell)):
-            if f.target_id == 0:
-                hits = [t + 1 for t, q in enumerate(self.truth) if q == int(f.cell) and t + 1 not in self.declared]
-                if hits:
-                    self.declared[hits[0]] = (f, True)
-                else:
-                    self.false_cells.setdefault(int(f.cell), f)
-            elif 1 <= f.target_id <= len(self.truth) and f.target_id not in self.declared:
-                self.declared[f.target_id] = (f, int(f.cell) == self.truth[f.target_id - 1])
-
-    @property
-    def found_true(self) -> int:
-        return sum(1 for _, ok in self.declared.values() if ok)
-
-    @property
-    def found_false(self) -> int:
-        return len(self.declared) - self.found_true + len(self.false_cells)
-
-    @property
-    def complete(self) -> bool:
-        """Every target declared (known number) or truly found (unknown number)."""
-        if self.known_number:
-            return len(self.declared) == len(self.truth)
-        return self.found_true == len(self.truth)
-
-    def as_list(self) -> list:
-        """Every scored declaration, JSON-ready, targets first."""
-        out = [{'target_id': t, 'cell': int(f.cell), 'step': int(f.step), 'agent_id': int(f.agent_id), 'true': ok}
-               for t, (f, ok) in sorted(self.declared.items())]
-        out += [{'target_id': 0, 'cell': q, 'step': int(f.step), 'agent_id': int(f.agent_id), 'true': False}
-                for q, f in sorted(self.false_cells.items())]
-        return out
 
 
 class MissionSim:
@@ -188,10 +88,10 @@ class MissionSim:
         if cells.size == 0:
             outcomes = np.zeros(1 if self.whole_footprint else 0, dtype=np.int64)
         elif self.whole_footprint:
-            outcomes = np.array([sensors.emulate_footprint_outcome(self.sensor, self.labels, cells,
+            outcomes = np.array([emulation.emulate_footprint_outcome(self.sensor, self.labels, cells,
                                                                    self._sensor_rng, xy)], dtype=np.int64)
         else:
-            outcomes = np.asarray(sensors.emulate_cell_outcomes(self.sensor, self.labels, cells, self._sensor_rng, xy),
+            outcomes = np.asarray(emulation.emulate_cell_outcomes(self.sensor, self.labels, cells, self._sensor_rng, xy),
                                   dtype=np.int64)
         self.seq[agent_id] += 1
         return Reading(agent_id=agent_id, step=self.step, seq=self.seq[agent_id], x=xy[0], y=xy[1],

@@ -28,7 +28,9 @@ import time
 
 import numpy as np
 
-from coopsearch_agent.core import models as M
+from coopsearch_agent.core.belief import base as B
+from coopsearch_agent.core.belief.factory import make_model
+from coopsearch_agent.core.belief.priors import uniform_prior
 from coopsearch_agent.core import sensors as S
 from coopsearch_tools.argtypes import positive_int
 
@@ -63,7 +65,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 # -- setup ------------------------------------------------------------------------------
 
 def _sensor(scenario):
-    if scenario in M.CATEGORICAL_SCENARIOS:
+    if scenario in B.CATEGORICAL:
         k = N_TYPES + 1
         conf = np.full((k, k), (1 - CORRECT) / (k - 1))
         np.fill_diagonal(conf, CORRECT)
@@ -78,8 +80,8 @@ def _prior(scenario, side):
     if scenario in (4, 5):
         return np.full((N_TYPES,) + shape, 0.3)
     if scenario in (6, 7, 8):
-        return M.uniform_prior(shape, mass=0.8)
-    return np.stack([M.uniform_prior(shape, mass=0.4)] * N_TYPES)
+        return uniform_prior(shape, mass=0.8)
+    return np.stack([uniform_prior(shape, mass=0.4)] * N_TYPES)
 
 
 def _readings(scenario, side, k, n, rng):
@@ -89,10 +91,10 @@ def _readings(scenario, side, k, n, rng):
         i0, j0 = rng.integers(0, side - k + 1, 2)
         ii, jj = np.meshgrid(np.arange(i0, i0 + k), np.arange(j0, j0 + k), indexing='ij')
         cells = (ii * side + jj).ravel().astype(np.int64)
-        if scenario in M.SINGLE_SENSOR_SCENARIOS:
+        if scenario in B.WHOLE_FOOTPRINT:
             outcomes = int(rng.integers(2))
         else:
-            n_classes = N_TYPES + 1 if scenario in M.CATEGORICAL_SCENARIOS else 2
+            n_classes = N_TYPES + 1 if scenario in B.CATEGORICAL else 2
             outcomes = rng.integers(0, n_classes, cells.size)
         out.append((cells, outcomes))
     return out
@@ -108,7 +110,7 @@ class Reference:
         self.sensor = sensor
         p = np.array(prior, dtype=np.float64)
         self.p = p.reshape(1 if p.ndim == 2 else p.shape[0], -1)
-        if scenario in M.KNOWN_NUMBER_SCENARIOS:
+        if scenario in B.KNOWN_NUMBER:
             self.absent = 1.0 - self.p.sum(axis=1)
         self.n = self.p.shape[1]
 
@@ -201,12 +203,12 @@ def _time_updates(target, reads, budget_s=MEASURE_S):
 def _check_against_reference(scenario, side, k, rng):
     sensor = _sensor(scenario)
     prior = _prior(scenario, side)
-    kk = 1 if scenario in M.SINGLE_CELL_SCENARIOS else k
+    kk = 1 if scenario in B.SINGLE_CELL else k
     reads = _readings(scenario, side, kk, 30, rng)
     worst = 0.0
-    forms = ('relative', 'full') if scenario in M.KNOWN_NUMBER_SCENARIOS else ('relative',)
+    forms = ('relative', 'full') if scenario in B.KNOWN_NUMBER else ('relative',)
     for form in forms:
-        model = M.make_model(scenario, (side, side), prior, sensor, form)
+        model = make_model(scenario, (side, side), prior, sensor, form)
         ref = Reference(scenario, prior, sensor)
         for cells, outcomes in reads:
             model.update(cells, outcomes)
@@ -227,15 +229,15 @@ def run(args) -> dict:
             raise ValueError(f'scenario must be in [1, 10], got {scenario}')
         checks[scenario] = _check_against_reference(scenario, min(sizes), max(args.footprints), rng)
         sensor = _sensor(scenario)
-        ks = [1] if scenario in M.SINGLE_CELL_SCENARIOS else sorted(set(args.footprints))
-        forms = ['relative', 'full'] if scenario in M.KNOWN_NUMBER_SCENARIOS else ['relative']
+        ks = [1] if scenario in B.SINGLE_CELL else sorted(set(args.footprints))
+        forms = ['relative', 'full'] if scenario in B.KNOWN_NUMBER else ['relative']
         for side in sizes:
             prior = _prior(scenario, side)
             for k in ks:
                 if k > side:
                     continue
                 reads = _readings(scenario, side, k, 256, rng)
-                targets = [(form, M.make_model(scenario, (side, side), prior, sensor, form)) for form in forms]
+                targets = [(form, make_model(scenario, (side, side), prior, sensor, form)) for form in forms]
                 if side <= args.ref_max_size:
                     targets.append(('reference', Reference(scenario, prior, sensor)))
                 for form, target in targets:
@@ -276,7 +278,7 @@ def goal_report(results) -> list[str]:
     out = []
     rows = results['rows']
     for s in sorted({r['scenario'] for r in rows}):
-        k = 1 if s in M.SINGLE_CELL_SCENARIOS else 2
+        k = 1 if s in B.SINGLE_CELL else 2
         by = {(r['form'], r['side']): r['median_us'] for r in rows if r['scenario'] == s and r['footprint'] == k}
         rel = by.get(('relative', 1000))
         if rel is not None:

@@ -38,7 +38,8 @@ def _mission(n_agents: int, steps: int, seed: int) -> dict:
 
 def run(args) -> dict:
     from coopsearch_agent import topics
-    from coopsearch_agent.core.mission import parse_mission, resolve
+    from coopsearch_agent.core.mission.schema import parse_mission
+    from coopsearch_agent.core.mission.world import resolve
     from coopsearch_tools.launcher import launch
     from coopsearch_tools.outputs import steps_csv_text
     from coopsearch_tools.results import read_topic

@@ -26,10 +26,10 @@ import time
 
 import numpy as np
 
-from coopsearch_agent.core import cooperation as coop
-from coopsearch_agent.core import planner as plan
+from coopsearch_agent.core.search import cooperation as coop
+from coopsearch_agent.core.search import planner as plan
 from coopsearch_tools.argtypes import positive_float, positive_int
-from coopsearch_agent.core.motion import MotionModel
+from coopsearch_agent.core.search.motion import MotionModel
 
 #: Goals on the project's 2-core machine (ms per decision, speed-up factor).
 GOAL_T5_MS = 2.0

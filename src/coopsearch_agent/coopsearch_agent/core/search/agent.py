@@ -1,0 +1,202 @@
+"""One search agent's decision core: fuse readings, detect found targets, plan.
+
+The agent node and the in-process runner both drive this class, so a
+distributed run and an in-process run with the same inputs take the same
+decisions.  Malformed input is dropped and counted, never applied.
+"""
+from __future__ import annotations
+
+import time
+from collections import Counter
+
+import numpy as np
+
+from coopsearch_agent.core.belief.priors import uncertainty_prior
+from coopsearch_agent.core.belief.scenario import Belief, detection_rates
+from coopsearch_agent.core.mission.schema import Mission
+from coopsearch_agent.core.search.cooperation import CoopParams, plan_cooperative
+from coopsearch_agent.core.search.delay import DelayEstimate, update_delay_estimate
+from coopsearch_agent.core.search.kernel import learn_transition_kernel, load_kernel
+from coopsearch_agent.core.search.motion import MotionModel, motion_model
+from coopsearch_agent.core.search.planner import dempster_after_look, miss_posterior_after_look
+from coopsearch_agent.core.search.uncertainty import dempster_update
+from coopsearch_agent.core.types import Decision, Found, Reading, Share
+
+#: SeedSequence key of the stream that learns the probabilistic transition kernel.
+_STREAM_KERNEL = 5
+
+
+def mission_kernel(mission: Mission, motion: MotionModel):
+    """The probabilistic method's transition kernel (3-18): the mission's kernel file, learned
+    offline with ``coopsearch kernel``, or else learned here by Monte Carlo from the mission
+    seed, so that every agent of the team holds the same one."""
+    p = mission.planner
+    if p.kernel_file:
+        kernel = load_kernel(p.kernel_file)
+        kernel.check(motion)
+        return kernel
+    return learn_transition_kernel(motion, np.random.default_rng([mission.seed, _STREAM_KERNEL]),
+                                   n_samples=p.kernel_samples)
+
+
+class AgentCore:
+    """The decision core of agent ``agent_id`` (1-based) for one mission."""
+
+    def __init__(self, mission: Mission, agent_id: int):
+        if not 1 <= agent_id <= mission.agents.count:
+            raise ValueError(f'agent_id must be in [1, {mission.agents.count}], got {agent_id!r}')
+        self.mission = mission
+        self.agent_id = agent_id
+        self.motion = motion_model(mission)
+        self.maps = Belief(mission)
+        self.n_real = mission.targets.count
+        self.found: dict[tuple, Found] = {}      # (target_id, cell if target_id == 0 else -1) -> Found
+        self.last_seq: dict[int, int] = {}
+        self.teammates: dict[int, Share] = {}
+        self.dropped: Counter = Counter()
+        self.applied = 0
+        p = mission.planner
+        self.horizon = 1 if p.kind == 'greedy' else p.T
+        self.coop = CoopParams(mode=p.cooperation, alpha=p.alpha, beta=p.beta, gain_k=p.K,
+                               intent_gain_k=p.K_intent)
+        b = mission.belief
+        self.uncertainty = None
+        if b.objective == 'uncertainty':
+            # chapter 3.3.1: the uncertainty map zeta, reduced by mu at every look (Dempster, 3-7)
+            self.uncertainty = uncertainty_prior(mission).ravel()
+            self.after_look = dempster_after_look(b.mu)
+        else:
+            self.after_look = miss_posterior_after_look(*detection_rates(mission))
+        self.kernel = mission_kernel(mission, self.motion) if p.cooperation == 'probabilistic' else None
+        self.delay_estimates: dict[int, DelayEstimate] = {}
+
+    # ---- input ---------------------------------------------------------------------------
+    def check_reading(self, r: Reading) -> str | None:
+        """Why a reading must be dropped, or None if it is acceptable."""
+        if not 1 <= r.agent_id <= self.mission.agents.count:
+            return 'unknown agent id'
+        if not (np.isfinite(r.x) and np.isfinite(r.y)):
+            return 'non-finite sensor pose'
+        if r.seq <= self.last_seq.get(r.agent_id, -1):
+            return 'duplicate or stale sequence number'
+        return self.maps.check(r)
+
+    def apply_reading(self, r: Reading) -> bool:
+        """Fuse one reading (own or a teammate's) into the maps; False if dropped."""
+        reason = self.check_reading(r)
+        if reason is not None:
+            self.dropped[reason] += 1
+            return False
+        self.maps.apply(r)
+        if self.uncertainty is not None:
+            # one look per reading cell; m looks in one step compose to mu^m (3-8)
+            self.uncertainty[r.cells] = dempster_update(self.uncertainty[r.cells], 1,
+                                                        self.mission.belief.mu)
+        self.last_seq[r.agent_id] = r.seq
+        self.applied += 1
+        return True
+
+    def apply_share(self, s: Share) -> None:
+        """Fuse a teammate's share: its readings, its found targets, its state."""
+        if not 1 <= s.agent_id <= self.mission.agents.count or s.agent_id == self.agent_id:
+            self.dropped['unknown or own agent id in share'] += 1
+            return
+        if not (np.isfinite(s.x) and np.isfinite(s.y)):
+            self.dropped['non-finite teammate pose'] += 1
+            return
+        for r in sorted(s.readings, key=lambda r: (r.step, r.agent_id, r.seq)):
+            self.apply_reading(r)
+        for f in s.found:
+            key = (f.target_id, f.cell if f.target_id == 0 else -1)
+            if 0 <= f.target_id <= self.n_real and key not in self.found:
+                self.found[key] = f
+                self.maps.mark_found(f)
+        prev = self.teammates.get(s.agent_id)
+        if prev is None or s.step >= prev.step:
+            self.teammates[s.agent_id] = s
+
+    def _teammate_inputs(self, step: int):
+        """Teammates' states for the planner, the age of that information, and their plans.
+
+        A share sent at step s carries the sender's state at s and its chosen turns, so its
+        state at s + 1 is known exactly; the information is then ``step - s - 1`` steps old
+        (the channel's delay d).  Delay compensation uses that age ('known': the mission's d,
+        'estimated': a running median of the observed ages), else it is taken as current.
+        """
+        ids = sorted(self.teammates)
+        states, ages, starts, plans = [], [], [], []
+        mode = self.mission.planner.delay_compensation
+        for j in ids:
+            s = self.teammates[j]
+            if s.plan and s.intent:
+                x1, y1 = self.motion.clip(*s.intent[0])       # the simulator clips a forced move
+                h1 = (s.heading_index + s.plan[0] * self.motion.turn_steps) % self.motion.n_headings
+            else:
+                x1, y1, h1 = s.x, s.y, s.heading_index
+            states.append((x1, y1, h1))
+            age = max(0, step - s.step - 1)
+            if mode == 'known':
+                ages.append(self.mission.comms.delay)
+            elif mode == 'estimated':
+                ages.append(int(self.delay_estimates[j].delay) if j in self.delay_estimates else age)
+            else:
+                ages.append(0)
+            starts.append((s.x, s.y, s.heading_index))
+            plans.append(np.asarray(s.intent, dtype=float).reshape(-1, 2))
+        return ids, np.asarray(states, dtype=float).reshape(-1, 3), np.asarray(ages, dtype=np.int64), starts, plans
+
+    # ---- one step ------------------------------------------------------------------------
+    def decide(self, step: int, x: float, y: float, heading_index: int,
+               own: list[Reading], inbox: list[Share]) -> Decision:
+        """Fuse this step's input and choose the next action.
+
+        ``inbox`` is applied in (step, agent_id) order and before the own
+        readings, so every process that sees the same input holds the same map.
+        """
+        t0 = time.perf_counter()
+        for s in sorted(inbox, key=lambda s: (s.step, s.agent_id)):
+            if 1 <= s.agent_id <= self.mission.agents.count:
+                est = self.delay_estimates.get(s.agent_id, DelayEstimate(()))
+                self.delay_estimates[s.agent_id] = update_delay_estimate(est, s.step + 1, step)
+            self.apply_share(s)
+        for r in own:
+            self.apply_reading(r)
+        newly = self.maps.detect(step, self.agent_id)
+        for f in newly:
+            self.found[(f.target_id, f.cell if f.target_id == 0 else -1)] = f
+        plan = self.plan(step, x, y, heading_index)
+        positions = tuple((float(px), float(py)) for px, py in plan.positions)
+        share = Share(agent_id=self.agent_id, step=step, x=x, y=y, heading_index=heading_index,
+                      readings=tuple(own), found=tuple(self.found[k] for k in sorted(self.found)),
+                      intent=positions, plan=tuple(int(t) for t in plan.turns))
+        return Decision(step=step, turn=int(plan.turn), plan=tuple(int(t) for t in plan.turns),
+                        plan_positions=positions, expected_gain=float(plan.expected_gain),
+                        newly_found=tuple(newly), share=share, decision_time_s=time.perf_counter() - t0)
+
+    def plan(self, step: int, x: float, y: float, heading_index: int):
+        """One rolling-horizon decision with the mission's cooperation mode."""
+        maps = self.value_layers()
+        ids, states, ages, starts, plans = self._teammate_inputs(step)
+        mode = self.coop.mode
+        if mode == 'full':
+            # the joint tree needs every teammate's current state, in team order
+            if len(ids) != self.mission.agents.count - 1:
+                mode = 'none'
+        params = self.coop if mode == self.coop.mode else CoopParams(mode='none')
+        if mode == 'intent':
+            states_for_mode, delays = np.asarray(starts, dtype=float).reshape(-1, 3), \
+                np.array([max(1, step - self.teammates[j].step) for j in ids], dtype=np.int64)
+        else:
+            states_for_mode, delays = states, ages
+        self_index = sum(1 for j in ids if j < self.agent_id)
+        return plan_cooperative(self.motion, (x, y, heading_index), maps, self.horizon,
+                                after_look=self.after_look, params=params, teammates=states_for_mode,
+                                plans=plans, kernel=self.kernel, delays=delays, self_index=self_index,
+                                discount=self.mission.planner.lam)
+
+    def value_layers(self) -> np.ndarray:
+        """What the planner collects, ``(M, H, W)``: the maps of the targets still searched,
+        or the uncertainty map when the objective is uncertainty reduction."""
+        if self.uncertainty is not None:
+            return self.uncertainty.reshape((1,) + self.maps.shape)
+        return self.maps.value_layers()

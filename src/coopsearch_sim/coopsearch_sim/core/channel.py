@@ -1,0 +1,51 @@
+"""The team's radio as the simulator emulates it: delay, loss and range (thesis 3.5).
+
+A share sent at step ``k`` reaches each teammate at step ``k + 1 + delay`` unless it is lost:
+with probability ``drop`` (drawn at send time, receivers in id order, from a caller-supplied
+generator) or because sender and receiver are farther apart than ``range_cells`` at send
+time.  Messages due at one step are delivered in (send step, sender) order.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class Channel:
+    """Relays shares to teammates ``delay + 1`` steps later, with drop and range limits.
+
+    Whether a message reaches a receiver is drawn at send time (receivers in id
+    order), from the positions at send time.
+    """
+
+    def __init__(self, n_agents: int, delay: int, drop: float, range_cells: float, rng: np.random.Generator):
+        self.n_agents = n_agents
+        self.delay = int(delay)
+        self.drop = float(drop)
+        self.range_cells = float(range_cells)
+        self.rng = rng
+        self._queue: dict[int, list] = {}    # delivery step -> [(send_step, sender, receiver, payload)]
+        self.sent = 0
+        self.dropped = 0
+
+    def send(self, step: int, sender: int, payload, positions: dict) -> None:
+        due = step + 1 + self.delay
+        sx, sy = positions[sender]
+        for receiver in sorted(positions):
+            if receiver == sender:
+                continue
+            self.sent += 1
+            rx, ry = positions[receiver]
+            lost = self.drop > 0.0 and self.rng.random() < self.drop
+            if self.range_cells > 0.0 and np.hypot(rx - sx, ry - sy) > self.range_cells:
+                lost = True
+            if lost:
+                self.dropped += 1
+                continue
+            self._queue.setdefault(due, []).append((step, sender, receiver, payload))
+
+    def deliver(self, step: int) -> dict:
+        """Messages due at ``step``: ``{receiver: [payload, ...]}`` sorted by (send step, sender)."""
+        out: dict[int, list] = {}
+        for _, _, receiver, payload in sorted(self._queue.pop(step, []), key=lambda m: m[:3]):
+            out.setdefault(receiver, []).append(payload)
+        return out

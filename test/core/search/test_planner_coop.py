@@ -1,0 +1,454 @@
+"""Tests of the cooperation discounts, the joint planner and delay compensation (3.4, 3.5)."""
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose, assert_array_equal
+
+from coopsearch_agent.core.search import cooperation as C
+from coopsearch_agent.core.search import kernel as K
+from coopsearch_agent.core.search import delay as D
+from coopsearch_agent.core.search import planner as P
+from coopsearch_agent.core.search.motion import MotionModel, TURNS
+
+HYP = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _model(width=20, height=20, speed=1.0, n_headings=16, turn_steps=1, footprint=2):
+    return MotionModel(width, height, speed, n_headings, turn_steps, footprint)
+
+
+@pytest.fixture(scope='module')
+def kernel():
+    return K.learn_transition_kernel(_model(), np.random.default_rng(1), n_samples=500)
+
+
+@st.composite
+def teams(draw, model_speed=(1.0, 3.0)):
+    speed = draw(st.sampled_from(model_speed))
+    model = _model(speed=speed, n_headings=draw(st.sampled_from([8, 16])))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = draw(st.integers(1, 3))
+    mates = np.column_stack([rng.uniform(0, 20, n), rng.uniform(0, 20, n),
+                             rng.integers(0, model.n_headings, n)])
+    return model, mates
+
+
+# ----------------------------------------------------------------------------- geometric
+
+def _presence_oracle(model, mate, n_steps, alpha, beta):
+    """(3-15) cell by cell with scalar maths."""
+    out = np.zeros((n_steps, model.height, model.width))
+    phi = model.phi
+    heading = mate[2] * 2 * math.pi / model.n_headings
+    for i in range(model.height):
+        for j in range(model.width):
+            dx, dy = j + 0.5 - mate[0], i + 0.5 - mate[1]
+            r = math.hypot(dx, dy)
+            off = abs((math.atan2(dy, dx) - heading + math.pi) % (2 * math.pi) - math.pi)
+            theta = 2 * phi * (1 + alpha * r)
+            ring = max(1, math.ceil(r / model.speed))
+            if off <= theta / 2 and ring <= n_steps:
+                out[ring - 1, i, j] = min(1.0, beta / (max(r, C.MIN_ARC_RADIUS) * theta))
+    return out
+
+
+@HYP
+@given(teams(), st.sampled_from([0.0, 0.05]), st.sampled_from([0.25, 0.5, 1.0]))
+def test_geometric_presence_matches_oracle_and_rings_are_disjoint(team, alpha, beta):
+    model, mates = team
+    pres = C.geometric_presence(model, mates, 5, alpha=alpha, beta=beta)
+    for j, mate in enumerate(mates):
+        assert_allclose(pres[j], _presence_oracle(model, mate, 5, alpha, beta), rtol=1e-12)
+    assert np.all((pres > 0).sum(axis=1) <= 1)             # ERRATA 7: disjoint rings
+    assert np.all((pres >= 0) & (pres <= 1))
+
+
+@HYP
+@given(teams(), st.integers(1, 6), st.sampled_from([0.1, 0.25, 1.0]))
+def test_geometric_discount_range_and_rings(team, horizon, gain_k):
+    model, mates = team
+    rho = C.geometric_discount(model, mates, horizon, gain_k=gain_k)
+    assert rho.shape == (horizon, model.height, model.width)
+    assert np.all((rho >= 0) & (rho <= 1))
+    pres = C.geometric_presence(model, mates, horizon)
+    # (3-16) with (3-17): the single ring term of every teammate whose ring is <= tau.
+    cum = np.cumsum(pres, axis=1).sum(axis=0)
+    assert_allclose(rho, np.clip(1 - gain_k * cum, 0, 1), rtol=0, atol=1e-12)
+    outside = pres.sum(axis=(0, 1)) == 0
+    assert np.all(rho[:, outside] == 1.0)                  # no discount outside every ring
+    assert np.all(np.diff(rho, axis=0) <= 1e-15)           # more steps, more discount
+
+
+@HYP
+@given(teams(), st.integers(1, 5))
+def test_geometric_discount_non_increasing_in_teammate_probability(team, horizon):
+    model, mates = team
+    lo = C.geometric_discount(model, mates, horizon, beta=0.25)
+    hi = C.geometric_discount(model, mates, horizon, beta=0.75)      # larger P everywhere
+    assert np.all(hi <= lo)
+    more = np.vstack([mates, [[10.0, 10.0, 0]]])
+    assert np.all(C.geometric_discount(model, more, horizon) <= C.geometric_discount(
+        model, mates, horizon))
+    assert np.all(C.geometric_discount(model, mates, horizon, gain_k=0.5)
+                  <= C.geometric_discount(model, mates, horizon, gain_k=0.25))
+
+
+def test_geometric_no_teammates_is_one():
+    assert np.all(C.geometric_discount(_model(), np.zeros((0, 3)), 4) == 1.0)
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    pytest.param(dict(teammates=np.ones((2, 2))), 'teammates', id='shape'),
+    pytest.param(dict(teammates=[[1.0, 1.0, 16]]), 'heading_index', id='heading'),
+    pytest.param(dict(teammates=[[np.nan, 1.0, 0]]), 'finite', id='nan'),
+    pytest.param(dict(alpha=-1.0), 'alpha', id='alpha'),
+    pytest.param(dict(beta=[0.5, 0.5]), 'beta', id='beta-short'),
+    pytest.param(dict(beta=-0.5), 'beta', id='beta-negative'),
+    pytest.param(dict(phi=4.0), 'phi', id='phi'),
+    pytest.param(dict(gain_k=-0.1), 'gain_k', id='gain-k'),
+    pytest.param(dict(delays=[1, 2]), 'delays', id='delays-shape'),
+    pytest.param(dict(delays=-1), 'delays', id='delays-negative'),
+    pytest.param(dict(horizon=0), 'horizon', id='horizon'),
+])
+def test_geometric_validation(kwargs, match):
+    args = dict(teammates=[[5.0, 5.0, 0]], horizon=4)
+    args.update(kwargs)
+    mates, horizon = args.pop('teammates'), args.pop('horizon')
+    with pytest.raises(ValueError, match=match):
+        C.geometric_discount(_model(), mates, horizon, **args)
+
+
+# ----------------------------------------------------------------------------- kernel
+
+def test_kernel_reproducible_and_normalised(tmp_path):
+    model = _model()
+    a = K.learn_transition_kernel(model, np.random.default_rng(5), n_samples=300)
+    b = K.learn_transition_kernel(model, np.random.default_rng(5), n_samples=300)
+    c = K.learn_transition_kernel(model, np.random.default_rng(6), n_samples=300)
+    assert_array_equal(a.eta, b.eta)
+    assert not np.array_equal(a.eta, c.eta)
+    assert a.eta.shape == (16, 16, 3, 3)
+    assert_allclose(a.eta.sum(axis=(1, 2, 3)), 1.0, rtol=0, atol=1e-12)
+    # Only the headings reachable with one turn carry probability.
+    h0, h1 = np.nonzero(a.eta.sum(axis=(2, 3)))
+    assert set(((h1 - h0) % 16).tolist()) <= {15, 0, 1}
+    path = tmp_path / 'eta.npz'
+    K.save_kernel(path, a)
+    loaded = K.load_kernel(path)
+    assert_array_equal(loaded.eta, a.eta)
+    assert (loaded.speed, loaded.n_headings, loaded.turn_steps, loaded.n_samples) == \
+        (1.0, 16, 1, 300)
+
+
+def test_kernel_matches_motion_model_in_the_limit():
+    """Straight on from heading 0 with speed 1 always lands one cell east."""
+    model = _model()
+    k = K.learn_transition_kernel(model, np.random.default_rng(0), n_samples=4000,
+                                  turn_probs=[0.0, 1.0, 0.0])
+    assert k.eta[0, 0, 1, 2] == 1.0
+
+
+def test_kernel_validation(tmp_path):
+    model = _model()
+    with pytest.raises(ValueError, match='rng'):
+        K.learn_transition_kernel(model, 0)
+    with pytest.raises(ValueError, match='n_samples'):
+        K.learn_transition_kernel(model, np.random.default_rng(0), n_samples=0)
+    with pytest.raises(ValueError, match='turn_probs'):
+        K.learn_transition_kernel(model, np.random.default_rng(0), turn_probs=[0.5, 0.5, 0.5])
+    k = K.learn_transition_kernel(model, np.random.default_rng(0), n_samples=10)
+    with pytest.raises(ValueError, match='learned for'):
+        k.check(_model(speed=2.0))
+    bad = tmp_path / 'bad.npz'
+    np.savez(bad, eta=k.eta * 2, speed=1.0, n_headings=16, turn_steps=1, n_samples=10)
+    with pytest.raises(ValueError, match='normalised'):
+        K.load_kernel(bad)
+    np.savez(bad, eta=k.eta)
+    with pytest.raises(ValueError, match='missing'):
+        K.load_kernel(bad)
+
+
+# ----------------------------------------------------------------------------- probabilistic
+
+def test_probabilistic_presence_first_step_is_the_kernel(kernel):
+    model = _model()
+    mate = np.array([[9.3, 7.6, 5]])
+    pres = C.probabilistic_presence(model, kernel, mate, 4)
+    expected = np.zeros((20, 20))
+    expected[6:9, 8:11] = kernel.eta[5].sum(axis=0)
+    assert_allclose(pres[0, 0], expected, rtol=0, atol=1e-15)
+    assert_allclose(pres[0].sum(axis=(1, 2)), 1.0, atol=1e-12)    # far from walls: no loss
+
+
+def test_probabilistic_presence_loses_mass_off_grid(kernel):
+    pres = C.probabilistic_presence(_model(), kernel, [[0.5, 10.5, 8]], 3)   # facing the wall
+    assert np.all(pres.sum(axis=(2, 3)) < 1.0)
+
+
+def test_probabilistic_discount_is_3_22(kernel):
+    model = _model()
+    mates = np.array([[5.5, 5.5, 0], [7.5, 6.5, 12]])
+    rho = C.probabilistic_discount(model, kernel, mates, 5, gain_k=0.5)
+    cum = np.cumsum(C.probabilistic_presence(model, kernel, mates, 5), axis=1).sum(axis=0)
+    assert_allclose(rho, np.clip(1 - 0.5 * cum, 0, 1), rtol=0, atol=1e-12)
+    assert np.all((rho >= 0) & (rho <= 1))
+    assert np.all(np.diff(rho, axis=0) <= 1e-15)
+
+
+def test_probabilistic_validation(kernel):
+    model = _model()
+    with pytest.raises(ValueError, match='kernel'):
+        C.probabilistic_discount(model, 'eta', [[1.0, 1.0, 0]], 3)
+    with pytest.raises(ValueError, match='learned for'):
+        C.probabilistic_discount(_model(speed=2.0), kernel, [[1.0, 1.0, 0]], 3)
+    with pytest.raises(ValueError, match='in the grid'):
+        C.probabilistic_discount(model, kernel, [[25.0, 1.0, 0]], 3)
+
+
+# ----------------------------------------------------------------------------- full
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 4))
+def test_full_with_one_agent_equals_non_cooperative(seed, horizon):
+    model = _model(12, 12)
+    rng = np.random.default_rng(seed)
+    state = (rng.uniform(0, 12), rng.uniform(0, 12), int(rng.integers(16)))
+    maps = rng.random((2, 12, 12))
+    al = P.miss_posterior_after_look(0.9, 0.1)
+    solo = P.plan_vectorised(model, state, maps, horizon, after_look=al)
+    joint = P.plan_joint(model, [state], 0, maps, horizon, after_look=al)
+    assert (joint.path_index, joint.turns, joint.n_feasible_steps) == \
+        (solo.path_index, solo.turns, solo.n_feasible_steps)
+    assert joint.expected_gain == solo.expected_gain
+    if solo.n_feasible_steps:                       # else the documented solo fallback
+        assert_array_equal(joint.joint_turns, [solo.turns])
+    via = C.plan_cooperative(model, state, maps, horizon, after_look=al,
+                             params=C.CoopParams(mode='full'), teammates=np.zeros((0, 3)))
+    assert via.path_index == solo.path_index
+
+
+def _joint_oracle(model, agents, maps, horizon, after_look):
+    """Brute force over all joint turn sequences with scalar MotionModel calls."""
+    n = len(agents)
+    values = P.value_table(maps, after_look, n * horizon).reshape(n * horizon, -1)
+    best, best_index = -np.inf, None
+    for index, digits in enumerate(itertools.product(range(3), repeat=n * horizon)):
+        looks = np.zeros(model.n_cells, dtype=int)
+        pos = [tuple(a) for a in agents]
+        total, ok = 0.0, True
+        for lev, d in enumerate(digits):
+            a = lev % n
+            x, y, h = pos[a]
+            x1, y1, h1 = model.step(x, y, int(h), TURNS[d])
+            ok &= bool(model.inside(x1, y1))
+            cells = model.swept_cells(x, y, float(x1), float(y1))
+            total += values[looks[cells], cells].sum()
+            looks[cells] += 1
+            pos[a] = (float(x1), float(y1), int(h1))
+        if ok and (best_index is None or total > best + 1e-12 * max(1, abs(best))):
+            best, best_index = total, index
+    return best, best_index
+
+
+@pytest.mark.parametrize('horizon', [1, 2])
+def test_full_equals_joint_brute_force(horizon):
+    model = _model(10, 10)
+    rng = np.random.default_rng(11)
+    maps = rng.random((10, 10))
+    al = P.dempster_after_look(0.3)
+    agents = np.array([[4.2, 4.9, 0], [5.1, 4.4, 2]])
+    best, index = _joint_oracle(model, agents, maps, horizon, al)
+    for self_index in (0, 1):
+        plan = P.plan_joint(model, agents, self_index, maps, horizon, after_look=al)
+        assert plan.path_index == index
+        assert_allclose(plan.expected_gain, best, rtol=0, atol=1e-9)
+        digits = P._digits(index, 2 * horizon).reshape(horizon, 2).T
+        assert plan.turns == tuple(TURNS[d] for d in digits[self_index])
+
+
+def test_full_agents_spread_out():
+    """Two agents at the same spot: jointly they never sweep the same first cells."""
+    model = _model(12, 12)
+    maps = np.ones((12, 12))
+    al = P.dempster_after_look(0.1)
+    agents = np.array([[6.0, 6.0, 0], [6.0, 6.0, 0]])
+    a = P.plan_joint(model, agents, 0, maps, 3, after_look=al)
+    b = P.plan_joint(model, agents, 1, maps, 3, after_look=al)
+    assert_array_equal(a.joint_turns, b.joint_turns)           # both agree on the plan
+    assert a.joint_turns[0, 0] != a.joint_turns[1, 0]
+
+
+def test_full_validation():
+    model = _model()
+    al = P.dempster_after_look(0.5)
+    with pytest.raises(ValueError, match='self_index'):
+        P.plan_joint(model, [[1.0, 1.0, 0]], 1, np.ones((20, 20)), 2, after_look=al)
+    with pytest.raises(ValueError, match='n_agents'):
+        P.plan_joint(model, [[1.0, 1.0, 0]] * 3, 0, np.ones((20, 20)), 5, after_look=al)
+
+
+# ----------------------------------------------------------------------------- intent
+
+def test_intent_discount_hits_exactly_the_shared_cells():
+    model = _model()
+    al = P.dempster_after_look(0.5)
+    mate = (10.0, 10.0, 3)
+    plan = P.plan_vectorised(model, mate, np.ones((20, 20)), 4, after_look=al)
+    for age in (0, 1, 2):
+        rho = C.intent_discount(model, [mate], [plan.positions], 4, ages=age)
+        swept = np.zeros((4, model.n_cells), dtype=bool)
+        pts = np.vstack([mate[:2], plan.positions])
+        for t in range(1, 5):
+            cells = model.swept_cells(*pts[t - 1], *pts[t])
+            swept[max(t - age, 1) - 1:, cells] = True
+        swept = np.logical_or.accumulate(swept, axis=0).reshape(4, 20, 20)
+        assert_array_equal(rho < 1, swept)
+        assert np.all(rho[swept] == 0.0)                         # K = 1 removes them
+        assert np.all(rho[~swept] == 1.0)
+
+
+def test_intent_counts_looks_and_empty_plans():
+    model = _model()
+    pts = np.array([[11.0, 10.0], [10.0, 10.0]])                 # out and back
+    rho = C.intent_discount(model, [[10.0, 10.0]], [pts], 2, gain_k=0.25)
+    back = model.swept_cells(11.0, 10.0, 10.0, 10.0)
+    out = model.swept_cells(10.0, 10.0, 11.0, 10.0)
+    both = np.intersect1d(out, back)
+    assert_allclose(rho[1].ravel()[both], 0.5)                   # two looks
+    empty = C.intent_discount(model, [[3.0, 3.0]], [np.zeros((0, 2))], 3)
+    assert np.all(empty == 1.0)
+    with pytest.raises(ValueError, match='plans'):
+        C.intent_discount(model, [[3.0, 3.0]], [], 3)
+    with pytest.raises(ValueError, match='finite'):
+        C.intent_discount(model, [[3.0, 3.0]], [[[np.nan, 1.0]]], 3)
+
+
+def test_intent_steers_away_from_teammate_plan():
+    model = _model()
+    al = P.dempster_after_look(0.5)
+    maps = np.ones((20, 20))
+    mate_plan = P.plan_vectorised(model, (10.0, 10.0, 0), maps, 4, after_look=al)
+    params = C.CoopParams(mode='intent')
+    own = C.plan_cooperative(model, (10.0, 10.0, 0), maps, 4, after_look=al, params=params,
+                             teammates=[[10.0, 10.0, 0]], plans=[mate_plan.positions])
+    assert own.turns != mate_plan.turns
+
+
+# ----------------------------------------------------------------------------- delays
+
+@HYP
+@given(teams(), st.integers(1, 5))
+def test_delay_zero_equals_undelayed(team, horizon):
+    model, mates = team
+    assert_array_equal(C.geometric_discount(model, mates, horizon, delays=0),
+                       C.geometric_discount(model, mates, horizon))
+    assert np.all(C.geometric_discount(model, mates, horizon, delays=0, future=False) == 1.0)
+
+
+def test_probabilistic_delay_zero_equals_undelayed(kernel):
+    model = _model()
+    mates = np.array([[5.5, 5.5, 0], [12.2, 13.9, 7]])
+    assert_array_equal(C.probabilistic_discount(model, kernel, mates, 4, delays=0),
+                       C.probabilistic_discount(model, kernel, mates, 4))
+    assert np.all(C.probabilistic_discount(model, kernel, mates, 4, delays=0, future=False) == 1.0)
+
+
+@pytest.mark.parametrize('delay', [1, 2, 4])
+def test_delay_shifts_the_window(kernel, delay):
+    """(3-25)/(3-27) at tau equal the undelayed cumulative at tau + d; (3-24)/(3-26) at d."""
+    model = _model()
+    mates = np.array([[5.5, 5.5, 0], [12.2, 13.9, 7]])
+    horizon = 3
+    long_geo = C.geometric_discount(model, mates, horizon + delay)
+    assert_allclose(C.geometric_discount(model, mates, horizon, delays=delay),
+                    long_geo[delay:], rtol=0, atol=1e-15)
+    past = C.geometric_discount(model, mates, horizon, delays=delay, future=False)
+    assert_allclose(past, np.broadcast_to(long_geo[delay - 1], past.shape), atol=1e-15)
+    long_prob = C.probabilistic_discount(model, kernel, mates, horizon + delay)
+    assert_allclose(C.probabilistic_discount(model, kernel, mates, horizon, delays=delay),
+                    long_prob[delay:], rtol=0, atol=1e-12)
+    past = C.probabilistic_discount(model, kernel, mates, horizon, delays=delay, future=False)
+    assert_allclose(past, np.broadcast_to(long_prob[delay - 1], past.shape), atol=1e-12)
+
+
+def test_per_teammate_delays():
+    model = _model()
+    mates = np.array([[5.5, 5.5, 0], [14.2, 13.9, 7]])
+    mixed = C.geometric_discount(model, mates, 3, delays=[0, 2])
+    a = C.geometric_discount(model, mates[:1], 3)
+    b = C.geometric_discount(model, mates[1:], 3, delays=2)
+    # The rings of the two teammates do not overlap here, so the discounts multiply.
+    assert_allclose(mixed, a * b, atol=1e-15)
+
+
+@pytest.mark.parametrize('delay', [0, 1, 3, 7])
+def test_estimator_recovers_constant_delay(delay):
+    sent = np.arange(30)
+    assert np.all(D.estimate_delays(sent, sent + delay) == delay)
+
+
+def test_estimator_robust_to_jitter():
+    rng = np.random.default_rng(4)
+    sent = np.arange(200)
+    lag = 3 + rng.integers(-1, 2, sent.size)                 # +-1 step jitter
+    lag[rng.random(sent.size) < 0.1] += 10                   # 10 % very late messages
+    est = D.estimate_delays(sent, sent + lag, window=25)
+    assert np.all(np.abs(est[25:] - 3) <= 1)                  # outliers never pull it away
+    assert np.mean(est[25:] == 3) > 0.8
+
+
+def test_estimator_state_and_validation():
+    est = D.DelayEstimate(window=3)
+    assert est.delay is None
+    for s, r in [(0, 2), (1, 3), (2, 9), (3, 5)]:
+        est = D.update_delay_estimate(est, s, r)
+    assert est.lags == (2, 7, 2) and est.delay == 2
+    with pytest.raises(ValueError, match='received_step must be >= sent_step'):
+        D.update_delay_estimate(est, 5, 4)
+    with pytest.raises(ValueError, match='sent_step'):
+        D.update_delay_estimate(est, -1, 4)
+    with pytest.raises(ValueError, match='received_step'):
+        D.update_delay_estimate(est, 1, 2.5)
+    with pytest.raises(ValueError, match='window'):
+        D.DelayEstimate(window=0)
+    with pytest.raises(ValueError, match='equal length'):
+        D.estimate_delays([1, 2], [3])
+
+
+# ----------------------------------------------------------------------------- dispatch
+
+@pytest.mark.parametrize('mode', C.MODES)
+def test_plan_cooperative_every_mode(mode, kernel):
+    model = _model()
+    al = P.miss_posterior_after_look(0.9, 0.1)
+    maps = np.random.default_rng(2).random((2, 20, 20)) * 0.01
+    mates = np.array([[8.0, 9.0, 0], [12.0, 10.0, 8]])
+    plans = [P.plan_vectorised(model, m, maps, 4, after_look=al).positions for m in mates]
+    plan = C.plan_cooperative(model, (10.0, 10.0, 4), maps, 3 if mode == 'full' else 4,
+                              after_look=al, params=C.CoopParams(mode=mode), teammates=mates,
+                              plans=plans, kernel=kernel, delays=1 if mode != 'full' else 0)
+    assert plan.turn in TURNS and plan.feasible
+
+
+def test_plan_cooperative_validation(kernel):
+    model = _model()
+    al = P.dempster_after_look(0.5)
+    mates = [[8.0, 9.0, 0]]
+    with pytest.raises(ValueError, match='mode'):
+        C.CoopParams(mode='central')
+    with pytest.raises(ValueError, match='kernel is required'):
+        C.plan_cooperative(model, (1.0, 1.0, 0), np.ones((20, 20)), 3, after_look=al,
+                           params=C.CoopParams(mode='probabilistic'), teammates=mates)
+    with pytest.raises(ValueError, match='plans is required'):
+        C.plan_cooperative(model, (1.0, 1.0, 0), np.ones((20, 20)), 3, after_look=al,
+                           params=C.CoopParams(mode='intent'), teammates=mates)
+    with pytest.raises(ValueError, match='self_index'):
+        C.plan_cooperative(model, (1.0, 1.0, 0), np.ones((20, 20)), 3, after_look=al,
+                           params=C.CoopParams(mode='full'), teammates=mates, self_index=3)
+    with pytest.raises(ValueError, match='delays must be 0'):
+        C.plan_cooperative(model, (1.0, 1.0, 0), np.ones((20, 20)), 3, after_look=al,
+                           params=C.CoopParams(mode='full'), teammates=mates, delays=2)
