@@ -6,6 +6,7 @@ run.  Tests wait on conditions with a monotonic deadline, never a bare sleep.
 Hypothesis has a ``ci`` profile (``HYPOTHESIS_PROFILE=ci``, set by CI=true) that
 prints the reproduction blob of a failure.
 """
+
 import os
 import pathlib
 
@@ -20,7 +21,9 @@ os.environ['ROS_PYTHON_CHECK_FIELDS'] = '1'
 
 settings.register_profile('ci', print_blob=True, derandomize=False, deadline=None)
 settings.register_profile('dev', print_blob=True, deadline=None)
-settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'ci' if os.environ.get('CI') else 'dev'))
+settings.load_profile(
+    os.environ.get('HYPOTHESIS_PROFILE', 'ci' if os.environ.get('CI') else 'dev')
+)
 
 
 @pytest.fixture

@@ -1,4 +1,5 @@
 """Helpers shared by the tests (importable because test/ is on sys.path)."""
+
 import itertools
 import os
 import time

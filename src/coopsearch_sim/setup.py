@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer='coopsearch maintainers',
     maintainer_email='maintainers@coopsearch.org',
-    description='coopsearch simulator: ground truth, sensors, kinematics and the communication channel.',
+    description='coopsearch simulator: ground truth, sensors, kinematics and the communication '
+    'channel.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

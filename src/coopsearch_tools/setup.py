@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer='coopsearch maintainers',
     maintainer_email='maintainers@coopsearch.org',
-    description='coopsearch tools: launcher, in-process runner, recorder, replay, benchmarks, experiments.',
+    description='coopsearch tools: launcher, in-process runner, recorder, replay, benchmarks, '
+    'experiments.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,4 +1,5 @@
 """Cores import numpy and scipy only: checked statically and by importing them without ROS."""
+
 import ast
 import pathlib
 import subprocess
@@ -8,9 +9,15 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 CORE_FILES = sorted(ROOT.glob('src/*/*/core/*.py'))
-ALLOWED = {'numpy', 'scipy', 'coopsearch_agent', 'coopsearch_sim', 'coopsearch_tools',
-           # the standard library
-           *sys.stdlib_module_names}
+ALLOWED = {
+    'numpy',
+    'scipy',
+    'coopsearch_agent',
+    'coopsearch_sim',
+    'coopsearch_tools',
+    # the standard library
+    *sys.stdlib_module_names,
+}
 
 
 def test_there_are_cores():
@@ -34,11 +41,23 @@ def test_core_imports_only_numpy_scipy(path):
 
 
 def test_cores_import_without_ros_on_the_path():
-    src = [str(ROOT / 'src' / p) for p in ('coopsearch_agent', 'coopsearch_sim', 'coopsearch_tools')]
-    mods = sorted({'.'.join(p.relative_to(ROOT / 'src' / p.parts[-4]).with_suffix('').parts) for p in CORE_FILES})
-    code = ('import sys, importlib\n'
-            f'for m in {mods!r}: importlib.import_module(m)\n'
-            "bad = [m for m in sys.modules if m.startswith(('rclpy', 'rosidl')) or m.endswith('_msgs')]\n"
-            'assert not bad, bad\n')
+    src = [
+        str(ROOT / 'src' / p) for p in ('coopsearch_agent', 'coopsearch_sim', 'coopsearch_tools')
+    ]
+    mods = sorted(
+        {
+            '.'.join(p.relative_to(ROOT / 'src' / p.parts[-4]).with_suffix('').parts)
+            for p in CORE_FILES
+        }
+    )
+    code = (
+        'import sys, importlib\n'
+        f'for m in {mods!r}: importlib.import_module(m)\n'
+        "bad = [m for m in sys.modules if m.startswith(('rclpy', 'rosidl')) or "
+        "m.endswith('_msgs')]\n"
+        'assert not bad, bad\n'
+    )
     # -I: ignore PYTHONPATH (where the ROS overlay lives) and user site
-    subprocess.run([sys.executable, '-I', '-c', f'import sys; sys.path[:0] = {src!r}\n' + code], check=True)
+    subprocess.run(
+        [sys.executable, '-I', '-c', f'import sys; sys.path[:0] = {src!r}\n' + code], check=True
+    )

@@ -1,4 +1,5 @@
 """Sensor models (2-3, 2-4, 2-12, 2-13) and reading emulation."""
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -12,19 +13,23 @@ CONF3 = np.array([[0.8, 0.1, 0.1], [0.2, 0.7, 0.1], [0.15, 0.15, 0.7]])
 
 # -- grid conventions ---------------------------------------------------------------------
 
+
 def test_cell_centres_follow_the_grid_convention():
     shape = (3, 4)
-    q = np.array([0, 3, 4, 11])           # (0,0) (0,3) (1,0) (2,3)
+    q = np.array([0, 3, 4, 11])  # (0,0) (0,3) (1,0) (2,3)
     assert_allclose(grid.cell_centres(q, shape), [[0.5, 0.5], [3.5, 0.5], [0.5, 1.5], [3.5, 2.5]])
 
 
-@pytest.mark.parametrize('cells, match', [
-    pytest.param([[0, 1]], '1-D', id='2d'),
-    pytest.param([0.0, 1.0], 'integer', id='float'),
-    pytest.param([0, 12], r'in the grid.*\[0, 11\]', id='too-big'),
-    pytest.param([-1], 'in the grid', id='negative'),
-    pytest.param([2, 2], 'repeat', id='duplicate'),
-])
+@pytest.mark.parametrize(
+    'cells, match',
+    [
+        pytest.param([[0, 1]], '1-D', id='2d'),
+        pytest.param([0.0, 1.0], 'integer', id='float'),
+        pytest.param([0, 12], r'in the grid.*\[0, 11\]', id='too-big'),
+        pytest.param([-1], 'in the grid', id='negative'),
+        pytest.param([2, 2], 'repeat', id='duplicate'),
+    ],
+)
 def test_check_cells_rejects(cells, match):
     with pytest.raises(ValueError, match=match):
         grid.check_cells(cells, (3, 4))
@@ -43,24 +48,35 @@ def test_check_shape_and_xy():
 
 # -- Bernoulli ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize('kwargs, match', [
-    pytest.param(dict(gamma=0.49, epsilon=0.1), 'gamma', id='gamma-low'),
-    pytest.param(dict(gamma=1.01, epsilon=0.1), 'gamma', id='gamma-high'),
-    pytest.param(dict(gamma=np.nan, epsilon=0.1), 'gamma', id='gamma-nan'),
-    pytest.param(dict(gamma=0.9, epsilon=-0.01), 'epsilon', id='eps-low'),
-    pytest.param(dict(gamma=0.9, epsilon=0.51), 'epsilon', id='eps-high'),
-])
+
+@pytest.mark.parametrize(
+    'kwargs, match',
+    [
+        pytest.param(dict(gamma=0.49, epsilon=0.1), 'gamma', id='gamma-low'),
+        pytest.param(dict(gamma=1.01, epsilon=0.1), 'gamma', id='gamma-high'),
+        pytest.param(dict(gamma=np.nan, epsilon=0.1), 'gamma', id='gamma-nan'),
+        pytest.param(dict(gamma=0.9, epsilon=-0.01), 'epsilon', id='eps-low'),
+        pytest.param(dict(gamma=0.9, epsilon=0.51), 'epsilon', id='eps-high'),
+    ],
+)
 def test_bernoulli_rejects_rates(kwargs, match):
     with pytest.raises(ValueError, match=match):
         S.BernoulliSensor(**kwargs)
 
 
-@pytest.mark.parametrize('kwargs, match', [
-    pytest.param(dict(gamma0=0.4, epsilon0=0.1, sensing_range=2), 'gamma0', id='gamma0'),
-    pytest.param(dict(gamma0=0.9, epsilon0=0.6, sensing_range=2), 'epsilon0', id='epsilon0'),
-    pytest.param(dict(gamma0=0.9, epsilon0=0.1, sensing_range=0), 'sensing_range', id='range-zero'),
-    pytest.param(dict(gamma0=0.9, epsilon0=0.1, sensing_range=np.inf), 'sensing_range', id='range-inf'),
-])
+@pytest.mark.parametrize(
+    'kwargs, match',
+    [
+        pytest.param(dict(gamma0=0.4, epsilon0=0.1, sensing_range=2), 'gamma0', id='gamma0'),
+        pytest.param(dict(gamma0=0.9, epsilon0=0.6, sensing_range=2), 'epsilon0', id='epsilon0'),
+        pytest.param(
+            dict(gamma0=0.9, epsilon0=0.1, sensing_range=0), 'sensing_range', id='range-zero'
+        ),
+        pytest.param(
+            dict(gamma0=0.9, epsilon0=0.1, sensing_range=np.inf), 'sensing_range', id='range-inf'
+        ),
+    ],
+)
 def test_range_bernoulli_rejects(kwargs, match):
     with pytest.raises(ValueError, match=match):
         S.RangeBernoulliSensor(**kwargs)
@@ -78,8 +94,8 @@ def test_range_rates_are_the_polynomial_of_2_3_and_2_4():
     centres = np.stack([r + 3.0, np.full_like(r, 1.0)], axis=1)
     g, e = S.footprint_rates(sensor, centres, (3.0, 1.0))
     inside = r <= 2.0
-    want_g = np.where(inside, (0.95 - 0.5) / 4.0 * (4.0 - r ** 2) + 0.5, 0.5)
-    want_e = np.where(inside, (0.05 - 0.5) / 4.0 * (4.0 - r ** 2) + 0.5, 0.5)
+    want_g = np.where(inside, (0.95 - 0.5) / 4.0 * (4.0 - r**2) + 0.5, 0.5)
+    want_e = np.where(inside, (0.05 - 0.5) / 4.0 * (4.0 - r**2) + 0.5, 0.5)
     assert_allclose(g, want_g, rtol=0, atol=1e-15)
     assert_allclose(e, want_e, rtol=0, atol=1e-15)
     assert g[0] == pytest.approx(0.95) and e[0] == pytest.approx(0.05)
@@ -94,14 +110,18 @@ def test_range_sensor_needs_position():
 
 # -- categorical --------------------------------------------------------------------------
 
-@pytest.mark.parametrize('conf, match', [
-    pytest.param([[0.9, 0.1], [0.2, 0.7]], 'sum to 1', id='row-sum'),
-    pytest.param([[1.1, -0.1], [0.2, 0.8]], r'\[0, 1\]', id='range'),
-    pytest.param([[0.9, 0.1, 0.0], [0.2, 0.8, 0.0]], 'square', id='not-square'),
-    pytest.param([[1.0]], 'square', id='m0'),
-    pytest.param([[0.4, 0.6], [0.2, 0.8]], 'diagonal', id='weak-diagonal'),
-    pytest.param([[np.nan, 0.1], [0.2, 0.8]], r'\[0, 1\]', id='nan'),
-])
+
+@pytest.mark.parametrize(
+    'conf, match',
+    [
+        pytest.param([[0.9, 0.1], [0.2, 0.7]], 'sum to 1', id='row-sum'),
+        pytest.param([[1.1, -0.1], [0.2, 0.8]], r'\[0, 1\]', id='range'),
+        pytest.param([[0.9, 0.1, 0.0], [0.2, 0.8, 0.0]], 'square', id='not-square'),
+        pytest.param([[1.0]], 'square', id='m0'),
+        pytest.param([[0.4, 0.6], [0.2, 0.8]], 'diagonal', id='weak-diagonal'),
+        pytest.param([[np.nan, 0.1], [0.2, 0.8]], r'\[0, 1\]', id='nan'),
+    ],
+)
 def test_categorical_rejects(conf, match):
     with pytest.raises(ValueError, match=match):
         S.CategoricalSensor(np.array(conf))
@@ -150,7 +170,7 @@ def test_cell_likelihoods_pick_the_outcome_column():
     assert_allclose(lik, [[0.2, 0.8], [0.9, 0.1]])
     rs = S.RangeBernoulliSensor(0.9, 0.2, 1.0)
     lik = S.cell_likelihoods(rs, cells, shape, np.array([1, 0]), np.array([0.5, 0.5]))
-    assert_allclose(lik, [[0.2, 0.5], [0.9, 0.5]])       # cell 3 is beyond the range
+    assert_allclose(lik, [[0.2, 0.5], [0.9, 0.5]])  # cell 3 is beyond the range
 
 
 def test_footprint_rates_rejects_unknown_sensor():
@@ -159,6 +179,7 @@ def test_footprint_rates_rejects_unknown_sensor():
 
 
 # -- emulation ----------------------------------------------------------------------------
+
 
 def _block_truth(shape, label):
     truth = np.zeros(shape, dtype=np.int64)
@@ -170,7 +191,9 @@ def test_emulated_detector_frequencies_match_the_rates():
     shape = (200, 200)
     truth = _block_truth(shape, 1)
     cells = np.arange(shape[0] * shape[1])
-    out = emulation.emulate_cell_outcomes(S.BernoulliSensor(0.8, 0.1), truth, cells, np.random.default_rng(3))
+    out = emulation.emulate_cell_outcomes(
+        S.BernoulliSensor(0.8, 0.1), truth, cells, np.random.default_rng(3)
+    )
     has = truth.ravel() > 0
     n = has.sum()
     assert out.dtype == np.int64 and set(np.unique(out)) <= {0, 1}
@@ -195,7 +218,9 @@ def test_emulated_classifier_frequencies_match_the_confusion_rows():
     truth[:50] = 1
     truth[50:100] = 2
     cells = np.arange(truth.size)
-    out = emulation.emulate_cell_outcomes(S.CategoricalSensor(CONF3), truth, cells, np.random.default_rng(11))
+    out = emulation.emulate_cell_outcomes(
+        S.CategoricalSensor(CONF3), truth, cells, np.random.default_rng(11)
+    )
     labels = truth.ravel()
     for true in range(3):
         sel = out[labels == true]
@@ -209,8 +234,10 @@ def test_emulated_range_sensor_is_uninformative_beyond_range():
     truth = np.zeros(shape, dtype=np.int64)
     cells = np.arange(400)
     sensor = S.RangeBernoulliSensor(0.99, 0.0, 1.0)
-    out = emulation.emulate_cell_outcomes(sensor, truth, cells, np.random.default_rng(2), sensor_xy=(0.5, 0.5))
-    assert out[0] == 0                       # epsilon(0) = 0: never a false alarm at the sensor
+    out = emulation.emulate_cell_outcomes(
+        sensor, truth, cells, np.random.default_rng(2), sensor_xy=(0.5, 0.5)
+    )
+    assert out[0] == 0  # epsilon(0) = 0: never a false alarm at the sensor
     far = out[2:]
     assert abs(far.mean() - 0.5) < 5 * np.sqrt(0.25 / far.size)
 
@@ -221,7 +248,9 @@ def test_single_sensor_outcome_is_the_or_of_virtual_sensors():
     truth[0, 0] = 1
     sensor = S.BernoulliSensor(0.6, 0.2)
     cells = np.array([0, 1, 2])
-    draws = np.array([emulation.emulate_footprint_outcome(sensor, truth, cells, rng) for _ in range(20000)])
+    draws = np.array(
+        [emulation.emulate_footprint_outcome(sensor, truth, cells, rng) for _ in range(20000)]
+    )
     want = 1 - (1 - 0.6) * (1 - 0.2) ** 2
     assert abs(draws.mean() - want) < 5 * np.sqrt(want * (1 - want) / draws.size)
     with pytest.raises(ValueError, match='Bernoulli'):
@@ -233,6 +262,10 @@ def test_emulation_rejects_bad_truth():
     with pytest.raises(ValueError, match='truth'):
         emulation.emulate_cell_outcomes(S.CategoricalSensor(CONF3), np.full((2, 2), 3), [0], rng)
     with pytest.raises(ValueError, match='truth'):
-        emulation.emulate_cell_outcomes(S.BernoulliSensor(0.9, 0.1), np.zeros(4, dtype=int), [0], rng)
+        emulation.emulate_cell_outcomes(
+            S.BernoulliSensor(0.9, 0.1), np.zeros(4, dtype=int), [0], rng
+        )
     with pytest.raises(ValueError, match='cells'):
-        emulation.emulate_cell_outcomes(S.BernoulliSensor(0.9, 0.1), np.zeros((2, 2), dtype=int), [4], rng)
+        emulation.emulate_cell_outcomes(
+            S.BernoulliSensor(0.9, 0.1), np.zeros((2, 2), dtype=int), [4], rng
+        )

@@ -1,4 +1,5 @@
 """In-process rclpy: each test gets its own context (in its own domain) and executor."""
+
 import pathlib
 
 import pytest
@@ -44,11 +45,17 @@ def ros(ros_domain):
 @pytest.fixture
 def small_mission(tmp_path) -> pathlib.Path:
     path = tmp_path / 'mission.yaml'
-    path.write_text(yaml.safe_dump({
-        'name': 'node-test', 'seed': 5, 'steps': 8,
-        'grid': {'width': 16, 'height': 16},
-        'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
-        'agents': {'count': 2, 'start': [[3.0, 0.5, 2], [12.0, 0.5, 2]]},
-        'record': {'belief_every': 1},
-    }))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                'name': 'node-test',
+                'seed': 5,
+                'steps': 8,
+                'grid': {'width': 16, 'height': 16},
+                'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
+                'agents': {'count': 2, 'start': [[3.0, 0.5, 2], [12.0, 0.5, 2]]},
+                'record': {'belief_every': 1},
+            }
+        )
+    )
     return path

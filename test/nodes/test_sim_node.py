@@ -1,13 +1,21 @@
 """The simulator node with real rclpy, driven by fake agents in the same process."""
+
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-
-from coopsearch_msgs.msg import AgentAction, AgentState, MissionStatus, SensorReading, TeamInbox, TeamShare
 from testing_utils import wait_for
+
 from coopsearch_agent import qos
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_msgs.msg import (
+    AgentAction,
+    AgentState,
+    MissionStatus,
+    SensorReading,
+    TeamInbox,
+    TeamShare,
+)
 from coopsearch_sim.core.world import MissionSim
 from coopsearch_sim.sim_node import SimNode
 
@@ -36,11 +44,21 @@ class FakeAgent:
 
 
 def start(ros, mission_file):
-    sim = ros.add(SimNode(context=ros.context, parameter_overrides=[
-        Parameter('mission_file', value=str(mission_file))]))
+    sim = ros.add(
+        SimNode(
+            context=ros.context,
+            parameter_overrides=[Parameter('mission_file', value=str(mission_file))],
+        )
+    )
     agents = [FakeAgent(ros, i) for i in (1, 2)]
-    wait_for(lambda: (ros.spin() or True) and all(a.node.count_publishers('sim/reading') for a in agents),
-             10, None, 'discovery')
+    wait_for(
+        lambda: (
+            (ros.spin() or True) and all(a.node.count_publishers('sim/reading') for a in agents)
+        ),
+        10,
+        None,
+        'discovery',
+    )
     for a in agents:
         a.ready()
     wait_for(lambda: all(a.readings for a in agents), 10, ros.spin, 'step 0')
@@ -54,7 +72,9 @@ def test_lockstep_steps_match_the_core(ros, small_mission):
     for k, (t1, t2) in enumerate(turns):
         agents[0].act(k, t1)
         agents[1].act(k, t2)
-        wait_for(lambda: all(len(a.readings) >= k + 2 for a in agents), 10, ros.spin, f'step {k + 1}')
+        wait_for(
+            lambda: all(len(a.readings) >= k + 2 for a in agents), 10, ros.spin, f'step {k + 1}'
+        )
         core.advance({1: t1, 2: t2}, {1: None, 2: None}, [])
     for a in agents:
         got = a.readings[-1]
@@ -70,9 +90,9 @@ def test_lockstep_steps_match_the_core(ros, small_mission):
 
 def test_bad_actions_are_dropped_and_the_step_waits(ros, small_mission):
     sim, agents = start(ros, small_mission)
-    agents[0].action.publish(AgentAction(agent_id=1, step=0, turn=5))       # invalid turn
-    agents[0].action.publish(AgentAction(agent_id=2, step=0, turn=0))       # wrong id on /agent_1
-    agents[1].act(7, 0)                                                      # wrong step
+    agents[0].action.publish(AgentAction(agent_id=1, step=0, turn=5))  # invalid turn
+    agents[0].action.publish(AgentAction(agent_id=2, step=0, turn=0))  # wrong id on /agent_1
+    agents[1].act(7, 0)  # wrong step
     wait_for(lambda: sim.drop_count >= 4, 10, ros.spin, 'the drops')
     assert sim.sim.step == 0
     agents[0].act(0, 0)
@@ -82,6 +102,7 @@ def test_bad_actions_are_dropped_and_the_step_waits(ros, small_mission):
 
 def test_silent_agent_is_declared_failed(ros, small_mission, tmp_path):
     import yaml
+
     raw = yaml.safe_load(small_mission.read_text())
     raw['timing'] = {'agent_timeout_s': 0.5}
     path = tmp_path / 'timeout.yaml'

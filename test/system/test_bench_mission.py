@@ -1,11 +1,12 @@
 """`coopsearch bench mission` runs both drivers, checks they agree and reports the rates."""
+
 import argparse
 import json
 
 import pytest
+from testing_utils import next_domain
 
 from coopsearch_tools.bench import mission as bench
-from testing_utils import next_domain
 
 pytestmark = pytest.mark.system
 

@@ -3,6 +3,7 @@
 The launch runs once per module; the tests read its outputs and its bag with
 rosbags, a reader independent of our writer and of rclpy.
 """
+
 import json
 import signal
 import subprocess
@@ -11,7 +12,6 @@ import time
 import pytest
 import yaml
 from rosbags.rosbag2 import Reader
-
 from system_helpers import our_processes, run_cli, write_mission
 from testing_utils import next_domain, wait_for
 
@@ -43,13 +43,20 @@ def test_launch_succeeds_and_writes_every_output(launched):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for name in ('config.yaml', 'metrics.json', 'steps.csv', 'summary.png', 'bag/metadata.yaml'):
         assert (out / name).is_file(), name
-    assert sorted(p.name for p in (out / 'logs').iterdir()) == ['agent_1.log', 'agent_2.log', 'agent_3.log',
-                                                                 'recorder.log', 'sim.log']
-    assert 'step' in proc.stderr and 'found' in proc.stderr          # the progress line
+    assert sorted(p.name for p in (out / 'logs').iterdir()) == [
+        'agent_1.log',
+        'agent_2.log',
+        'agent_3.log',
+        'recorder.log',
+        'sim.log',
+    ]
+    assert 'step' in proc.stderr and 'found' in proc.stderr  # the progress line
     metrics = json.loads((out / 'metrics.json').read_text())
     assert set(metrics['exit_codes'].values()) == {0}
     config = yaml.safe_load((out / 'config.yaml').read_text())
-    assert config['seed'] == 21 and len(config['targets']['regions']) == 2    # resolved, seed included
+    assert (
+        config['seed'] == 21 and len(config['targets']['regions']) == 2
+    )  # resolved, seed included
 
 
 def test_no_process_is_left_behind(launched):
@@ -84,6 +91,7 @@ def test_bag_reads_back_with_rosbags(launched):
 
 def test_bag_mcap_has_schemas_and_statistics(launched):
     from mcap.reader import make_reader
+
     mcap_file = next((launched['out'] / 'bag').glob('*.mcap'))
     with open(mcap_file, 'rb') as fh:
         reader = make_reader(fh)
@@ -95,8 +103,10 @@ def test_bag_mcap_has_schemas_and_statistics(launched):
     assert share.encoding == 'ros2msg'
     text = share.data.decode()
     assert 'MSG: coopsearch_msgs/SensorReading' in text and '=' * 80 in text
-    assert all(c.message_encoding == 'cdr' and 'offered_qos_profiles' in c.metadata
-               for c in summary.channels.values())
+    assert all(
+        c.message_encoding == 'cdr' and 'offered_qos_profiles' in c.metadata
+        for c in summary.channels.values()
+    )
 
 
 def test_launch_and_run_agree(launched, ran):
@@ -104,8 +114,17 @@ def test_launch_and_run_agree(launched, ran):
     assert (out / 'steps.csv').read_bytes() == (ran / 'steps.csv').read_bytes()
     a = json.loads((out / 'metrics.json').read_text())
     b = json.loads((ran / 'metrics.json').read_text())
-    for key in ('outcome', 'steps', 'found_true', 'found_false', 'time_to_find_all', 'truth_cells',
-                'found_over_time', 'found', 'seed'):
+    for key in (
+        'outcome',
+        'steps',
+        'found_true',
+        'found_false',
+        'time_to_find_all',
+        'truth_cells',
+        'found_over_time',
+        'found',
+        'seed',
+    ):
         assert a[key] == b[key], key
 
 
@@ -115,40 +134,74 @@ def test_steps_csv_has_no_wall_clock_columns(ran):
     assert header[:3] == ['step', 'state', 'found_true'] and f'agent_{N_AGENTS}_heading' in header
 
 
-@pytest.mark.parametrize('over', [
-    pytest.param({'comms': {'delay': 2}, 'planner': {'T': 3, 'cooperation': 'geometric'}}, id='delay-2-geometric'),
-    pytest.param({'belief': {'scenario': 3}}, id='scenario-3-whole-footprint-unknown-number'),
-    pytest.param({'belief': {'scenario': 10}, 'targets': {'virtual': False},
-                  'sensor': {'model': 'categorical', 'confusion': [[0.9, 0.05, 0.05], [0.1, 0.85, 0.05],
-                                                                   [0.1, 0.05, 0.85]]}}, id='scenario-10-categorical'),
-])
+@pytest.mark.parametrize(
+    'over',
+    [
+        pytest.param(
+            {'comms': {'delay': 2}, 'planner': {'T': 3, 'cooperation': 'geometric'}},
+            id='delay-2-geometric',
+        ),
+        pytest.param({'belief': {'scenario': 3}}, id='scenario-3-whole-footprint-unknown-number'),
+        pytest.param(
+            {
+                'belief': {'scenario': 10},
+                'targets': {'virtual': False},
+                'sensor': {
+                    'model': 'categorical',
+                    'confusion': [[0.9, 0.05, 0.05], [0.1, 0.85, 0.05], [0.1, 0.05, 0.85]],
+                },
+            },
+            id='scenario-10-categorical',
+        ),
+    ],
+)
 def test_other_settings_launch_matches_run(tmp_path, over):
     mission = write_mission(tmp_path / 'm.yaml', steps=15, **over)
     a = run_cli(['launch', str(mission), '--out', str(tmp_path / 'l')], next_domain())
     b = run_cli(['run', str(mission), '--out', str(tmp_path / 'r')], next_domain())
     assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
-    assert (tmp_path / 'l' / 'steps.csv').read_bytes() == (tmp_path / 'r' / 'steps.csv').read_bytes()
+    assert (tmp_path / 'l' / 'steps.csv').read_bytes() == (
+        tmp_path / 'r' / 'steps.csv'
+    ).read_bytes()
 
 
 def test_invalid_mission_starts_nothing(tmp_path):
     bad = write_mission(tmp_path / 'bad.yaml', sensor={'gamma': 0.2})
-    proc = run_cli(['launch', str(bad), '--out', str(tmp_path / 'never')], next_domain(), timeout=60)
+    proc = run_cli(
+        ['launch', str(bad), '--out', str(tmp_path / 'never')], next_domain(), timeout=60
+    )
     assert proc.returncode == 2
     assert 'sensor.gamma: must be in [0.5, 1], got 0.2' in proc.stderr
     assert not (tmp_path / 'never').exists()
 
 
 def test_ctrl_c_stops_every_process(tmp_path):
-    from system_helpers import coopsearch_cmd
     import os
-    mission = write_mission(tmp_path / 'long.yaml', steps=100000, timing={'mode': 'realtime', 'rate_hz': 2.0})
+
+    from system_helpers import coopsearch_cmd
+
+    mission = write_mission(
+        tmp_path / 'long.yaml', steps=100000, timing={'mode': 'realtime', 'rate_hz': 2.0}
+    )
     out = tmp_path / 'interrupted'
     env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain()))
-    proc = subprocess.Popen([coopsearch_cmd(), 'launch', str(mission), '--out', str(out)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [coopsearch_cmd(), 'launch', str(mission), '--out', str(out)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        wait_for(lambda: len(our_processes(str(out))) >= 5 and (out / 'logs' / 'sim.log').exists()
-                 and 'mission starts' in (out / 'logs' / 'sim.log').read_text(), 60, what='the mission to start')
+        wait_for(
+            lambda: (
+                len(our_processes(str(out))) >= 5
+                and (out / 'logs' / 'sim.log').exists()
+                and 'mission starts' in (out / 'logs' / 'sim.log').read_text()
+            ),
+            60,
+            what='the mission to start',
+        )
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
@@ -162,13 +215,21 @@ def test_ctrl_c_stops_every_process(tmp_path):
 
 def test_killing_the_launcher_takes_its_nodes_down(tmp_path):
     """Even a SIGKILL of the launcher leaves no orphan: the nodes get SIGTERM from the kernel."""
-    from system_helpers import coopsearch_cmd
     import os
-    mission = write_mission(tmp_path / 'long.yaml', steps=100000, timing={'mode': 'realtime', 'rate_hz': 2.0})
+
+    from system_helpers import coopsearch_cmd
+
+    mission = write_mission(
+        tmp_path / 'long.yaml', steps=100000, timing={'mode': 'realtime', 'rate_hz': 2.0}
+    )
     out = tmp_path / 'killed'
     env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain()))
-    proc = subprocess.Popen([coopsearch_cmd(), 'launch', str(mission), '--out', str(out)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [coopsearch_cmd(), 'launch', str(mission), '--out', str(out)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         wait_for(lambda: len(our_processes(str(out))) >= 5, 60, what='the nodes to start')
         proc.kill()
@@ -181,13 +242,15 @@ def test_killing_the_launcher_takes_its_nodes_down(tmp_path):
 
 
 def test_realtime_mode_steps_at_its_rate_and_finishes(tmp_path):
-    mission = write_mission(tmp_path / 'rt.yaml', steps=20, timing={'mode': 'realtime', 'rate_hz': 10.0})
+    mission = write_mission(
+        tmp_path / 'rt.yaml', steps=20, timing={'mode': 'realtime', 'rate_hz': 10.0}
+    )
     proc = run_cli(['launch', str(mission), '--out', str(tmp_path / 'rt')], next_domain())
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((tmp_path / 'rt' / 'metrics.json').read_text())
     assert metrics['outcome'] in ('FINISHED', 'TIMED_OUT') and metrics['steps'] <= 20
     steps = (tmp_path / 'rt' / 'steps.csv').read_text().splitlines()
-    assert len(steps) == metrics['steps'] + 2          # header, steps 0..N
+    assert len(steps) == metrics['steps'] + 2  # header, steps 0..N
     with Reader(tmp_path / 'rt' / 'bag') as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts['/mission/status'] == metrics['steps'] + 1

@@ -1,4 +1,5 @@
 """The standalone recorder and `coopsearch replay`, as real processes."""
+
 import os
 import signal
 import subprocess
@@ -7,17 +8,18 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rosbags.rosbag2 import Reader
+from system_helpers import coopsearch_cmd, run_cli, write_mission
+from testing_utils import next_domain, wait_for
 
 from coopsearch_agent import qos
 from coopsearch_msgs.msg import MissionStatus
-from system_helpers import coopsearch_cmd, run_cli, write_mission
-from testing_utils import next_domain, wait_for
 
 pytestmark = pytest.mark.system
 
 
 def executable(pkg, exe):
     from ament_index_python.packages import get_package_prefix
+
     return os.path.join(get_package_prefix(pkg), 'lib', pkg, exe)
 
 
@@ -51,22 +53,40 @@ def peer_domain():
 
 def test_standalone_recorder_records_discovered_and_latched_topics(tmp_path, peer_domain):
     from std_msgs.msg import String
+
     peer, domain = peer_domain
-    pub = peer.node.create_publisher(String, '/chatter', 100)     # deep enough that nothing is overwritten
+    pub = peer.node.create_publisher(
+        String, '/chatter', 100
+    )  # deep enough that nothing is overwritten
     latched = peer.node.create_publisher(MissionStatus, '/mission/status', qos.LATCHED)
     latched.publish(MissionStatus(step=7))
     bag = tmp_path / 'bag'
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    rec = subprocess.Popen([executable('coopsearch_tools', 'recorder_node'), '--ros-args', '-p', f'output:={bag}',
-                            '-p', "topics:=['/chatter', '/mission/status']"], env=env,
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    rec = subprocess.Popen(
+        [
+            executable('coopsearch_tools', 'recorder_node'),
+            '--ros-args',
+            '-p',
+            f'output:={bag}',
+            '-p',
+            "topics:=['/chatter', '/mission/status']",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     try:
-        wait_for(lambda: pub.get_subscription_count() >= 1, 30, peer.spin, 'the recorder to subscribe')
+        wait_for(
+            lambda: pub.get_subscription_count() >= 1, 30, peer.spin, 'the recorder to subscribe'
+        )
         for k in range(20):
             pub.publish(String(data=f'hello {k}'))
             peer.spin()
         from rclpy.duration import Duration
-        assert pub.wait_for_all_acked(Duration(seconds=10))           # the recorder has them all
+
+        assert pub.wait_for_all_acked(Duration(seconds=10))  # the recorder has them all
         rec.send_signal(signal.SIGINT)
         out, _ = rec.communicate(timeout=30)
     finally:
@@ -78,7 +98,9 @@ def test_standalone_recorder_records_discovered_and_latched_topics(tmp_path, pee
         counts = {c.topic: c.msgcount for c in reader.connections}
         conns = {c.topic: c for c in reader.connections}
     assert counts == {'/chatter': 20, '/mission/status': 1}
-    assert conns['/mission/status'].ext.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'
+    assert (
+        conns['/mission/status'].ext.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'
+    )
 
 
 def test_replay_republishes_a_launched_mission(tmp_path, peer_domain):
@@ -89,9 +111,24 @@ def test_replay_republishes_a_launched_mission(tmp_path, peer_domain):
     got = []
     peer.node.create_subscription(MissionStatus, '/mission/status', got.append, qos.STEP)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    play = subprocess.Popen([coopsearch_cmd(), 'replay', str(tmp_path / 'out' / 'bag'), '--rate', '20',
-                             '--wait-subscribers', '10', '--topics', '/mission/status', '/agent_1/action'],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    play = subprocess.Popen(
+        [
+            coopsearch_cmd(),
+            'replay',
+            str(tmp_path / 'out' / 'bag'),
+            '--rate',
+            '20',
+            '--wait-subscribers',
+            '10',
+            '--topics',
+            '/mission/status',
+            '/agent_1/action',
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         wait_for(lambda: play.poll() is not None, 60, peer.spin, 'the replay to finish')
         out, _ = play.communicate()

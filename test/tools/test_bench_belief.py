@@ -1,4 +1,5 @@
 """Smoke test of ``coopsearch bench belief`` on tiny grids (timing budget patched down)."""
+
 import argparse
 import json
 

@@ -1,11 +1,12 @@
 """The coopsearch command's verbs, called in-process through cli.main."""
+
 import numpy as np
 import pytest
 import yaml
 
-from coopsearch_agent.core.search.agent import AgentCore
 from coopsearch_agent.core.mission.schema import parse_mission
 from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.core.search.agent import AgentCore
 from coopsearch_tools import cli
 
 
@@ -43,7 +44,12 @@ def test_kernel_learned_offline_is_used_by_the_agents(root, tmp_path):
 
 def test_a_kernel_for_other_kinematics_is_refused(root, tmp_path):
     path = tmp_path / 'kernel.npz'
-    assert cli.main(['kernel', str(root / 'missions' / 'demo.yaml'), '--out', str(path), '--samples', '50']) == 0
+    assert (
+        cli.main(
+            ['kernel', str(root / 'missions' / 'demo.yaml'), '--out', str(path), '--samples', '50']
+        )
+        == 0
+    )
     raw = yaml.safe_load((root / 'missions' / 'ch3_probabilistic.yaml').read_text())
     raw['planner']['kernel_file'] = str(path)
     with pytest.raises(ValueError, match='kernel'):
@@ -56,8 +62,15 @@ def test_figure_2_2_is_drawn(tmp_path):
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
-@pytest.mark.parametrize('argv', [['experiment', 'ch3-geometric', '--runs', '0'], ['replay', 'x', '--rate', '-1'],
-                                  ['launch', 'no-such-file.yaml'], ['kernel', 'no-such.yaml', '--out', 'k.npz']])
+@pytest.mark.parametrize(
+    'argv',
+    [
+        ['experiment', 'ch3-geometric', '--runs', '0'],
+        ['replay', 'x', '--rate', '-1'],
+        ['launch', 'no-such-file.yaml'],
+        ['kernel', 'no-such.yaml', '--out', 'k.npz'],
+    ],
+)
 def test_bad_arguments_are_rejected_before_anything_runs(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(argv)
@@ -67,5 +80,6 @@ def test_bad_arguments_are_rejected_before_anything_runs(argv, capsys):
 def test_figure_2_2_writes_a_png(tmp_path):
     pytest.importorskip('matplotlib')
     from coopsearch_tools.figures import figure_2_2
+
     out = figure_2_2(tmp_path / 'fig.png')
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and out.stat().st_size > 10_000

@@ -1,4 +1,5 @@
-"""Every thesis experiment runs end to end with a few runs (the full runs are in docs/results.md)."""
+"""Every thesis experiment runs end to end with a few runs (full runs: docs/results.md)."""
+
 import json
 
 import numpy as np
@@ -12,8 +13,13 @@ from coopsearch_tools import experiments as E
 @pytest.mark.parametrize('name', sorted(E.EXPERIMENTS))
 def test_experiment_runs_and_writes_its_outputs(name, tmp_path, root):
     out = tmp_path / name
-    result = E.run_experiment(name, runs=1 if name == 'ch3-table31' else 2, jobs=2 if name == 'ch3-delay' else 1,
-                              out=out, seed=3)
+    result = E.run_experiment(
+        name,
+        runs=1 if name == 'ch3-table31' else 2,
+        jobs=2 if name == 'ch3-delay' else 1,
+        out=out,
+        seed=3,
+    )
     exp = E.EXPERIMENTS[name]
     saved = json.loads((out / 'results.json').read_text())
     assert saved['summary'].keys() == exp.variants.keys() == result['summary'].keys()
@@ -32,11 +38,12 @@ def test_uncertainty_objective_reduces_the_team_map():
     row = E._run_one(('ch3-geometric-uncertainty', 'cooperative (geometric)', 0))
     u = np.asarray(row['uncertainty'])
     assert np.all(np.diff(u) <= 0) and u[-1] < u[0]
-    assert row['found_true'][-1] == 0          # this objective declares nothing
+    assert row['found_true'][-1] == 0  # this objective declares nothing
 
 
 def test_variants_share_regions_and_truth_for_a_seed():
     from coopsearch_sim.core.world import MissionSim
+
     exp = E.EXPERIMENTS['ch3-probabilistic']
     sims = [MissionSim(E.mission_for(exp, label, 5)) for label in exp.variants]
     assert len(sims) >= 2
@@ -45,8 +52,13 @@ def test_variants_share_regions_and_truth_for_a_seed():
         assert np.array_equal(other.truth, sims[0].truth)
 
 
-@pytest.mark.parametrize('exp_name,path', [('ch3-geometric', 'missions/ch3_geometric.yaml'),
-                                           ('ch3-probabilistic', 'missions/ch3_probabilistic.yaml')])
+@pytest.mark.parametrize(
+    'exp_name,path',
+    [
+        ('ch3-geometric', 'missions/ch3_geometric.yaml'),
+        ('ch3-probabilistic', 'missions/ch3_probabilistic.yaml'),
+    ],
+)
 def test_mission_files_are_the_experiments_settings(exp_name, path, root):
     from_file = parse_mission(yaml.safe_load((root / path).read_text()))
     assert from_file == parse_mission(E.EXPERIMENTS[exp_name].base)

@@ -6,24 +6,32 @@ action and publishes it, all through :class:`AgentCore`.  Start-up is a state
 machine driven by a timer: STARTING until every topic it needs is matched, then
 READY (heartbeat on ``state``) until the first step arrives, then SEARCHING.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import rclpy
+from nav_msgs.msg import OccupancyGrid, Path
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.task import Future
-
-from coopsearch_msgs.msg import AgentAction, AgentState, BeliefMap, MissionStatus, SensorReading, TeamInbox, TeamShare
-from nav_msgs.msg import OccupancyGrid, Path
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos, topics
-from coopsearch_agent.core.search.agent import AgentCore
 from coopsearch_agent.core.mission.schema import Mission, parse_mission, to_dict
 from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.core.search.agent import AgentCore
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_msgs.msg import (
+    AgentAction,
+    AgentState,
+    BeliefMap,
+    MissionStatus,
+    SensorReading,
+    TeamInbox,
+    TeamShare,
+)
 
 #: Seconds between throttled warnings about dropped input.
 WARN_PERIOD_S = 5.0
@@ -42,32 +50,81 @@ def with_planner_overrides(mission: Mission, overrides: dict) -> Mission:
 class AgentNode(Node):
     def __init__(self, **kwargs):
         super().__init__('agent', **kwargs)
-        self.declare_parameter('agent_id', 1, ParameterDescriptor(
-            description='1-based id of this agent; its namespace should be /agent_<id>',
-            integer_range=[IntegerRange(from_value=1, to_value=64, step=1)], read_only=True))
-        self.declare_parameter('mission_file', '', ParameterDescriptor(
-            description='mission YAML (the same file the simulator reads)', read_only=True))
-        self.declare_parameter('extra_subscribers', 0, ParameterDescriptor(
-            description='subscribers besides the simulator (e.g. a recorder) to wait for before READY',
-            integer_range=[IntegerRange(from_value=0, to_value=16, step=1)], read_only=True))
-        self.declare_parameter('exit_on_done', True, ParameterDescriptor(
-            description='shut the node down when the mission ends'))
-        self.declare_parameter('cooperation', '', ParameterDescriptor(
-            description="override planner.cooperation of the mission: none, geometric, probabilistic, full, "
-                        "intent ('' = the mission's)", read_only=True))
-        self.declare_parameter('horizon', 0, ParameterDescriptor(
-            description="override planner.T of the mission (0 = the mission's)",
-            integer_range=[IntegerRange(from_value=0, to_value=10, step=1)], read_only=True))
-        self.declare_parameter('delay_compensation', '', ParameterDescriptor(
-            description="override planner.delay_compensation: none, known, estimated ('' = the mission's)",
-            read_only=True))
+        self.declare_parameter(
+            'agent_id',
+            1,
+            ParameterDescriptor(
+                description='1-based id of this agent; its namespace should be /agent_<id>',
+                integer_range=[IntegerRange(from_value=1, to_value=64, step=1)],
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'mission_file',
+            '',
+            ParameterDescriptor(
+                description='mission YAML (the same file the simulator reads)', read_only=True
+            ),
+        )
+        self.declare_parameter(
+            'extra_subscribers',
+            0,
+            ParameterDescriptor(
+                description='subscribers besides the simulator (e.g. a recorder) to wait for '
+                'before READY',
+                integer_range=[IntegerRange(from_value=0, to_value=16, step=1)],
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'exit_on_done',
+            True,
+            ParameterDescriptor(description='shut the node down when the mission ends'),
+        )
+        self.declare_parameter(
+            'cooperation',
+            '',
+            ParameterDescriptor(
+                description="override planner.cooperation of the mission: none, geometric, "
+                "probabilistic, full, "
+                "intent ('' = the mission's)",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'horizon',
+            0,
+            ParameterDescriptor(
+                description="override planner.T of the mission (0 = the mission's)",
+                integer_range=[IntegerRange(from_value=0, to_value=10, step=1)],
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'delay_compensation',
+            '',
+            ParameterDescriptor(
+                description="override planner.delay_compensation: none, known, estimated ('' = "
+                "the mission's)",
+                read_only=True,
+            ),
+        )
         agent_id = self.get_parameter('agent_id').value
         mission_file = self.get_parameter('mission_file').value
         if not mission_file:
-            raise ValueError('parameter mission_file is required (-p mission_file:=missions/demo.yaml)')
-        self.mission = resolve(with_planner_overrides(load_mission(mission_file), {
-            'cooperation': self.get_parameter('cooperation').value, 'T': self.get_parameter('horizon').value,
-            'delay_compensation': self.get_parameter('delay_compensation').value}))
+            raise ValueError(
+                'parameter mission_file is required (-p mission_file:=missions/demo.yaml)'
+            )
+        self.mission = resolve(
+            with_planner_overrides(
+                load_mission(mission_file),
+                {
+                    'cooperation': self.get_parameter('cooperation').value,
+                    'T': self.get_parameter('horizon').value,
+                    'delay_compensation': self.get_parameter('delay_compensation').value,
+                },
+            )
+        )
         self.extra = self.get_parameter('extra_subscribers').value
         self.core = AgentCore(self.mission, agent_id)
         self.agent_id = agent_id
@@ -88,13 +145,23 @@ class AgentNode(Node):
         self.pub_belief = self.create_publisher(BeliefMap, topics.BELIEF, qos.LATCHED)
         self.pub_grid = self.create_publisher(OccupancyGrid, topics.BELIEF_GRID, qos.LATCHED)
         self.pub_plan = self.create_publisher(Path, topics.PLAN, qos.STEP)
-        self.sub_state = self.create_subscription(AgentState, topics.SIM_STATE, self._on_state, qos.STEP)
-        self.sub_reading = self.create_subscription(SensorReading, topics.SIM_READING, self._on_reading, qos.STEP)
-        self.sub_inbox = self.create_subscription(TeamInbox, topics.INBOX, self._on_inbox, qos.STEP)
-        self.sub_status = self.create_subscription(MissionStatus, topics.STATUS, self._on_status, qos.STEP)
+        self.sub_state = self.create_subscription(
+            AgentState, topics.SIM_STATE, self._on_state, qos.STEP
+        )
+        self.sub_reading = self.create_subscription(
+            SensorReading, topics.SIM_READING, self._on_reading, qos.STEP
+        )
+        self.sub_inbox = self.create_subscription(
+            TeamInbox, topics.INBOX, self._on_inbox, qos.STEP
+        )
+        self.sub_status = self.create_subscription(
+            MissionStatus, topics.STATUS, self._on_status, qos.STEP
+        )
         self.heartbeat = self.create_timer(0.1, self._on_heartbeat)
-        self.get_logger().info(f'agent {agent_id} up: mission "{self.mission.name}", {self.core.maps.n_maps} maps, '
-                               f'planner {self.mission.planner.kind} T={self.mission.planner.T}')
+        self.get_logger().info(
+            f'agent {agent_id} up: mission "{self.mission.name}", {self.core.maps.n_maps} maps, '
+            f'planner {self.mission.planner.kind} T={self.mission.planner.T}'
+        )
 
     # ---- defensive input handling --------------------------------------------------------
     def _drop(self, why: str) -> None:
@@ -156,23 +223,44 @@ class AgentNode(Node):
             self._try_step()
 
     def _on_status(self, msg: MissionStatus) -> None:
-        if msg.state in (MissionStatus.STATE_FINISHED, MissionStatus.STATE_TIMED_OUT) and \
-                self.mode != AgentState.MODE_DONE:
+        if (
+            msg.state in (MissionStatus.STATE_FINISHED, MissionStatus.STATE_TIMED_OUT)
+            and self.mode != AgentState.MODE_DONE
+        ):
             self.mode = AgentState.MODE_DONE
             self._publish_belief(msg.step)
             if self.last_state is not None:
                 x, y, h = self.last_state
-                self.pub_state.publish(conv.state_msg(self.agent_id, msg.step, x, y, h, self.nh,
-                                                      self.mission.agents.speed, self.mode, self.res, self.dt))
-            self.get_logger().info(f'mission over at step {msg.step}: {msg.found_true} found, '
-                                   f'{msg.found_false} falsely found; {self.drop_count} inputs dropped')
+                self.pub_state.publish(
+                    conv.state_msg(
+                        self.agent_id,
+                        msg.step,
+                        x,
+                        y,
+                        h,
+                        self.nh,
+                        self.mission.agents.speed,
+                        self.mode,
+                        self.res,
+                        self.dt,
+                    )
+                )
+            self.get_logger().info(
+                f'mission over at step {msg.step}: {msg.found_true} found, '
+                f'{msg.found_false} falsely found; {self.drop_count} inputs dropped'
+            )
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
 
     # ---- start-up state machine ----------------------------------------------------------
     def _matched(self) -> bool:
-        subs_ok = all(s.get_publisher_count() >= 1 for s in (self.sub_state, self.sub_reading, self.sub_inbox))
-        pubs_ok = all(p.get_subscription_count() >= 1 + self.extra for p in (self.pub_action, self.pub_share))
+        subs_ok = all(
+            s.get_publisher_count() >= 1
+            for s in (self.sub_state, self.sub_reading, self.sub_inbox)
+        )
+        pubs_ok = all(
+            p.get_subscription_count() >= 1 + self.extra for p in (self.pub_action, self.pub_share)
+        )
         return subs_ok and pubs_ok and self.pub_state.get_subscription_count() >= 1 + self.extra
 
     def _on_heartbeat(self) -> None:
@@ -181,8 +269,20 @@ class AgentNode(Node):
             self.get_logger().info('matched with the simulator: READY')
         if self.mode == AgentState.MODE_READY:
             x, y, h = self.mission.agents.start[self.agent_id - 1]
-            self.pub_state.publish(conv.state_msg(self.agent_id, 0, x, y, h, self.nh, self.mission.agents.speed,
-                                                  self.mode, self.res, self.dt))
+            self.pub_state.publish(
+                conv.state_msg(
+                    self.agent_id,
+                    0,
+                    x,
+                    y,
+                    h,
+                    self.nh,
+                    self.mission.agents.speed,
+                    self.mode,
+                    self.res,
+                    self.dt,
+                )
+            )
         elif self.mode != AgentState.MODE_STARTING:
             self.heartbeat.cancel()
 
@@ -200,9 +300,14 @@ class AgentNode(Node):
         decision = self.core.decide(step, x, y, h, slot['readings'], slot['inbox'])
         self.last_state = (x, y, h)
         speed = self.mission.agents.speed
-        self.pub_share.publish(conv.share_msg(decision.share, self.res, self.dt, self.nh, speed, self.mode))
-        self.pub_state.publish(conv.state_msg(self.agent_id, step, x, y, h, self.nh, speed, self.mode,
-                                              self.res, self.dt))
+        self.pub_share.publish(
+            conv.share_msg(decision.share, self.res, self.dt, self.nh, speed, self.mode)
+        )
+        self.pub_state.publish(
+            conv.state_msg(
+                self.agent_id, step, x, y, h, self.nh, speed, self.mode, self.res, self.dt
+            )
+        )
         self.pub_action.publish(conv.action_msg(self.agent_id, decision, self.res, self.dt))
         self.pub_plan.publish(conv.plan_path(decision, x, y, self.res, self.dt))
         every = self.mission.record.belief_every
@@ -216,10 +321,17 @@ class AgentNode(Node):
         layers = self.core.maps.probabilities()
         if self.core.uncertainty is not None:
             names.append('uncertainty')
-            layers = np.concatenate([layers, self.core.uncertainty.reshape((1,) + self.core.maps.shape)])
-        self.pub_belief.publish(conv.belief_msg(self.agent_id, step, self.core.maps.version,
-                                                layers, names, self.res, self.dt))
-        self.pub_grid.publish(conv.occupancy_grid(step, self.core.value_layers().sum(axis=0), self.res, self.dt))
+            layers = np.concatenate(
+                [layers, self.core.uncertainty.reshape((1,) + self.core.maps.shape)]
+            )
+        self.pub_belief.publish(
+            conv.belief_msg(
+                self.agent_id, step, self.core.maps.version, layers, names, self.res, self.dt
+            )
+        )
+        self.pub_grid.publish(
+            conv.occupancy_grid(step, self.core.value_layers().sum(axis=0), self.res, self.dt)
+        )
 
 
 def main(args=None):

@@ -5,6 +5,7 @@ work in cells.  Every ``*_from_msg`` raises :class:`ConversionError` on input
 the cores must never see (non-finite numbers, wrong array sizes); range checks
 against the grid stay in the cores.
 """
+
 from __future__ import annotations
 
 import math
@@ -12,12 +13,19 @@ from array import array
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from coopsearch_msgs.msg import (AgentAction, AgentState, BeliefMap, FoundTarget, SensorReading, TeamInbox,
-                                 TeamShare)
 from geometry_msgs.msg import Point, Pose, Pose2D, PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
 
 from coopsearch_agent.core.types import Decision, Found, Reading, Share
+from coopsearch_msgs.msg import (
+    AgentAction,
+    AgentState,
+    BeliefMap,
+    FoundTarget,
+    SensorReading,
+    TeamInbox,
+    TeamShare,
+)
 
 FRAME = 'map'
 
@@ -44,28 +52,50 @@ def _finite(name: str, *values: float) -> None:
             raise ConversionError(f'{name} is not finite ({v!r})')
 
 
-def state_msg(agent_id, step, x, y, heading_index, n_headings, speed, mode, res, dt_s) -> AgentState:
-    msg = AgentState(agent_id=int(agent_id), step=int(step), heading_index=int(heading_index),
-                     speed=float(speed * res), mode=int(mode))
+def state_msg(
+    agent_id, step, x, y, heading_index, n_headings, speed, mode, res, dt_s
+) -> AgentState:
+    msg = AgentState(
+        agent_id=int(agent_id),
+        step=int(step),
+        heading_index=int(heading_index),
+        speed=float(speed * res),
+        mode=int(mode),
+    )
     msg.header.stamp = stamp(step, dt_s)
     msg.header.frame_id = FRAME
-    msg.pose = Pose2D(x=float(x * res), y=float(y * res), theta=float(heading_index * 2 * math.pi / n_headings))
+    msg.pose = Pose2D(
+        x=float(x * res), y=float(y * res), theta=float(heading_index * 2 * math.pi / n_headings)
+    )
     return msg
 
 
 def state_from_msg(msg: AgentState, res: float) -> tuple:
     """``(agent_id, step, x, y, heading_index)`` in cells."""
     _finite('pose', msg.pose.x, msg.pose.y)
-    return int(msg.agent_id), int(msg.step), msg.pose.x / res, msg.pose.y / res, int(msg.heading_index)
+    return (
+        int(msg.agent_id),
+        int(msg.step),
+        msg.pose.x / res,
+        msg.pose.y / res,
+        int(msg.heading_index),
+    )
 
 
 def reading_msg(r: Reading, res: float, dt_s: float, n_headings: int) -> SensorReading:
-    msg = SensorReading(agent_id=int(r.agent_id), step=int(r.step), seq=int(r.seq),
-                        kind=SensorReading.KIND_WHOLE_FOOTPRINT if r.whole else SensorReading.KIND_PER_CELL)
+    msg = SensorReading(
+        agent_id=int(r.agent_id),
+        step=int(r.step),
+        seq=int(r.seq),
+        kind=SensorReading.KIND_WHOLE_FOOTPRINT if r.whole else SensorReading.KIND_PER_CELL,
+    )
     msg.header.stamp = stamp(r.step, dt_s)
     msg.header.frame_id = FRAME
-    msg.sensor_pose = Pose2D(x=float(r.x * res), y=float(r.y * res),
-                             theta=float(r.heading_index * 2 * math.pi / n_headings))
+    msg.sensor_pose = Pose2D(
+        x=float(r.x * res),
+        y=float(r.y * res),
+        theta=float(r.heading_index * 2 * math.pi / n_headings),
+    )
     msg.cells = _array('I', r.cells, np.uint32)
     msg.outcomes = _array('B', r.outcomes, np.uint8)
     return msg
@@ -74,35 +104,62 @@ def reading_msg(r: Reading, res: float, dt_s: float, n_headings: int) -> SensorR
 def reading_from_msg(msg: SensorReading, res: float, n_headings: int) -> Reading:
     _finite('sensor_pose', msg.sensor_pose.x, msg.sensor_pose.y, msg.sensor_pose.theta)
     if msg.kind not in (SensorReading.KIND_PER_CELL, SensorReading.KIND_WHOLE_FOOTPRINT):
-        raise ConversionError(f'kind must be KIND_PER_CELL (0) or KIND_WHOLE_FOOTPRINT (1), got {msg.kind}')
+        raise ConversionError(
+            f'kind must be KIND_PER_CELL (0) or KIND_WHOLE_FOOTPRINT (1), got {msg.kind}'
+        )
     whole = msg.kind == SensorReading.KIND_WHOLE_FOOTPRINT
     cells = np.asarray(msg.cells, dtype=np.int64)
     outcomes = np.asarray(msg.outcomes, dtype=np.int64)
     if whole and outcomes.size != 1:
         raise ConversionError(f'a whole-footprint reading has one outcome, got {outcomes.size}')
     if not whole and cells.shape != outcomes.shape:
-        raise ConversionError(f'cells ({cells.size}) and outcomes ({outcomes.size}) differ in length')
+        raise ConversionError(
+            f'cells ({cells.size}) and outcomes ({outcomes.size}) differ in length'
+        )
     heading = int(round(msg.sensor_pose.theta / (2 * math.pi / n_headings))) % n_headings
-    return Reading(agent_id=int(msg.agent_id), step=int(msg.step), seq=int(msg.seq), x=msg.sensor_pose.x / res,
-                   y=msg.sensor_pose.y / res, heading_index=heading, cells=cells, outcomes=outcomes, whole=whole)
+    return Reading(
+        agent_id=int(msg.agent_id),
+        step=int(msg.step),
+        seq=int(msg.seq),
+        x=msg.sensor_pose.x / res,
+        y=msg.sensor_pose.y / res,
+        heading_index=heading,
+        cells=cells,
+        outcomes=outcomes,
+        whole=whole,
+    )
 
 
 def found_msg(f: Found) -> FoundTarget:
-    return FoundTarget(target_id=int(f.target_id), cell=int(f.cell), probability=float(f.probability),
-                       step=int(f.step), agent_id=int(f.agent_id))
+    return FoundTarget(
+        target_id=int(f.target_id),
+        cell=int(f.cell),
+        probability=float(f.probability),
+        step=int(f.step),
+        agent_id=int(f.agent_id),
+    )
 
 
 def found_from_msg(msg: FoundTarget) -> Found:
     _finite('found.probability', msg.probability)
-    return Found(target_id=int(msg.target_id), cell=int(msg.cell), probability=float(msg.probability),
-                 step=int(msg.step), agent_id=int(msg.agent_id))
+    return Found(
+        target_id=int(msg.target_id),
+        cell=int(msg.cell),
+        probability=float(msg.probability),
+        step=int(msg.step),
+        agent_id=int(msg.agent_id),
+    )
 
 
-def share_msg(s: Share, res: float, dt_s: float, n_headings: int, speed: float, mode: int) -> TeamShare:
+def share_msg(
+    s: Share, res: float, dt_s: float, n_headings: int, speed: float, mode: int
+) -> TeamShare:
     msg = TeamShare(agent_id=int(s.agent_id), step=int(s.step))
     msg.header.stamp = stamp(s.step, dt_s)
     msg.header.frame_id = FRAME
-    msg.state = state_msg(s.agent_id, s.step, s.x, s.y, s.heading_index, n_headings, speed, mode, res, dt_s)
+    msg.state = state_msg(
+        s.agent_id, s.step, s.x, s.y, s.heading_index, n_headings, speed, mode, res, dt_s
+    )
     msg.readings = [reading_msg(r, res, dt_s, n_headings) for r in s.readings]
     msg.found = [found_msg(f) for f in s.found]
     msg.intent = [Point(x=float(x * res), y=float(y * res), z=0.0) for x, y in s.intent]
@@ -116,11 +173,17 @@ def share_from_msg(msg: TeamShare, res: float, n_headings: int) -> Share:
         _finite('intent', p.x, p.y)
     if any(t not in (-1, 0, 1) for t in msg.plan):
         raise ConversionError(f'plan turns must be -1, 0 or +1, got {list(msg.plan)}')
-    return Share(agent_id=int(msg.agent_id), step=int(msg.step), x=x, y=y, heading_index=h,
-                 readings=tuple(reading_from_msg(r, res, n_headings) for r in msg.readings),
-                 found=tuple(found_from_msg(f) for f in msg.found),
-                 intent=tuple((p.x / res, p.y / res) for p in msg.intent),
-                 plan=tuple(int(t) for t in msg.plan))
+    return Share(
+        agent_id=int(msg.agent_id),
+        step=int(msg.step),
+        x=x,
+        y=y,
+        heading_index=h,
+        readings=tuple(reading_from_msg(r, res, n_headings) for r in msg.readings),
+        found=tuple(found_from_msg(f) for f in msg.found),
+        intent=tuple((p.x / res, p.y / res) for p in msg.intent),
+        plan=tuple(int(t) for t in msg.plan),
+    )
 
 
 def inbox_msg(agent_id: int, step: int, shares: list, dt_s: float) -> TeamInbox:
@@ -131,12 +194,19 @@ def inbox_msg(agent_id: int, step: int, shares: list, dt_s: float) -> TeamInbox:
 
 
 def action_msg(agent_id: int, d: Decision, res: float, dt_s: float) -> AgentAction:
-    msg = AgentAction(agent_id=int(agent_id), step=int(d.step), turn=int(d.turn),
-                      expected_gain=float(d.expected_gain), plan=[int(t) for t in d.plan],
-                      decision_time_s=float(d.decision_time_s))
+    msg = AgentAction(
+        agent_id=int(agent_id),
+        step=int(d.step),
+        turn=int(d.turn),
+        expected_gain=float(d.expected_gain),
+        plan=[int(t) for t in d.plan],
+        decision_time_s=float(d.decision_time_s),
+    )
     msg.header.stamp = stamp(d.step, dt_s)
     msg.header.frame_id = FRAME
-    msg.plan_positions = [Point(x=float(x * res), y=float(y * res), z=0.0) for x, y in d.plan_positions]
+    msg.plan_positions = [
+        Point(x=float(x * res), y=float(y * res), z=0.0) for x, y in d.plan_positions
+    ]
     msg.newly_found = [found_msg(f) for f in d.newly_found]
     return msg
 
@@ -154,11 +224,25 @@ def plan_path(d: Decision, x: float, y: float, res: float, dt_s: float) -> Path:
     return path
 
 
-def belief_msg(agent_id: int, step: int, version: int, layers: np.ndarray, names: list,
-               res: float, dt_s: float) -> BeliefMap:
+def belief_msg(
+    agent_id: int,
+    step: int,
+    version: int,
+    layers: np.ndarray,
+    names: list,
+    res: float,
+    dt_s: float,
+) -> BeliefMap:
     n, h, w = layers.shape
-    msg = BeliefMap(agent_id=int(agent_id), step=int(step), version=int(version), resolution=float(res),
-                    width=int(w), height=int(h), layer_names=list(names))
+    msg = BeliefMap(
+        agent_id=int(agent_id),
+        step=int(step),
+        version=int(version),
+        resolution=float(res),
+        width=int(w),
+        height=int(h),
+        layer_names=list(names),
+    )
     msg.header.stamp = stamp(step, dt_s)
     msg.header.frame_id = FRAME
     msg.origin = Pose()

@@ -1,4 +1,5 @@
 """Load and save mission files (YAML) around the ROS-free schema in core.mission."""
+
 from __future__ import annotations
 
 import pathlib

@@ -3,19 +3,19 @@
 Per-agent topics are relative names under the agent's namespace ``/agent_<id>``.
 """
 
-SIM_STATE = 'sim/state'          # coopsearch_msgs/AgentState     sim -> agent (true pose)
-SIM_READING = 'sim/reading'      # coopsearch_msgs/SensorReading  sim -> agent (emulated sensor)
-INBOX = 'comms/inbox'            # coopsearch_msgs/TeamInbox      sim (channel) -> agent
-OUTBOX = 'comms/outbox'          # coopsearch_msgs/TeamShare      agent -> sim (channel)
-STATE = 'state'                  # coopsearch_msgs/AgentState     agent -> team, tools
-ACTION = 'action'                # coopsearch_msgs/AgentAction    agent -> sim
-BELIEF = 'belief'                # coopsearch_msgs/BeliefMap      agent -> tools (latched)
-BELIEF_GRID = 'belief_grid'      # nav_msgs/OccupancyGrid         agent -> RViz / Foxglove (latched)
-PLAN = 'plan'                    # nav_msgs/Path                  agent -> tools (the chosen plan)
+SIM_STATE = 'sim/state'  # coopsearch_msgs/AgentState     sim -> agent (true pose)
+SIM_READING = 'sim/reading'  # coopsearch_msgs/SensorReading  sim -> agent (emulated sensor)
+INBOX = 'comms/inbox'  # coopsearch_msgs/TeamInbox      sim (channel) -> agent
+OUTBOX = 'comms/outbox'  # coopsearch_msgs/TeamShare      agent -> sim (channel)
+STATE = 'state'  # coopsearch_msgs/AgentState     agent -> team, tools
+ACTION = 'action'  # coopsearch_msgs/AgentAction    agent -> sim
+BELIEF = 'belief'  # coopsearch_msgs/BeliefMap      agent -> tools (latched)
+BELIEF_GRID = 'belief_grid'  # nav_msgs/OccupancyGrid         agent -> RViz / Foxglove (latched)
+PLAN = 'plan'  # nav_msgs/Path                  agent -> tools (the chosen plan)
 
-CLOCK = '/clock'                 # rosgraph_msgs/Clock            sim
-STATUS = '/mission/status'       # coopsearch_msgs/MissionStatus  sim
-TARGETS = '/mission/targets'     # geometry_msgs/PoseArray        sim (ground truth, latched)
+CLOCK = '/clock'  # rosgraph_msgs/Clock            sim
+STATUS = '/mission/status'  # coopsearch_msgs/MissionStatus  sim
+TARGETS = '/mission/targets'  # geometry_msgs/PoseArray        sim (ground truth, latched)
 
 # relative name -> (type, qos profile name)
 AGENT_TOPICS = {

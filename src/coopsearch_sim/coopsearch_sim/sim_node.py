@@ -5,23 +5,30 @@ action and its share for step k, so a run is deterministic for a given seed.
 Realtime mode: a timer advances the world at a fixed rate with whatever
 arrived.  All world logic lives in :class:`MissionSim`.
 """
+
 from __future__ import annotations
 
 import time
 
 import rclpy
+from geometry_msgs.msg import PoseArray
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rosgraph_msgs.msg import Clock
-
-from coopsearch_msgs.msg import AgentAction, AgentState, MissionStatus, SensorReading, TeamInbox, TeamShare
-from geometry_msgs.msg import PoseArray
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos, topics
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_msgs.msg import (
+    AgentAction,
+    AgentState,
+    MissionStatus,
+    SensorReading,
+    TeamInbox,
+    TeamShare,
+)
 from coopsearch_sim.conversions import status_msg, targets_msg
 from coopsearch_sim.core.world import MissionSim
 
@@ -32,16 +39,29 @@ LINGER_S = 1.0
 class SimNode(Node):
     def __init__(self, **kwargs):
         super().__init__('sim', **kwargs)
-        self.declare_parameter('mission_file', '', ParameterDescriptor(
-            description='mission YAML', read_only=True))
-        self.declare_parameter('extra_subscribers', 0, ParameterDescriptor(
-            description='subscribers besides the agents (e.g. a recorder) to wait for before the start',
-            integer_range=[IntegerRange(from_value=0, to_value=16, step=1)], read_only=True))
-        self.declare_parameter('exit_on_done', True, ParameterDescriptor(
-            description='shut the node down when the mission ends'))
+        self.declare_parameter(
+            'mission_file', '', ParameterDescriptor(description='mission YAML', read_only=True)
+        )
+        self.declare_parameter(
+            'extra_subscribers',
+            0,
+            ParameterDescriptor(
+                description='subscribers besides the agents (e.g. a recorder) to wait for before '
+                'the start',
+                integer_range=[IntegerRange(from_value=0, to_value=16, step=1)],
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'exit_on_done',
+            True,
+            ParameterDescriptor(description='shut the node down when the mission ends'),
+        )
         mission_file = self.get_parameter('mission_file').value
         if not mission_file:
-            raise ValueError('parameter mission_file is required (-p mission_file:=missions/demo.yaml)')
+            raise ValueError(
+                'parameter mission_file is required (-p mission_file:=missions/demo.yaml)'
+            )
         self.extra = self.get_parameter('extra_subscribers').value
         self.sim = MissionSim(load_mission(mission_file))
         m = self.sim.mission
@@ -63,19 +83,37 @@ class SimNode(Node):
         self.pub = {}
         for i in self.sim.ids:
             ns = topics.agent_ns(i)
-            self.pub[i] = (self.create_publisher(AgentState, f'{ns}/{topics.SIM_STATE}', qos.STEP),
-                           self.create_publisher(SensorReading, f'{ns}/{topics.SIM_READING}', qos.STEP),
-                           self.create_publisher(TeamInbox, f'{ns}/{topics.INBOX}', qos.STEP))
-            self.create_subscription(AgentAction, f'{ns}/{topics.ACTION}',
-                                     lambda msg, i=i: self._on_action(i, msg), qos.STEP)
-            self.create_subscription(TeamShare, f'{ns}/{topics.OUTBOX}',
-                                     lambda msg, i=i: self._on_share(i, msg), qos.STEP)
-            self.create_subscription(AgentState, f'{ns}/{topics.STATE}',
-                                     lambda msg, i=i: self._on_agent_state(i, msg), qos.STEP)
+            self.pub[i] = (
+                self.create_publisher(AgentState, f'{ns}/{topics.SIM_STATE}', qos.STEP),
+                self.create_publisher(SensorReading, f'{ns}/{topics.SIM_READING}', qos.STEP),
+                self.create_publisher(TeamInbox, f'{ns}/{topics.INBOX}', qos.STEP),
+            )
+            self.create_subscription(
+                AgentAction,
+                f'{ns}/{topics.ACTION}',
+                lambda msg, i=i: self._on_action(i, msg),
+                qos.STEP,
+            )
+            self.create_subscription(
+                TeamShare,
+                f'{ns}/{topics.OUTBOX}',
+                lambda msg, i=i: self._on_share(i, msg),
+                qos.STEP,
+            )
+            self.create_subscription(
+                AgentState,
+                f'{ns}/{topics.STATE}',
+                lambda msg, i=i: self._on_agent_state(i, msg),
+                qos.STEP,
+            )
         self.pub_targets.publish(targets_msg(self.sim.truth, m.grid.width, self.res))
-        self.timer = self.create_timer(0.05 if self.lockstep else 1.0 / m.timing.rate_hz, self._on_timer)
-        self.get_logger().info(f'sim up: mission "{m.name}" seed {m.seed}, {len(self.sim.ids)} agents, '
-                               f'{m.targets.count} targets, {m.timing.mode}, delay {m.comms.delay}')
+        self.timer = self.create_timer(
+            0.05 if self.lockstep else 1.0 / m.timing.rate_hz, self._on_timer
+        )
+        self.get_logger().info(
+            f'sim up: mission "{m.name}" seed {m.seed}, {len(self.sim.ids)} agents, '
+            f'{m.targets.count} targets, {m.timing.mode}, delay {m.comms.delay}'
+        )
 
     def _drop(self, why: str) -> None:
         self.drop_count += 1
@@ -116,8 +154,15 @@ class SimNode(Node):
     def _gate_open(self) -> bool:
         if self.ready != set(self.sim.ids):
             return False
-        per_agent = all(p.get_subscription_count() >= 1 + self.extra for pubs in self.pub.values() for p in pubs)
-        return per_agent and self.pub_status.get_subscription_count() >= len(self.sim.ids) + self.extra
+        per_agent = all(
+            p.get_subscription_count() >= 1 + self.extra
+            for pubs in self.pub.values()
+            for p in pubs
+        )
+        return (
+            per_agent
+            and self.pub_status.get_subscription_count() >= len(self.sim.ids) + self.extra
+        )
 
     def _on_timer(self) -> None:
         m = self.sim.mission
@@ -129,8 +174,10 @@ class SimNode(Node):
                 self.get_logger().info('all agents ready: mission starts')
                 self._publish_step()
             elif time.monotonic() - self.t_created > m.timing.start_timeout_s:
-                self.get_logger().error(f'the team did not come up within {m.timing.start_timeout_s} s '
-                                        f'(ready: {sorted(self.ready)})')
+                self.get_logger().error(
+                    f'the team did not come up within {m.timing.start_timeout_s} s '
+                    f'(ready: {sorted(self.ready)})'
+                )
                 self.done.set_result(False)
             return
         if not self.lockstep:
@@ -138,19 +185,29 @@ class SimNode(Node):
         elif time.monotonic() - self.step_started > m.timing.agent_timeout_s:
             for i in self.sim.live_ids():
                 if i not in self.actions or i not in self.shares:
-                    self.get_logger().error(f'agent {i} silent for {m.timing.agent_timeout_s} s at step '
-                                            f'{self.sim.step}: declared failed')
+                    self.get_logger().error(
+                        f'agent {i} silent for {m.timing.agent_timeout_s} s at step '
+                        f'{self.sim.step}: declared failed'
+                    )
                     self.sim.fail_agent(i)
             self._try_advance()
 
     def _try_advance(self) -> None:
-        if self.lockstep and self.started and not self.sim.done and \
-                all(i in self.actions and i in self.shares for i in self.sim.live_ids()):
+        if (
+            self.lockstep
+            and self.started
+            and not self.sim.done
+            and all(i in self.actions and i in self.shares for i in self.sim.live_ids())
+        ):
             self._advance()
 
     def _advance(self) -> None:
         turns = {i: a.turn for i, a in self.actions.items()}
-        found = [conv.found_from_msg(f) for i in sorted(self.actions) for f in self.actions[i].newly_found]
+        found = [
+            conv.found_from_msg(f)
+            for i in sorted(self.actions)
+            for f in self.actions[i].newly_found
+        ]
         self.sim.advance(turns, dict(self.shares), found)
         self.actions.clear()
         self.shares.clear()
@@ -165,16 +222,30 @@ class SimNode(Node):
         rec = sim.record()
         self.pub_status.publish(status_msg(rec, self.dt))
         if sim.done:
-            self.get_logger().info(f'mission {rec.state.name} at step {rec.step}: {rec.found_true} found, '
-                                   f'{rec.found_false} falsely found; channel sent {sim.channel.sent}, '
-                                   f'dropped {sim.channel.dropped}')
+            self.get_logger().info(
+                f'mission {rec.state.name} at step {rec.step}: {rec.found_true} found, '
+                f'{rec.found_false} falsely found; channel sent {sim.channel.sent}, '
+                f'dropped {sim.channel.dropped}'
+            )
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
             return
         for i in sim.live_ids():
             pub_state, pub_reading, pub_inbox = self.pub[i]
-            pub_state.publish(conv.state_msg(i, sim.step, sim.x[i], sim.y[i], sim.h[i], self.nh, m.agents.speed,
-                                             AgentState.MODE_SEARCHING, self.res, self.dt))
+            pub_state.publish(
+                conv.state_msg(
+                    i,
+                    sim.step,
+                    sim.x[i],
+                    sim.y[i],
+                    sim.h[i],
+                    self.nh,
+                    m.agents.speed,
+                    AgentState.MODE_SEARCHING,
+                    self.res,
+                    self.dt,
+                )
+            )
             pub_reading.publish(conv.reading_msg(sim.readings[i], self.res, self.dt, self.nh))
             pub_inbox.publish(conv.inbox_msg(i, sim.step, sim.inbox.get(i, []), self.dt))
 

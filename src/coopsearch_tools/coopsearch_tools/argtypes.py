@@ -1,4 +1,5 @@
-"""argparse ``type=`` validators shared by every verb: bad input is refused before anything runs."""
+"""argparse ``type=`` validators for every verb: bad input is refused before anything runs."""
+
 from __future__ import annotations
 
 import argparse

@@ -6,13 +6,21 @@ encoding, the full definition with its dependencies), ``cdr`` channels with
 their offered QoS profiles, chunk indexes and statistics.  ``ros2 bag info``,
 ``ros2 bag play`` and Foxglove read them on a real Jazzy install.
 """
+
 from __future__ import annotations
 
 import importlib
 import os
 import pathlib
 
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -36,7 +44,9 @@ def typestore(extra_packages=('coopsearch_msgs',)):
     for pkg in extra_packages:
         share = _package_share(pkg)
         if share is None:
-            raise RuntimeError(f'message package {pkg} not found on AMENT_PREFIX_PATH (source the workspace)')
+            raise RuntimeError(
+                f'message package {pkg} not found on AMENT_PREFIX_PATH (source the workspace)'
+            )
         for msg_file in sorted((share / 'msg').glob('*.msg')):
             types.update(get_types_from_msg(msg_file.read_text(), f'{pkg}/msg/{msg_file.stem}'))
     store.register(types)
@@ -44,11 +54,17 @@ def typestore(extra_packages=('coopsearch_msgs',)):
 
 
 def rosbags_qos(reliable: bool, transient_local: bool, depth: int) -> Qos:
-    return Qos(history=QosHistory.KEEP_LAST, depth=int(depth),
-               reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               durability=QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
-               deadline=_INFINITE, lifespan=_INFINITE, liveliness=QosLiveliness.AUTOMATIC,
-               liveliness_lease_duration=_INFINITE, avoid_ros_namespace_conventions=False)
+    return Qos(
+        history=QosHistory.KEEP_LAST,
+        depth=int(depth),
+        reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        durability=QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+        deadline=_INFINITE,
+        lifespan=_INFINITE,
+        liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=_INFINITE,
+        avoid_ros_namespace_conventions=False,
+    )
 
 
 class BagWriter:
@@ -67,8 +83,9 @@ class BagWriter:
     def add_topic(self, topic: str, msgtype: str, qos: Qos) -> None:
         if topic in self._connections:
             return
-        self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=self.store,
-                                                               offered_qos_profiles=[qos])
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self.store, offered_qos_profiles=[qos]
+        )
         self.counts[topic] = 0
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:

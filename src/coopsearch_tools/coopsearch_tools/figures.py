@@ -4,6 +4,7 @@
 (unknown number of targets) and scenario 6 (at most one target) from the same prior, after a
 miss and then a hit.
 """
+
 from __future__ import annotations
 
 import pathlib
@@ -12,14 +13,14 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from coopsearch_agent.core import sensors as S
 from coopsearch_agent.core.belief.factory import make_model
 from coopsearch_agent.core.belief.priors import uniform_prior
 from coopsearch_agent.core.region import Region
-from coopsearch_agent.core import sensors as S
 
 #: Scene of the figure: grid, uncertainty region (row0, col0, n_rows, n_cols), sensor, looks.
 FIG_2_2_SHAPE = (10, 10)
-FIG_2_2_REGION = Region(3, 3, 4, 4)   # (col0, row0, n_cols, n_rows)
+FIG_2_2_REGION = Region(3, 3, 4, 4)  # (col0, row0, n_cols, n_rows)
 FIG_2_2_GAMMA, FIG_2_2_EPSILON = 0.9, 0.1
 FIG_2_2_MISS_CELL = (4, 4)
 FIG_2_2_HIT_CELL = (5, 6)
@@ -57,21 +58,35 @@ def figure_2_2(path) -> pathlib.Path:
     fig = Figure(figsize=(7.0, 10.0), constrained_layout=True)
     FigureCanvasAgg(fig)
     axes = fig.subplots(3, 2)
-    titles = ['prior', f'after a miss at {FIG_2_2_MISS_CELL}', f'after a hit at {FIG_2_2_HIT_CELL}']
+    titles = [
+        'prior',
+        f'after a miss at {FIG_2_2_MISS_CELL}',
+        f'after a hit at {FIG_2_2_HIT_CELL}',
+    ]
     letters = 'abcdef'
     image = None
     for c, (scenario, maps) in enumerate(zip((1, 6), columns)):
         for r, p in enumerate(maps):
             ax = axes[r, c]
-            image = ax.imshow(p, origin='upper', cmap='viridis', vmin=0.0, vmax=vmax,
-                              extent=(0, w, h, 0), interpolation='nearest')
+            image = ax.imshow(
+                p,
+                origin='upper',
+                cmap='viridis',
+                vmin=0.0,
+                vmax=vmax,
+                extent=(0, w, h, 0),
+                interpolation='nearest',
+            )
             c0, r0, nc, nr = FIG_2_2_REGION
-            region = p[r0:r0 + nr, c0:c0 + nc].copy()
-            if r > 0:     # the other cells of the region: unchanged (left) or moved (right)
+            region = p[r0 : r0 + nr, c0 : c0 + nc].copy()
+            if r > 0:  # the other cells of the region: unchanged (left) or moved (right)
                 for cell in (FIG_2_2_MISS_CELL, FIG_2_2_HIT_CELL)[:r]:
                     region[cell[0] - r0, cell[1] - c0] = np.nan
-            ax.set_title(f'({letters[3 * c + r]}) scenario {scenario}: {titles[r]}\n'
-                         f'other region cells: {np.nanmean(region):.4f}', fontsize=8)
+            ax.set_title(
+                f'({letters[3 * c + r]}) scenario {scenario}: {titles[r]}\n'
+                f'other region cells: {np.nanmean(region):.4f}',
+                fontsize=8,
+            )
             ax.set_xticks(range(0, w + 1, 3))
             ax.set_yticks(range(0, h + 1, 3))
             if r > 0:
@@ -79,10 +94,21 @@ def figure_2_2(path) -> pathlib.Path:
                 ax.add_patch(_cell_box(fig, cell))
             i, j = FIG_2_2_MISS_CELL if r == 1 else FIG_2_2_HIT_CELL
             if r > 0:
-                ax.text(j + 0.5, i + 0.5, f'{p[i, j]:.3f}', ha='center', va='center', color='w', fontsize=6)
+                ax.text(
+                    j + 0.5,
+                    i + 0.5,
+                    f'{p[i, j]:.3f}',
+                    ha='center',
+                    va='center',
+                    color='w',
+                    fontsize=6,
+                )
     fig.colorbar(image, ax=axes, shrink=0.6, label='probability of a target in the cell')
-    fig.suptitle(f'Figure 2-2: unknown number (left) vs at most one target (right), '
-                 f'gamma={FIG_2_2_GAMMA}, epsilon={FIG_2_2_EPSILON}', fontsize=9)
+    fig.suptitle(
+        f'Figure 2-2: unknown number (left) vs at most one target (right), '
+        f'gamma={FIG_2_2_GAMMA}, epsilon={FIG_2_2_EPSILON}',
+        fontsize=9,
+    )
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     return path
@@ -90,5 +116,6 @@ def figure_2_2(path) -> pathlib.Path:
 
 def _cell_box(fig, cell):
     from matplotlib.patches import Rectangle
+
     i, j = cell
     return Rectangle((j, i), 1, 1, fill=False, edgecolor='red', linewidth=1.5)

@@ -8,6 +8,7 @@ shows progress, and shuts every process down on completion, failure or Ctrl-C.
 Results are then rebuilt from the bag, which doubles as a check that the bag
 holds the whole mission.
 """
+
 from __future__ import annotations
 
 import json
@@ -19,7 +20,6 @@ import sys
 import time
 
 from coopsearch_agent.core.mission.schema import Mission
-
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import dump_mission, load_mission
 
@@ -30,9 +30,12 @@ GRACE_S = 10.0
 def executable(pkg: str, exe: str) -> str:
     """``<prefix>/lib/<pkg>/<exe>``, the layout ``ros2 run`` uses."""
     from ament_index_python.packages import get_package_prefix
+
     path = pathlib.Path(get_package_prefix(pkg)) / 'lib' / pkg / exe
     if not os.access(path, os.X_OK):
-        raise FileNotFoundError(f'{path} not found: build the workspace (make setup) and source it')
+        raise FileNotFoundError(
+            f'{path} not found: build the workspace (make setup) and source it'
+        )
     return str(path)
 
 
@@ -50,19 +53,57 @@ def default_domain_id() -> int:
     return 1 + os.getpid() % 100
 
 
-def process_specs(mission: Mission, config_path: pathlib.Path, bag_dir: pathlib.Path | None) -> list:
+def process_specs(
+    mission: Mission, config_path: pathlib.Path, bag_dir: pathlib.Path | None
+) -> list:
     """``[(name, argv), ...]`` for the recorder (if any), the sim and every agent."""
     extra = 1 if bag_dir is not None else 0
     specs = []
     if bag_dir is not None:
-        specs.append(('recorder', [executable('coopsearch_tools', 'recorder_node'), '--ros-args',
-                                   '-p', f'output:={bag_dir}', '-p', f'mission_file:={config_path}']))
-    specs.append(('sim', [executable('coopsearch_sim', 'sim_node'), '--ros-args',
-                          '-p', f'mission_file:={config_path}', '-p', f'extra_subscribers:={extra}']))
+        specs.append(
+            (
+                'recorder',
+                [
+                    executable('coopsearch_tools', 'recorder_node'),
+                    '--ros-args',
+                    '-p',
+                    f'output:={bag_dir}',
+                    '-p',
+                    f'mission_file:={config_path}',
+                ],
+            )
+        )
+    specs.append(
+        (
+            'sim',
+            [
+                executable('coopsearch_sim', 'sim_node'),
+                '--ros-args',
+                '-p',
+                f'mission_file:={config_path}',
+                '-p',
+                f'extra_subscribers:={extra}',
+            ],
+        )
+    )
     for i in range(1, mission.agents.count + 1):
-        specs.append((f'agent_{i}', [executable('coopsearch_agent', 'agent_node'), '--ros-args',
-                                     '-r', f'__ns:=/agent_{i}', '-p', f'agent_id:={i}',
-                                     '-p', f'mission_file:={config_path}', '-p', f'extra_subscribers:={extra}']))
+        specs.append(
+            (
+                f'agent_{i}',
+                [
+                    executable('coopsearch_agent', 'agent_node'),
+                    '--ros-args',
+                    '-r',
+                    f'__ns:=/agent_{i}',
+                    '-p',
+                    f'agent_id:={i}',
+                    '-p',
+                    f'mission_file:={config_path}',
+                    '-p',
+                    f'extra_subscribers:={extra}',
+                ],
+            )
+        )
     return specs
 
 
@@ -71,8 +112,9 @@ def _die_with_parent() -> None:
     so that no node outlives it."""
     try:
         import ctypes
+
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM)      # PR_SET_PDEATHSIG
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
 
@@ -89,9 +131,15 @@ class ProcessGroup:
     def start(self, name: str, argv: list) -> None:
         log = open(self.log_dir / f'{name}.log', 'w')
         self._logs.append(log)
-        self.procs[name] = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                            stdin=subprocess.DEVNULL, start_new_session=True,
-                                            preexec_fn=_die_with_parent if sys.platform == 'linux' else None)
+        self.procs[name] = subprocess.Popen(
+            argv,
+            env=self.env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            preexec_fn=_die_with_parent if sys.platform == 'linux' else None,
+        )
 
     def alive(self, name: str) -> bool:
         return self.procs[name].poll() is None
@@ -129,14 +177,19 @@ class Progress:
         self.last_printed = -1
 
     def __call__(self, rec) -> None:
-        line = (f'step {rec.step:4d}/{self.total}  found {rec.found_true}/{rec.n_targets}'
-                f' (+{rec.found_false} false)  live agents {rec.live_agents}  [{rec.state.name}]')
+        line = (
+            f'step {rec.step:4d}/{self.total}  found {rec.found_true}/{rec.n_targets}'
+            f' (+{rec.found_false} false)  live agents {rec.live_agents}  [{rec.state.name}]'
+        )
         if self.tty:
             self.stream.write('\r' + line)
             if rec.state.name in ('FINISHED', 'TIMED_OUT'):
                 self.stream.write('\n')
-        elif self.last_printed < 0 or rec.step - self.last_printed >= 10 or \
-                rec.state.name in ('FINISHED', 'TIMED_OUT'):
+        elif (
+            self.last_printed < 0
+            or rec.step - self.last_printed >= 10
+            or rec.state.name in ('FINISHED', 'TIMED_OUT')
+        ):
             self.stream.write(line + '\n')
             self.last_printed = rec.step
         self.stream.flush()
@@ -145,27 +198,36 @@ class Progress:
 def _monitor_node():
     """An rclpy node of our own that follows /mission/status for the progress line."""
     import rclpy
-    from coopsearch_msgs.msg import MissionStatus
+
     from coopsearch_agent import qos, topics
+    from coopsearch_msgs.msg import MissionStatus
     from coopsearch_sim.conversions import status_from_msg
 
     rclpy.init()
     node = rclpy.create_node('launcher')
     latest = {}
-    node.create_subscription(MissionStatus, topics.STATUS,
-                             lambda msg: latest.update(rec=status_from_msg(msg)), qos.STEP)
+    node.create_subscription(
+        MissionStatus, topics.STATUS, lambda msg: latest.update(rec=status_from_msg(msg)), qos.STEP
+    )
     return rclpy, node, latest
 
 
-def launch(mission_path, out: pathlib.Path, domain_id: int | None = None, record: bool = True,
-           timeout_s: float | None = None, stream=sys.stderr) -> int:
+def launch(
+    mission_path,
+    out: pathlib.Path,
+    domain_id: int | None = None,
+    record: bool = True,
+    timeout_s: float | None = None,
+    stream=sys.stderr,
+) -> int:
     """Run a mission as separate processes; returns the exit status (0 = mission completed)."""
-    mission = resolve(load_mission(mission_path))        # validated before anything starts
+    mission = resolve(load_mission(mission_path))  # validated before anything starts
     out.mkdir(parents=True, exist_ok=True)
     (out / 'logs').mkdir(exist_ok=True)
     bag_dir = out / 'bag' if record else None
     if bag_dir is not None and bag_dir.exists():
         import shutil
+
         shutil.rmtree(bag_dir)
     config_path = (out / 'config.yaml').resolve()
     config_path.write_text(dump_mission(mission))
@@ -188,7 +250,10 @@ def launch(mission_path, out: pathlib.Path, domain_id: int | None = None, record
     try:
         for name, argv in specs:
             group.start(name, argv)
-        stream.write(f'launch: {len(specs)} processes on ROS_DOMAIN_ID={domain_id}, logs in {out / "logs"}\n')
+        stream.write(
+            f'launch: {len(specs)} processes on ROS_DOMAIN_ID={domain_id}, '
+            f'logs in {out / "logs"}\n'
+        )
         deadline = time.monotonic() + timeout_s
         failed = None
         while group.alive('sim'):
@@ -197,16 +262,24 @@ def launch(mission_path, out: pathlib.Path, domain_id: int | None = None, record
             if rec is not None and rec is not shown:
                 progress(rec)
                 shown = rec
-            dead = [n for n in group.procs if n != 'sim' and not group.alive(n)
-                    and group.procs[n].returncode not in (0, None) and not n.startswith('agent')]
+            dead = [
+                n
+                for n in group.procs
+                if n != 'sim'
+                and not group.alive(n)
+                and group.procs[n].returncode not in (0, None)
+                and not n.startswith('agent')
+            ]
             if dead:
                 failed = f'{dead[0]} exited with {group.procs[dead[0]].returncode}'
                 break
             if time.monotonic() > deadline:
                 failed = f'mission did not finish within {timeout_s:.0f} s'
                 break
-        end = time.monotonic() + 0.5      # take the last status messages for the progress line
-        while time.monotonic() < end and (shown is None or shown.state.name not in ('FINISHED', 'TIMED_OUT')):
+        end = time.monotonic() + 0.5  # take the last status messages for the progress line
+        while time.monotonic() < end and (
+            shown is None or shown.state.name not in ('FINISHED', 'TIMED_OUT')
+        ):
             rclpy.spin_once(node, timeout_sec=0.05)
             rec = latest.get('rec')
             if rec is not None and rec is not shown:
@@ -225,7 +298,9 @@ def launch(mission_path, out: pathlib.Path, domain_id: int | None = None, record
         if failed is not None:
             stream.write(f'launch: {failed}; see {out / "logs"}\n')
         elif sim_code != 0:
-            stream.write(f'launch: the simulator exited with {sim_code}; see {out / "logs" / "sim.log"}\n')
+            stream.write(
+                f'launch: the simulator exited with {sim_code}; see {out / "logs" / "sim.log"}\n'
+            )
         else:
             status = 0
     except KeyboardInterrupt:
@@ -239,13 +314,22 @@ def launch(mission_path, out: pathlib.Path, domain_id: int | None = None, record
     wall = time.perf_counter() - t0
     if record and status == 0:
         from coopsearch_tools.results import outputs_from_bag
-        summary = outputs_from_bag(mission, bag_dir, out, {'mode': 'launch', 'wall_time_s': wall,
-                                                           'domain_id': domain_id, 'exit_codes': codes})
-        stream.write(f'launch: {summary["outcome"]} at step {summary["steps"]}: '
-                     f'{summary["found_true"]}/{summary["n_targets"]} targets found '
-                     f'({summary["found_false"]} falsely), wall time {wall:.1f} s\n'
-                     f'launch: results in {out}/ (steps.csv, metrics.json, summary.png, bag/)\n')
+
+        summary = outputs_from_bag(
+            mission,
+            bag_dir,
+            out,
+            {'mode': 'launch', 'wall_time_s': wall, 'domain_id': domain_id, 'exit_codes': codes},
+        )
+        stream.write(
+            f'launch: {summary["outcome"]} at step {summary["steps"]}: '
+            f'{summary["found_true"]}/{summary["n_targets"]} targets found '
+            f'({summary["found_false"]} falsely), wall time {wall:.1f} s\n'
+            f'launch: results in {out}/ (steps.csv, metrics.json, summary.png, bag/)\n'
+        )
     elif status == 0:
-        (out / 'metrics.json').write_text(json.dumps({'mode': 'launch', 'wall_time_s': wall,
-                                                      'exit_codes': codes}, indent=2) + '\n')
+        (out / 'metrics.json').write_text(
+            json.dumps({'mode': 'launch', 'wall_time_s': wall, 'exit_codes': codes}, indent=2)
+            + '\n'
+        )
     return status

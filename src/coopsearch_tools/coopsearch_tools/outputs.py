@@ -4,6 +4,7 @@ Shared by ``coopsearch run`` (in-process) and ``coopsearch launch`` (distributed
 so the two write the same files from the same records.  steps.csv holds only
 simulated quantities; wall-clock timings go to metrics.json.
 """
+
 from __future__ import annotations
 
 import json
@@ -14,13 +15,28 @@ import numpy as np
 
 def steps_csv_text(records, n_agents: int) -> str:
     """One row per step; agent columns are empty for agents not taking part."""
-    head = ['step', 'state', 'found_true', 'found_false', 'live_agents', 'positives', 'cells_sensed']
+    head = [
+        'step',
+        'state',
+        'found_true',
+        'found_false',
+        'live_agents',
+        'positives',
+        'cells_sensed',
+    ]
     for i in range(1, n_agents + 1):
         head += [f'agent_{i}_x_m', f'agent_{i}_y_m', f'agent_{i}_heading']
     lines = [','.join(head)]
     for r in records:
-        row = [str(r.step), r.state.name, str(r.found_true), str(r.found_false), str(r.live_agents),
-               str(r.positives), str(r.cells_sensed)]
+        row = [
+            str(r.step),
+            r.state.name,
+            str(r.found_true),
+            str(r.found_false),
+            str(r.live_agents),
+            str(r.positives),
+            str(r.cells_sensed),
+        ]
         per = {a: (x, y, h) for a, x, y, h in zip(r.agent_ids, r.x_m, r.y_m, r.heading_index)}
         for i in range(1, n_agents + 1):
             if i in per:
@@ -51,43 +67,87 @@ def mission_summary(records, truth_cells, width: int) -> dict:
 def write_outputs(out: pathlib.Path, records, n_agents: int, summary: dict, extra: dict) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / 'steps.csv').write_text(steps_csv_text(records, n_agents))
-    (out / 'metrics.json').write_text(json.dumps({**summary, **extra}, indent=2, sort_keys=True) + '\n')
+    (out / 'metrics.json').write_text(
+        json.dumps({**summary, **extra}, indent=2, sort_keys=True) + '\n'
+    )
 
 
-def summary_png(path: pathlib.Path, mission, belief: np.ndarray | None, layer_names, truth_cells,
-                trajectories: dict, found: list, title: str) -> None:
+def summary_png(
+    path: pathlib.Path,
+    mission,
+    belief: np.ndarray | None,
+    layer_names,
+    truth_cells,
+    trajectories: dict,
+    found: list,
+    title: str,
+) -> None:
     """Two panels: the real targets' final maps (summed) and the explored terrain (the virtual
-    target's map, or the uncertainty map), each with the regions, the truth and the trajectories."""
+    target's map, or the uncertainty map), each with the regions, the truth and the
+    trajectories."""
     import matplotlib
+
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
     w, h, res = mission.grid.width, mission.grid.height, mission.grid.resolution_m
     names = list(layer_names)
-    panels = [('P(target), real targets summed', [k for k, n in enumerate(names) if n.startswith('target_')], 'viridis')]
-    second = 'uncertainty' if 'uncertainty' in names else ('virtual' if 'virtual' in names else None)
+    panels = [
+        (
+            'P(target), real targets summed',
+            [k for k, n in enumerate(names) if n.startswith('target_')],
+            'viridis',
+        )
+    ]
+    second = (
+        'uncertainty' if 'uncertainty' in names else ('virtual' if 'virtual' in names else None)
+    )
     if second:
-        panels.append(('uncertainty' if second == 'uncertainty' else 'virtual target: dark = searched',
-                       [names.index(second)], 'magma'))
-    fig, axes = plt.subplots(1, len(panels), figsize=(6.2 * len(panels), 5.6), dpi=100, squeeze=False)
+        panels.append(
+            (
+                'uncertainty' if second == 'uncertainty' else 'virtual target: dark = searched',
+                [names.index(second)],
+                'magma',
+            )
+        )
+    fig, axes = plt.subplots(
+        1, len(panels), figsize=(6.2 * len(panels), 5.6), dpi=100, squeeze=False
+    )
     for ax, (label, layers, cmap) in zip(axes[0], panels):
         if belief is not None and layers:
             img = belief[layers].sum(axis=0)
             # the explored-terrain panel: a few cells with detections would take the whole colour
             # range, so it is scaled to the 99th percentile (those cells saturate)
             top = float(img.max()) if cmap == 'viridis' else float(np.percentile(img, 99))
-            im = ax.imshow(img, origin='lower', extent=(0, w * res, 0, h * res), cmap=cmap,
-                           vmin=0.0, vmax=max(top, 1e-12))
+            im = ax.imshow(
+                img,
+                origin='lower',
+                extent=(0, w * res, 0, h * res),
+                cmap=cmap,
+                vmin=0.0,
+                vmax=max(top, 1e-12),
+            )
             fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label=label)
         for c0, r0, nc, nr in mission.targets.regions:
-            ax.add_patch(Rectangle((c0 * res, r0 * res), nc * res, nr * res, fill=False, ec='white', ls='--', lw=1))
+            ax.add_patch(
+                Rectangle(
+                    (c0 * res, r0 * res), nc * res, nr * res, fill=False, ec='white', ls='--', lw=1
+                )
+            )
         tx = [(q % w + 0.5) * res for q in truth_cells]
         ty = [(q // w + 0.5) * res for q in truth_cells]
         ax.plot(tx, ty, '*', ms=14, mfc='red', mec='white', label='true target')
         for f in found:
-            ax.plot((f['cell'] % w + 0.5) * res, (f['cell'] // w + 0.5) * res, 'o', ms=12, mfc='none',
-                    mec='lime' if f['true'] else 'orange', mew=2)
+            ax.plot(
+                (f['cell'] % w + 0.5) * res,
+                (f['cell'] // w + 0.5) * res,
+                'o',
+                ms=12,
+                mfc='none',
+                mec='lime' if f['true'] else 'orange',
+                mew=2,
+            )
         styles = ['-', ':', '--', '-.']
         for k, (i, pts) in enumerate(sorted(trajectories.items())):
             pts = np.asarray(pts)
@@ -99,7 +159,9 @@ def summary_png(path: pathlib.Path, mission, belief: np.ndarray | None, layer_na
         ax.set_xlabel('x [m]')
         ax.set_ylabel('y [m]')
         ax.legend(loc='upper right', fontsize=8)
-    fig.suptitle(title + '   (ring: declared found; green = true cell, orange = wrong cell)', fontsize=10)
+    fig.suptitle(
+        title + '   (ring: declared found; green = true cell, orange = wrong cell)', fontsize=10
+    )
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

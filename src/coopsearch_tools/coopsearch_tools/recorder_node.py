@@ -4,7 +4,8 @@ Usable on its own on a real robot team, where ``ros2 bag record`` may not be
 available or where the bag must be kept small (user request: record what a
 mission needs, not everything at full rate)::
 
-    recorder_node --ros-args -p output:=bags/run1 -p topics:="['/mission/status', '/agent_1/state']"
+    recorder_node --ros-args -p output:=bags/run1 -p topics:="['/mission/status',
+    '/agent_1/state']"
     recorder_node --ros-args -p output:=bags/run1 -p config:=config/record.yaml
     recorder_node --ros-args -p output:=bags/run1 -p mission_file:=missions/demo.yaml
 
@@ -13,16 +14,17 @@ appears; the subscription adopts the publishers' durability so latched topics
 are recorded as latched.  Messages are stored as received (serialized CDR),
 stamped with the receive time.
 """
+
 from __future__ import annotations
 
 import time
 
 import rclpy
 import yaml
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import ParameterDescriptor
 
 from coopsearch_agent import qos as cs_qos
 from coopsearch_agent import topics as cs_topics
@@ -33,25 +35,47 @@ DISCOVERY_PERIOD_S = 0.2
 
 
 def _bag_qos(profile: QoSProfile):
-    return rosbags_qos(profile.reliability == ReliabilityPolicy.RELIABLE,
-                       profile.durability == DurabilityPolicy.TRANSIENT_LOCAL, profile.depth)
+    return rosbags_qos(
+        profile.reliability == ReliabilityPolicy.RELIABLE,
+        profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+        profile.depth,
+    )
 
 
 class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
-        self.declare_parameter('output', '', ParameterDescriptor(
-            description='bag folder to create (must not exist)', read_only=True))
-        self.declare_parameter('topics', [''], ParameterDescriptor(
-            description="topics to record, 'name' or 'name:pkg/msg/Type'", read_only=True))
-        self.declare_parameter('config', '', ParameterDescriptor(
-            description="YAML file with a list 'topics' of names or {name, type}", read_only=True))
-        self.declare_parameter('mission_file', '', ParameterDescriptor(
-            description='record every topic of this mission', read_only=True))
+        self.declare_parameter(
+            'output',
+            '',
+            ParameterDescriptor(
+                description='bag folder to create (must not exist)', read_only=True
+            ),
+        )
+        self.declare_parameter(
+            'topics',
+            [''],
+            ParameterDescriptor(
+                description="topics to record, 'name' or 'name:pkg/msg/Type'", read_only=True
+            ),
+        )
+        self.declare_parameter(
+            'config',
+            '',
+            ParameterDescriptor(
+                description="YAML file with a list 'topics' of names or {name, type}",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'mission_file',
+            '',
+            ParameterDescriptor(description='record every topic of this mission', read_only=True),
+        )
         output = self.get_parameter('output').value
         if not output:
             raise ValueError('parameter output is required (-p output:=bags/run1)')
-        self.wanted: dict[str, tuple | None] = {}   # topic -> (type, qos) or None until discovered
+        self.wanted: dict[str, tuple | None] = {}  # topic -> (type, qos) or None until discovered
         for item in self.get_parameter('topics').value:
             if item:
                 name, _, typ = item.partition(':')
@@ -81,7 +105,12 @@ class RecorderNode(Node):
     def _subscribe(self, name: str, typ: str, profile: QoSProfile) -> None:
         self.bag.add_topic(name, typ, _bag_qos(profile))
         self.subs[name] = self.create_subscription(
-            message_class(typ), name, lambda data, name=name: self._on_message(name, data), profile, raw=True)
+            message_class(typ),
+            name,
+            lambda data, name=name: self._on_message(name, data),
+            profile,
+            raw=True,
+        )
 
     def _subscribe_known(self) -> None:
         for name, spec in self.wanted.items():
@@ -102,11 +131,19 @@ class RecorderNode(Node):
             typ = spec[0] if spec else types.get(name, [None])[0]
             if typ is None:
                 continue
-            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            latched = all(
+                i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
+            )
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-            profile = QoSProfile(depth=100,
-                                 reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            profile = QoSProfile(
+                depth=100,
+                reliability=ReliabilityPolicy.RELIABLE
+                if reliable
+                else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL
+                if latched
+                else DurabilityPolicy.VOLATILE,
+            )
             self._subscribe(name, typ, profile)
             self.get_logger().info(f'recording {name} [{typ}]')
 

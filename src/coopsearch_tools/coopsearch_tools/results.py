@@ -1,4 +1,5 @@
 """Rebuild a distributed run's results from its bag (read with rosbags, independently of rclpy)."""
+
 from __future__ import annotations
 
 import pathlib
@@ -46,24 +47,48 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
         by_step[int(msg.step)] = status_from_msg(msg)
     records = [by_step[k] for k in sorted(by_step)]
     if not records or [r.step for r in records] != list(range(records[-1].step + 1)):
-        raise RuntimeError(f'the bag {bag_dir} misses mission status steps: got {sorted(by_step)[:10]}...')
+        raise RuntimeError(
+            f'the bag {bag_dir} misses mission status steps: got {sorted(by_step)[:10]}...'
+        )
     res, w = mission.grid.resolution_m, mission.grid.width
     targets = bag[topics.TARGETS]
-    truth = [int(p.position.y / res) * w + int(p.position.x / res) for p in targets[-1][1].poses] if targets else []
+    truth = (
+        [int(p.position.y / res) * w + int(p.position.x / res) for p in targets[-1][1].poses]
+        if targets
+        else []
+    )
     found = []
     for name in actions:
         for _, msg in bag[name]:
-            found.extend(Found(target_id=int(f.target_id), cell=int(f.cell), probability=float(f.probability),
-                               step=int(msg.step), agent_id=int(msg.agent_id)) for f in msg.newly_found)
+            found.extend(
+                Found(
+                    target_id=int(f.target_id),
+                    cell=int(f.cell),
+                    probability=float(f.probability),
+                    step=int(msg.step),
+                    agent_id=int(msg.agent_id),
+                )
+                for f in msg.newly_found
+            )
     score = Scoreboard(truth, mission.belief.scenario in KNOWN_NUMBER)
-    for step in sorted({f.step for f in found}):       # step by step, as the simulator scored them
+    for step in sorted({f.step for f in found}):  # step by step, as the simulator scored them
         score.declare([f for f in found if f.step == step])
     declared = score.as_list()
     summary = mission_summary(records, truth, w)
     counts = bag_counts(bag_dir)
-    write_outputs(out, records, mission.agents.count, summary,
-                  {**extra, 'mission': mission.name, 'seed': mission.seed,
-                   'found': declared, 'bag_message_counts': counts})
+    write_outputs(
+        out,
+        records,
+        mission.agents.count,
+        summary,
+        {
+            **extra,
+            'mission': mission.name,
+            'seed': mission.seed,
+            'found': declared,
+            'bag_message_counts': counts,
+        },
+    )
     beliefs = bag[belief_topic]
     belief, names = None, []
     if beliefs:
@@ -73,7 +98,16 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
     for r in records:
         for a, x, y in zip(r.agent_ids, r.x_m, r.y_m):
             traj.setdefault(a, []).append((x, y))
-    summary_png(out / 'summary.png', mission, belief, names, truth, traj, declared,
-                f'{mission.name} (launch, seed {mission.seed}): {summary["found_true"]}/{summary["n_targets"]} '
-                f'found in {summary["steps"]} steps')
+    summary_png(
+        out / 'summary.png',
+        mission,
+        belief,
+        names,
+        truth,
+        traj,
+        declared,
+        f'{mission.name} (launch, seed {mission.seed}): '
+        f'{summary["found_true"]}/{summary["n_targets"]} '
+        f'found in {summary["steps"]} steps',
+    )
     return summary

@@ -4,14 +4,15 @@ No DDS: the runner calls :class:`AgentCore` and :class:`MissionSim` in the
 order the lockstep nodes do, so for the same seed a distributed lockstep run
 and an in-process run give the same trajectories and metrics.
 """
+
 from __future__ import annotations
 
 import dataclasses
 import pathlib
 import time
 
-from coopsearch_agent.core.search.agent import AgentCore
 from coopsearch_agent.core.mission.schema import Mission
+from coopsearch_agent.core.search.agent import AgentCore
 from coopsearch_sim.core.world import MissionSim
 
 
@@ -46,7 +47,9 @@ def run_mission(mission: Mission, progress=None, observer=None) -> RunResult:
     while not sim.done:
         turns, shares, found = {}, {}, []
         for i in sim.live_ids():
-            d = agents[i].decide(sim.step, sim.x[i], sim.y[i], sim.h[i], [sim.readings[i]], sim.inbox.get(i, []))
+            d = agents[i].decide(
+                sim.step, sim.x[i], sim.y[i], sim.h[i], [sim.readings[i]], sim.inbox.get(i, [])
+            )
             turns[i], shares[i] = d.turn, d.share
             found.extend(d.newly_found)
             decision_times.append(d.decision_time_s)
@@ -57,24 +60,38 @@ def run_mission(mission: Mission, progress=None, observer=None) -> RunResult:
         if observer:
             observer(sim, agents)
     declared = sim.score.as_list()
-    return RunResult(mission=m, records=records, truth=[int(q) for q in sim.truth],
-                     trajectories={i: list(p) for i, p in sim.trajectories.items()}, agents=agents,
-                     found=declared, wall_time_s=time.perf_counter() - t0, decision_times_s=decision_times)
+    return RunResult(
+        mission=m,
+        records=records,
+        truth=[int(q) for q in sim.truth],
+        trajectories={i: list(p) for i, p in sim.trajectories.items()},
+        agents=agents,
+        found=declared,
+        wall_time_s=time.perf_counter() - t0,
+        decision_times_s=decision_times,
+    )
 
 
 def write_run(result: RunResult, out: pathlib.Path, config_text: str) -> None:
     """Write config.yaml, steps.csv, metrics.json and summary.png for an in-process run."""
-    from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
     import numpy as np
+
+    from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
 
     m = result.mission
     out.mkdir(parents=True, exist_ok=True)
     (out / 'config.yaml').write_text(config_text)
     summary = mission_summary(result.records, result.truth, m.grid.width)
     dt = np.asarray(result.decision_times_s) if result.decision_times_s else np.zeros(1)
-    extra = {'mode': 'run', 'mission': m.name, 'seed': m.seed, 'found': result.found,
-             'wall_time_s': result.wall_time_s, 'decision_time_mean_s': float(dt.mean()),
-             'decision_time_max_s': float(dt.max())}
+    extra = {
+        'mode': 'run',
+        'mission': m.name,
+        'seed': m.seed,
+        'found': result.found,
+        'wall_time_s': result.wall_time_s,
+        'decision_time_mean_s': float(dt.mean()),
+        'decision_time_max_s': float(dt.max()),
+    }
     write_outputs(out, result.records, m.agents.count, summary, extra)
     a1 = result.agents[1]
     names = list(a1.maps.names)
@@ -84,6 +101,14 @@ def write_run(result: RunResult, out: pathlib.Path, config_text: str) -> None:
         layers = np.concatenate([layers, a1.uncertainty.reshape((1,) + a1.maps.shape)])
     res = m.grid.resolution_m
     traj = {i: [(x * res, y * res) for x, y in pts] for i, pts in result.trajectories.items()}
-    summary_png(out / 'summary.png', m, layers, names, result.truth, traj, result.found,
-                f'{m.name} (run, seed {m.seed}): {summary["found_true"]}/{summary["n_targets"]} found '
-                f'in {summary["steps"]} steps')
+    summary_png(
+        out / 'summary.png',
+        m,
+        layers,
+        names,
+        result.truth,
+        traj,
+        result.found,
+        f'{m.name} (run, seed {m.seed}): {summary["found_true"]}/{summary["n_targets"]} found '
+        f'in {summary["steps"]} steps',
+    )

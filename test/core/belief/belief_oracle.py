@@ -7,6 +7,7 @@ enumerated explicitly and the posterior is Bayes' rule on the joint.
 
 Only for small grids (a few cells): the number of hypotheses is exponential.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -34,8 +35,8 @@ def confusion_at(sensor, q, shape, sensor_xy):
             r = math.hypot(x - sensor_xy[0], y - sensor_xy[1])
             big_r = sensor.sensing_range
             if r <= big_r:
-                g = (sensor.gamma0 - 0.5) / big_r ** 2 * (big_r ** 2 - r ** 2) + 0.5
-                e = (sensor.epsilon0 - 0.5) / big_r ** 2 * (big_r ** 2 - r ** 2) + 0.5
+                g = (sensor.gamma0 - 0.5) / big_r**2 * (big_r**2 - r**2) + 0.5
+                e = (sensor.epsilon0 - 0.5) / big_r**2 * (big_r**2 - r**2) + 0.5
             else:
                 g = e = 0.5
         return np.array([[1 - e, e], [1 - g, g]])
@@ -47,7 +48,7 @@ def confusion_at(sensor, q, shape, sensor_xy):
     k = c0.shape[0]
     if r > sensor.sensing_range:
         return np.full((k, k), 1.0 / k)
-    w = 1 - r ** 2 / sensor.sensing_range ** 2
+    w = 1 - r**2 / sensor.sensing_range**2
     return w * c0 + (1 - w) / k
 
 
@@ -72,7 +73,7 @@ class JointOracle:
         """Independent cells; ``priors`` (m, n_cells) type probabilities per cell."""
         priors = np.asarray(priors, dtype=float).reshape(len(priors), -1)
         m, n = priors.shape
-        cls_p = np.vstack([1 - priors.sum(axis=0), priors])          # (m+1, n)
+        cls_p = np.vstack([1 - priors.sum(axis=0), priors])  # (m+1, n)
         labels, weights = [], []
         for combo in itertools.product(range(m + 1), repeat=n):
             w = 1.0
@@ -143,7 +144,9 @@ class JointOracle:
 
     def cell_marginals(self, m):
         """P(class j in cell c) for j = 1..m, (m, H, W)."""
-        out = np.array([(self.weights[:, None] * (self.labels == j)).sum(axis=0) for j in range(1, m + 1)])
+        out = np.array(
+            [(self.weights[:, None] * (self.labels == j)).sum(axis=0) for j in range(1, m + 1)]
+        )
         return out.reshape((m,) + tuple(self.shape))
 
     def map_marginals(self):
@@ -156,8 +159,18 @@ class JointOracle:
         return out[:, :n].reshape((k,) + tuple(self.shape)), out[:, n]
 
 
-def marginal_deviation(scenario, rng, *, shape=(3, 3), n_types=2, n_readings=5, n_trials=50,
-                       correct=0.85, mass=1.0, form='relative'):
+def marginal_deviation(
+    scenario,
+    rng,
+    *,
+    shape=(3, 3),
+    n_types=2,
+    n_readings=5,
+    n_trials=50,
+    correct=0.85,
+    mass=1.0,
+    form='relative',
+):
     """Deviation of the marginal rules of scenarios 9 and 10 from the exact joint posterior.
 
     Each trial draws random priors for ``n_types`` targets that all share the whole grid,
@@ -194,12 +207,18 @@ def marginal_deviation(scenario, rng, *, shape=(3, 3), n_types=2, n_readings=5, 
                 cells = np.array([rng.integers(n)])
             else:
                 i0, j0 = rng.integers(h - 1), rng.integers(w - 1)
-                cells = np.array([i0 * w + j0, i0 * w + j0 + 1, (i0 + 1) * w + j0, (i0 + 1) * w + j0 + 1])
+                cells = np.array(
+                    [i0 * w + j0, i0 * w + j0 + 1, (i0 + 1) * w + j0, (i0 + 1) * w + j0 + 1]
+                )
             outcomes = emulation.emulate_cell_outcomes(sensor, truth, cells, rng)
             model.update(cells, outcomes)
             oracle.update(sensor, cells, outcomes)
             exact, _ = oracle.map_marginals()
             errors.append(np.abs(model.probabilities() - exact).ravel())
     err = np.concatenate(errors)
-    return {'max': float(err.max()), 'median': float(np.median(err)),
-            'p95': float(np.quantile(err, 0.95)), 'n': int(err.size)}
+    return {
+        'max': float(err.max()),
+        'median': float(np.median(err)),
+        'p95': float(np.quantile(err, 0.95)),
+        'n': int(err.size),
+    }

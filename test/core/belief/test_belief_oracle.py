@@ -5,19 +5,21 @@ Scenarios 9 and 10 are the thesis's marginal rules: exact only when the types' s
 are disjoint (tested), otherwise measured (``marginal_deviation``, numbers in
 docs/models.md).
 """
+
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from belief_oracle import JointOracle, marginal_deviation
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from belief_oracle import JointOracle, marginal_deviation
-from coopsearch_agent.core.belief.factory import make_model
 from coopsearch_agent.core import sensors as S
+from coopsearch_agent.core.belief.factory import make_model
 
 TOL = 1e-9
 SETTINGS = settings(max_examples=40, deadline=None)
 SHAPES = [(2, 3), (3, 2), (3, 3), (1, 4)]
-SMALL_SHAPES = [(2, 2), (2, 3), (1, 4)]       # for (m+1)^cells enumerations
+SMALL_SHAPES = [(2, 2), (2, 3), (1, 4)]  # for (m+1)^cells enumerations
 FORMS = ['relative', 'full']
 
 
@@ -29,7 +31,9 @@ def rate(lo, hi):
 def bernoulli_sensors(draw):
     if draw(st.booleans()):
         return S.BernoulliSensor(draw(rate(0.5, 0.99)), draw(rate(0.01, 0.5)))
-    return S.RangeBernoulliSensor(draw(rate(0.5, 0.99)), draw(rate(0.01, 0.5)), draw(rate(0.8, 3.0)))
+    return S.RangeBernoulliSensor(
+        draw(rate(0.5, 0.99)), draw(rate(0.01, 0.5)), draw(rate(0.8, 3.0))
+    )
 
 
 @st.composite
@@ -58,7 +62,9 @@ def readings(draw, shape, single_cell=False, single_sensor=False, n_classes=2, m
         if single_sensor:
             outcomes = draw(st.integers(0, 1))
         else:
-            outcomes = np.array([draw(st.integers(0, n_classes - 1)) for _ in range(size)], dtype=np.int64)
+            outcomes = np.array(
+                [draw(st.integers(0, n_classes - 1)) for _ in range(size)], dtype=np.int64
+            )
         xy = np.array([draw(rate(0.0, w)), draw(rate(0.0, h))])
         out.append((cells, outcomes, xy))
     return out
@@ -73,7 +79,7 @@ def known_priors(draw, shape, n_maps, typed=False):
     n = shape[0] * shape[1]
     owner = np.array([draw(st.integers(-1, n_maps - 1)) for _ in range(n)])
     seats = draw(st.permutations(range(n)))[:n_maps]
-    owner[seats] = np.arange(n_maps)     # every map owns at least one cell
+    owner[seats] = np.arange(n_maps)  # every map owns at least one cell
     maps = np.zeros((n_maps, n))
     for k in range(n_maps):
         wgt = probs(draw, n, 0.05, 1.0) * (owner == k)
@@ -90,6 +96,7 @@ def run(model, oracle, sensor, reads, single=False):
 
 # -- the oracle itself --------------------------------------------------------------------
 
+
 def test_oracle_reproduces_bayes_by_hand():
     p, g, e = 0.3, 0.9, 0.2
     o = JointOracle.unknown((1, 1), [[p]])
@@ -104,6 +111,7 @@ def test_oracle_reproduces_bayes_by_hand():
 
 
 # -- unknown number of targets --------------------------------------------------------------
+
 
 @SETTINGS
 @given(data=st.data(), scenario=st.sampled_from([1, 2]))
@@ -153,8 +161,10 @@ def test_single_sensor_sequences_match_oracle_when_detections_do_not_overlap(dat
     for _ in range(data.draw(st.integers(1, 3))):
         size = data.draw(st.integers(1, min(3, len(order))))
         reads.append((np.array(data.draw(st.permutations(order))[:size]), 0))
-    reads = [(c, o, np.array([data.draw(rate(0, shape[1])), data.draw(rate(0, shape[0]))]))
-             for c, o in data.draw(st.permutations(reads))]
+    reads = [
+        (c, o, np.array([data.draw(rate(0, shape[1])), data.draw(rate(0, shape[0]))]))
+        for c, o in data.draw(st.permutations(reads))
+    ]
     model = make_model(3, shape, prior.reshape(shape), sensor)
     oracle = JointOracle.unknown(shape, prior[None])
     run(model, oracle, sensor, reads, single=True)
@@ -182,7 +192,7 @@ def test_unknown_categorical_matches_oracle(data, scenario, m):
     shape = data.draw(st.sampled_from(SMALL_SHAPES))
     n = shape[0] * shape[1]
     raw = np.array([probs(data.draw, n, 0.01, 1.0) for _ in range(m + 1)])
-    prior = (raw / raw.sum(axis=0))[1:]                    # per cell the types sum to < 1
+    prior = (raw / raw.sum(axis=0))[1:]  # per cell the types sum to < 1
     sensor = data.draw(categorical_sensors(m))
     reads = data.draw(readings(shape, single_cell=scenario == 4, n_classes=m + 1))
     model = make_model(scenario, shape, prior.reshape((m,) + shape), sensor)
@@ -193,9 +203,14 @@ def test_unknown_categorical_matches_oracle(data, scenario, m):
 
 # -- known number of targets ----------------------------------------------------------------
 
+
 @SETTINGS
-@given(data=st.data(), scenario=st.sampled_from([6, 7]), form=st.sampled_from(FORMS),
-       n_maps=st.sampled_from([1, 2]))
+@given(
+    data=st.data(),
+    scenario=st.sampled_from([6, 7]),
+    form=st.sampled_from(FORMS),
+    n_maps=st.sampled_from([1, 2]),
+)
 def test_known_multi_sensor_matches_oracle(data, scenario, form, n_maps):
     shape = data.draw(st.sampled_from(SHAPES))
     maps = known_priors(data.draw, shape, n_maps)
@@ -247,7 +262,9 @@ def test_known_categorical_full_and_relative_forms_agree(data, scenario):
     m = 2
     n = shape[0] * shape[1]
     raw = np.array([probs(data.draw, n, 0.05, 1.0) for _ in range(m)])
-    maps = (raw / raw.sum(axis=1, keepdims=True) * data.draw(rate(0.3, 1.0)) / m).reshape((m,) + shape)
+    maps = (raw / raw.sum(axis=1, keepdims=True) * data.draw(rate(0.3, 1.0)) / m).reshape(
+        (m,) + shape
+    )
     sensor = data.draw(categorical_sensors(m))
     reads = data.draw(readings(shape, single_cell=scenario == 9, n_classes=m + 1))
     rel = make_model(scenario, shape, maps, sensor, form='relative')

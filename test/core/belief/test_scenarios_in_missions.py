@@ -1,26 +1,31 @@
 """Every chapter 2 scenario is selectable from a mission and runs end to end with the same
 cores the nodes use; sensors emulated by the simulator fit the agents' models."""
+
 import numpy as np
 import pytest
 
-from coopsearch_agent.core.mission.schema import MissionError, parse_mission
-
-from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.belief.priors import build_priors
 from coopsearch_agent.core.belief.scenario import Belief
+from coopsearch_agent.core.mission.schema import MissionError, parse_mission
+from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.core.types import Found
 from coopsearch_sim.core.truth import Scoreboard
 from coopsearch_sim.core.world import MissionSim
-from coopsearch_agent.core.types import Found
 
 CONFUSION = [[0.9, 0.05, 0.05], [0.1, 0.85, 0.05], [0.1, 0.05, 0.85]]
 
 
 def mission(scenario, **over):
-    raw = {'seed': 4, 'steps': 30, 'grid': {'width': 16, 'height': 16},
-           'targets': {'count': 2, 'region_size': 5},
-           'agents': {'count': 2, 'speed': 2.0},
-           'sensor': {'footprint': 1 if scenario in (1, 4, 6, 9) else 2},
-           'belief': {'scenario': scenario}, 'planner': {'T': 2}}
+    raw = {
+        'seed': 4,
+        'steps': 30,
+        'grid': {'width': 16, 'height': 16},
+        'targets': {'count': 2, 'region_size': 5},
+        'agents': {'count': 2, 'speed': 2.0},
+        'sensor': {'footprint': 1 if scenario in (1, 4, 6, 9) else 2},
+        'belief': {'scenario': scenario},
+        'planner': {'T': 2},
+    }
     if scenario in (4, 5, 9, 10):
         raw['sensor'].update(model='categorical', confusion=CONFUSION)
     if scenario in (9, 10):
@@ -33,13 +38,14 @@ def mission(scenario, **over):
 @pytest.mark.parametrize('scenario', range(1, 11))
 def test_every_scenario_runs_end_to_end(scenario):
     from coopsearch_tools.runner import run_mission
+
     result = run_mission(mission(scenario))
     last = result.records[-1]
     assert last.step <= 30 and last.found_true <= 2
     agent = result.agents[1]
     p = agent.maps.probabilities()
     assert np.all(np.isfinite(p)) and p.min() >= 0 and p.max() <= 1
-    assert agent.applied > 0 and not agent.dropped          # every emulated reading fitted the model
+    assert agent.applied > 0 and not agent.dropped  # every emulated reading fitted the model
     # readings really change the maps
     assert not np.allclose(p, resolve_priors(scenario))
 
@@ -53,18 +59,26 @@ def resolve_priors(scenario):
 @pytest.mark.parametrize('scenario', [2, 5, 7, 10])
 def test_priors_put_each_target_in_its_region(scenario):
     """Regions are (col0, row0, n_cols, n_rows): a tall region must come out tall."""
-    m = resolve(mission(scenario, targets={'regions': [[1, 2, 3, 6], [10, 0, 4, 2]], 'virtual': False,
-                                           'prior_mass': 0.8}))
+    m = resolve(
+        mission(
+            scenario,
+            targets={
+                'regions': [[1, 2, 3, 6], [10, 0, 4, 2]],
+                'virtual': False,
+                'prior_mass': 0.8,
+            },
+        )
+    )
     pri = build_priors(m)
     inside = np.zeros((2, 16, 16), bool)
     inside[0, 2:8, 1:4] = True
     inside[1, 0:2, 10:14] = True
-    if scenario in (2,):                       # one map of independent cells: both regions in it
+    if scenario in (2,):  # one map of independent cells: both regions in it
         assert np.all(pri[0][inside.any(axis=0)] > 0) and np.all(pri[0][~inside.any(axis=0)] == 0)
-    elif scenario == 5:                        # one map per type
+    elif scenario == 5:  # one map per type
         for k in range(2):
             assert np.all(pri[k][inside[k]] > 0) and np.all(pri[k][~inside[k]] == 0)
-    else:                                      # one map per target, mass prior_mass in its region
+    else:  # one map per target, mass prior_mass in its region
         for k in range(2):
             assert pri[k][inside[k]].sum() == pytest.approx(0.8) and pri[k][~inside[k]].sum() == 0
 
@@ -87,6 +101,7 @@ def test_categorical_readings_report_classes():
 def test_range_sensor_is_selectable():
     m = mission(7, sensor={'model': 'range', 'range_m': 3.0, 'gamma': 0.95, 'epsilon': 0.05})
     from coopsearch_tools.runner import run_mission
+
     result = run_mission(m)
     assert not result.agents[1].dropped
 
@@ -97,28 +112,78 @@ def test_a_wrong_kind_of_reading_is_dropped_not_applied():
     assert 'does not fit scenario 7' in b.check(sim.readings[1])
 
 
-@pytest.mark.parametrize('over,match', [
-    pytest.param({'belief': {'scenario': 6}, 'sensor': {'footprint': 2}}, r'sensor\.footprint: scenario 6 has a '
-                 r'single-cell footprint', id='single-cell'),
-    pytest.param({'belief': {'scenario': 5}}, r"sensor\.model: scenario 5 has several target types", id='needs-cat'),
-    pytest.param({'sensor': {'model': 'categorical', 'confusion': CONFUSION}}, r"'categorical' is for scenarios",
-                 id='cat-for-single-type'),
-    pytest.param({'belief': {'scenario': 10}, 'sensor': {'model': 'categorical', 'confusion': CONFUSION}},
-                 r'targets\.virtual: scenario 10', id='virtual-with-types'),
-    pytest.param({'belief': {'scenario': 10}, 'targets': {'virtual': False, 'types': [1, 1]},
-                  'sensor': {'model': 'categorical', 'confusion': CONFUSION}}, r'types must be distinct',
-                 id='repeated-types'),
-    pytest.param({'belief': {'scenario': 5}, 'targets': {'types': [1, 3]},
-                  'sensor': {'model': 'categorical', 'confusion': CONFUSION}}, r'targets\.types: each must be in \[1, 2\]',
-                 id='type-range'),
-    pytest.param({'belief': {'scenario': 5}, 'sensor': {'model': 'categorical', 'confusion': [[0.9, 0.2], [0.1, 0.9]]}},
-                 r'sensor\.confusion\[0\]: a row of the confusion matrix must sum to 1', id='confusion-rows'),
-    pytest.param({'belief': {'scenario': 5}, 'targets': {'types': [1, 1]},
-                  'sensor': {'model': 'categorical', 'confusion': [[0.4, 0.6], [0.1, 0.9]]}},
-                 r'sensor\.confusion\[0\]\[0\]', id='confusion-diagonal'),
-    pytest.param({'sensor': {'model': 'range'}}, r'sensor\.range_m: a .range. sensor needs a range', id='range'),
-    pytest.param({'belief': {'scenario': 11}}, r'belief\.scenario: must be one of', id='scenario-number'),
-])
+@pytest.mark.parametrize(
+    'over,match',
+    [
+        pytest.param(
+            {'belief': {'scenario': 6}, 'sensor': {'footprint': 2}},
+            r'sensor\.footprint: scenario 6 has a '
+            r'single-cell footprint',
+            id='single-cell',
+        ),
+        pytest.param(
+            {'belief': {'scenario': 5}},
+            r"sensor\.model: scenario 5 has several target types",
+            id='needs-cat',
+        ),
+        pytest.param(
+            {'sensor': {'model': 'categorical', 'confusion': CONFUSION}},
+            r"'categorical' is for scenarios",
+            id='cat-for-single-type',
+        ),
+        pytest.param(
+            {
+                'belief': {'scenario': 10},
+                'sensor': {'model': 'categorical', 'confusion': CONFUSION},
+            },
+            r'targets\.virtual: scenario 10',
+            id='virtual-with-types',
+        ),
+        pytest.param(
+            {
+                'belief': {'scenario': 10},
+                'targets': {'virtual': False, 'types': [1, 1]},
+                'sensor': {'model': 'categorical', 'confusion': CONFUSION},
+            },
+            r'types must be distinct',
+            id='repeated-types',
+        ),
+        pytest.param(
+            {
+                'belief': {'scenario': 5},
+                'targets': {'types': [1, 3]},
+                'sensor': {'model': 'categorical', 'confusion': CONFUSION},
+            },
+            r'targets\.types: each must be in \[1, 2\]',
+            id='type-range',
+        ),
+        pytest.param(
+            {
+                'belief': {'scenario': 5},
+                'sensor': {'model': 'categorical', 'confusion': [[0.9, 0.2], [0.1, 0.9]]},
+            },
+            r'sensor\.confusion\[0\]: a row of the confusion matrix must sum to 1',
+            id='confusion-rows',
+        ),
+        pytest.param(
+            {
+                'belief': {'scenario': 5},
+                'targets': {'types': [1, 1]},
+                'sensor': {'model': 'categorical', 'confusion': [[0.4, 0.6], [0.1, 0.9]]},
+            },
+            r'sensor\.confusion\[0\]\[0\]',
+            id='confusion-diagonal',
+        ),
+        pytest.param(
+            {'sensor': {'model': 'range'}},
+            r'sensor\.range_m: a .range. sensor needs a range',
+            id='range',
+        ),
+        pytest.param(
+            {'belief': {'scenario': 11}}, r'belief\.scenario: must be one of', id='scenario-number'
+        ),
+    ],
+)
 def test_scenario_validation_names_the_key(over, match):
     raw = {'grid': {'width': 16, 'height': 16}, 'targets': {'count': 2, 'region_size': 5}}
     for k, v in over.items():

@@ -1,4 +1,5 @@
 """Tests of the rolling-horizon DP planner (thesis eqs. 3-3 to 3-12)."""
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -6,7 +7,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
 from coopsearch_agent.core.search import planner as P
-from coopsearch_agent.core.search.motion import MotionModel, TURNS
+from coopsearch_agent.core.search.motion import TURNS, MotionModel
 
 HYP = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -18,10 +19,14 @@ def _model(width=12, height=10, speed=1.0, n_headings=16, turn_steps=1, footprin
 @st.composite
 def scenarios(draw, max_horizon=4):
     """A random model, agent state, maps, horizon, after-look and discount."""
-    model = _model(width=draw(st.integers(4, 14)), height=draw(st.integers(4, 14)),
-                   speed=draw(st.sampled_from([0.6, 1.0, 1.5, 2.3])),
-                   n_headings=draw(st.sampled_from([4, 8, 16])),
-                   turn_steps=1, footprint=draw(st.integers(1, 3)))
+    model = _model(
+        width=draw(st.integers(4, 14)),
+        height=draw(st.integers(4, 14)),
+        speed=draw(st.sampled_from([0.6, 1.0, 1.5, 2.3])),
+        n_headings=draw(st.sampled_from([4, 8, 16])),
+        turn_steps=1,
+        footprint=draw(st.integers(1, 3)),
+    )
     seed = draw(st.integers(0, 2**32 - 1))
     rng = np.random.default_rng(seed)
     x = rng.uniform(0, model.width)
@@ -37,13 +42,17 @@ def scenarios(draw, max_horizon=4):
     else:
         after_look = P.miss_posterior_after_look(0.9, draw(st.sampled_from([0.0, 0.05, 0.3])))
     rho = rng.random((horizon, model.height, model.width)) if draw(st.booleans()) else None
-    kwargs = dict(after_look=after_look, rho=rho,
-                  discount=draw(st.sampled_from([1.0, 0.9])),
-                  delta=draw(st.sampled_from([1.0, 0.8])))
+    kwargs = dict(
+        after_look=after_look,
+        rho=rho,
+        discount=draw(st.sampled_from([1.0, 0.9])),
+        delta=draw(st.sampled_from([1.0, 0.8])),
+    )
     return model, (x, y, h), maps, horizon, kwargs
 
 
 # ----------------------------------------------------------------------------- swept cells
+
 
 @HYP
 @given(st.integers(0, 2**32 - 1), st.sampled_from([0.3, 1.0, 1.7, 3.0]), st.integers(1, 3))
@@ -60,8 +69,12 @@ def test_segment_cells_equal_motion_model(seed, speed, footprint):
 
 
 @HYP
-@given(st.integers(0, 2**32 - 1), st.sampled_from([0.5, 1.0, 2.0, 2 ** 0.5]),
-       st.integers(1, 3), st.sampled_from([4, 8]))
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from([0.5, 1.0, 2.0, 2**0.5]),
+    st.integers(1, 3),
+    st.sampled_from([4, 8]),
+)
 def test_segment_cells_on_lattice_points(seed, speed, footprint, n_headings):
     """Starts on a quarter-cell lattice with axis and diagonal headings: crossings of both
     axes at the same instant, segments along cell edges."""
@@ -82,8 +95,18 @@ def test_tree_swept_cells_equal_motion_model(scenario):
     """Every edge of the vectorised tree sweeps exactly MotionModel.swept_cells."""
     model, (x, y, h), maps, horizon, _ = scenario
     rho = np.ones((horizon, model.height, model.width))
-    tree = P._expand_tree(model, np.array([x]), np.array([y]), np.array([h]), horizon, maps,
-                          P.dempster_after_look(0.5), rho, np.ones(horizon), keep_cells=True)
+    tree = P._expand_tree(
+        model,
+        np.array([x]),
+        np.array([y]),
+        np.array([h]),
+        horizon,
+        maps,
+        P.dempster_after_look(0.5),
+        rho,
+        np.ones(horizon),
+        keep_cells=True,
+    )
     px, py, ph = np.array([x]), np.array([y]), np.array([h])
     for lev, (_, x1, y1, h1) in enumerate(tree.levels):
         parent = np.arange(x1.size) // 3
@@ -101,6 +124,7 @@ def test_tree_swept_cells_equal_motion_model(scenario):
 
 # ----------------------------------------------------------------------------- vs reference
 
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios(max_horizon=4))
 def test_vectorised_equals_recursive(scenario):
@@ -111,7 +135,7 @@ def test_vectorised_equals_recursive(scenario):
     assert fast.turns == ref.turns
     assert fast.path_index == ref.path_index
     assert fast.n_feasible_steps == ref.n_feasible_steps
-    assert fast.n_paths == ref.n_paths == 3 ** horizon
+    assert fast.n_paths == ref.n_paths == 3**horizon
     assert_allclose(fast.expected_gain, ref.expected_gain, rtol=0, atol=1e-9)
     assert_array_equal(fast.positions, ref.positions)
 
@@ -146,6 +170,7 @@ def test_reproducible_bit_for_bit():
 
 
 # ----------------------------------------------------------------------------- hand-checked map
+
 
 def _corridor():
     """A 4x1 corridor, footprint 1, speed 1, and turns of 180 degrees (4 headings, 2 steps)."""
@@ -198,8 +223,9 @@ def test_time_discount_and_delta_weights():
     model = _corridor()
     grid = np.array([[0.1, 0.2, 0.8, 0.05]])
     al = P.dempster_after_look(0.5)
-    plan = P.plan_vectorised(model, (1.5, 0.5, 0), grid, 2, after_look=al, discount=0.5,
-                             delta=[1.0, 0.5])
+    plan = P.plan_vectorised(
+        model, (1.5, 0.5, 0), grid, 2, after_look=al, discount=0.5, delta=[1.0, 0.5]
+    )
     # Second step weighted 0.5 * 0.5: (0, -1): 0.8 + 0.25 * 0.2 beats (0, 0): 0.8 + 0.25 * 0.05.
     assert plan.turns == (0, -1)
     assert_allclose(plan.expected_gain, 0.85, atol=1e-12)
@@ -209,15 +235,17 @@ def test_rho_discounts_gain():
     model = _corridor()
     grid = np.array([[0.1, 0.2, 0.8, 0.05]])
     rho = np.ones((2, 1, 4))
-    rho[:, 0, 2] = 0.0                                  # a teammate takes cell c
-    plan = P.plan_vectorised(model, (1.5, 0.5, 0), grid, 2, after_look=P.dempster_after_look(0.5),
-                             rho=rho)
+    rho[:, 0, 2] = 0.0  # a teammate takes cell c
+    plan = P.plan_vectorised(
+        model, (1.5, 0.5, 0), grid, 2, after_look=P.dempster_after_look(0.5), rho=rho
+    )
     # (0, 0): 0 + 0.05; (0, -1): 0 + 0.2; (-1, -1): 0.1 + 0.2 = 0.3 -> best.
     assert plan.turns == (-1, -1)
     assert_allclose(plan.expected_gain, 0.3, atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- feasibility
+
 
 @HYP
 @given(st.integers(0, 2**32 - 1), st.integers(1, 5))
@@ -232,7 +260,7 @@ def test_infeasible_moves_never_chosen(seed, horizon):
     plan = P.plan_vectorised(model, state, maps, horizon, after_look=P.dempster_after_look(0.5))
     # Brute force: is there any path that stays in the grid?
     any_feasible = False
-    for index in range(3 ** horizon):
+    for index in range(3**horizon):
         digits = P._digits(index, horizon)
         cx, cy, ch, ok = x, y, state[2], True
         for d in digits:
@@ -248,11 +276,12 @@ def test_all_first_moves_infeasible_heads_for_centre():
     model = _model(8, 8, speed=1.0)
     # In the corner, heading 180 deg: every first move ends at x < 0.
     for planner in (P.plan_vectorised, P.plan_recursive):
-        plan = planner(model, (0.2, 0.2, 8), np.ones((8, 8)), 3,
-                       after_look=P.dempster_after_look(0.5))
+        plan = planner(
+            model, (0.2, 0.2, 8), np.ones((8, 8)), 3, after_look=P.dempster_after_look(0.5)
+        )
         assert plan.n_feasible_steps == 0
         assert not plan.feasible
-        assert plan.turn == -1                          # heading 157.5 deg, towards the centre
+        assert plan.turn == -1  # heading 157.5 deg, towards the centre
         assert plan.expected_gain == 0.0
 
 
@@ -260,8 +289,9 @@ def test_boxed_in_takes_longest_feasible_prefix():
     model = _model(8, 8, speed=1.0)
     # Heading straight at the wall from 1.5 cells away: the first step is feasible, but with
     # 22.5 deg turns no 4-step path stays in the grid.
-    plan = P.plan_vectorised(model, (1.5, 4.0, 8), np.ones((8, 8)), 4,
-                             after_look=P.dempster_after_look(0.5))
+    plan = P.plan_vectorised(
+        model, (1.5, 4.0, 8), np.ones((8, 8)), 4, after_look=P.dempster_after_look(0.5)
+    )
     assert 1 <= plan.n_feasible_steps < 4
     k = plan.n_feasible_steps
     assert np.all(model.inside(plan.positions[:k, 0], plan.positions[:k, 1]))
@@ -269,52 +299,67 @@ def test_boxed_in_takes_longest_feasible_prefix():
 
 # ----------------------------------------------------------------------------- validation
 
-@pytest.mark.parametrize('kwargs, match', [
-    pytest.param(dict(horizon=0), 'horizon', id='horizon-zero'),
-    pytest.param(dict(horizon=P.MAX_HORIZON + 1), 'horizon', id='horizon-big'),
-    pytest.param(dict(horizon=2.5), 'horizon', id='horizon-float'),
-    pytest.param(dict(state=(1.0, 2.0)), 'state', id='state-shape'),
-    pytest.param(dict(state=(1.0, 2.0, 16)), 'heading_index', id='state-heading'),
-    pytest.param(dict(state=(1.0, 2.0, 1.5)), 'heading_index', id='state-heading-float'),
-    pytest.param(dict(state=(12.0, 2.0, 0)), 'positions', id='state-outside'),
-    pytest.param(dict(state=(np.nan, 2.0, 0)), 'finite', id='state-nan'),
-    pytest.param(dict(state=[(1.0, 2.0, 0), (2.0, 2.0, 0)]), 'single', id='state-many'),
-    pytest.param(dict(maps=np.ones((5, 5))), 'maps', id='maps-shape'),
-    pytest.param(dict(maps=-np.ones((10, 12))), 'maps', id='maps-negative'),
-    pytest.param(dict(maps=np.full((10, 12), np.nan)), 'maps', id='maps-nan'),
-    pytest.param(dict(rho=np.ones((3, 10, 12))), 'rho', id='rho-shape'),
-    pytest.param(dict(rho=np.full((2, 10, 12), 1.5)), 'rho', id='rho-range'),
-    pytest.param(dict(discount=0.0), 'discount', id='discount-zero'),
-    pytest.param(dict(discount=1.5), 'discount', id='discount-big'),
-    pytest.param(dict(delta=[1.0]), 'delta', id='delta-shape'),
-    pytest.param(dict(delta=-0.1), 'delta', id='delta-range'),
-    pytest.param(dict(after_look=None), 'after_look', id='after-look'),
-    pytest.param(dict(model='grid'), 'model', id='model'),
-])
+
+@pytest.mark.parametrize(
+    'kwargs, match',
+    [
+        pytest.param(dict(horizon=0), 'horizon', id='horizon-zero'),
+        pytest.param(dict(horizon=P.MAX_HORIZON + 1), 'horizon', id='horizon-big'),
+        pytest.param(dict(horizon=2.5), 'horizon', id='horizon-float'),
+        pytest.param(dict(state=(1.0, 2.0)), 'state', id='state-shape'),
+        pytest.param(dict(state=(1.0, 2.0, 16)), 'heading_index', id='state-heading'),
+        pytest.param(dict(state=(1.0, 2.0, 1.5)), 'heading_index', id='state-heading-float'),
+        pytest.param(dict(state=(12.0, 2.0, 0)), 'positions', id='state-outside'),
+        pytest.param(dict(state=(np.nan, 2.0, 0)), 'finite', id='state-nan'),
+        pytest.param(dict(state=[(1.0, 2.0, 0), (2.0, 2.0, 0)]), 'single', id='state-many'),
+        pytest.param(dict(maps=np.ones((5, 5))), 'maps', id='maps-shape'),
+        pytest.param(dict(maps=-np.ones((10, 12))), 'maps', id='maps-negative'),
+        pytest.param(dict(maps=np.full((10, 12), np.nan)), 'maps', id='maps-nan'),
+        pytest.param(dict(rho=np.ones((3, 10, 12))), 'rho', id='rho-shape'),
+        pytest.param(dict(rho=np.full((2, 10, 12), 1.5)), 'rho', id='rho-range'),
+        pytest.param(dict(discount=0.0), 'discount', id='discount-zero'),
+        pytest.param(dict(discount=1.5), 'discount', id='discount-big'),
+        pytest.param(dict(delta=[1.0]), 'delta', id='delta-shape'),
+        pytest.param(dict(delta=-0.1), 'delta', id='delta-range'),
+        pytest.param(dict(after_look=None), 'after_look', id='after-look'),
+        pytest.param(dict(model='grid'), 'model', id='model'),
+    ],
+)
 @pytest.mark.parametrize('planner', [P.plan_vectorised, P.plan_recursive], ids=['vec', 'rec'])
 def test_validation(planner, kwargs, match):
-    args = dict(model=_model(), state=(1.0, 2.0, 0), maps=np.ones((10, 12)), horizon=2,
-                after_look=P.dempster_after_look(0.5))
+    args = dict(
+        model=_model(),
+        state=(1.0, 2.0, 0),
+        maps=np.ones((10, 12)),
+        horizon=2,
+        after_look=P.dempster_after_look(0.5),
+    )
     args.update(kwargs)
     model, state, maps, horizon = (args.pop(k) for k in ('model', 'state', 'maps', 'horizon'))
     with pytest.raises(ValueError, match=match):
         planner(model, state, maps, horizon, **args)
 
 
-@pytest.mark.parametrize('args, match', [
-    pytest.param((0.0,), 'mu', id='mu-zero'),
-    pytest.param((1.0,), 'mu', id='mu-one'),
-])
+@pytest.mark.parametrize(
+    'args, match',
+    [
+        pytest.param((0.0,), 'mu', id='mu-zero'),
+        pytest.param((1.0,), 'mu', id='mu-one'),
+    ],
+)
 def test_dempster_validation(args, match):
     with pytest.raises(ValueError, match=match):
         P.dempster_after_look(*args)
 
 
-@pytest.mark.parametrize('args, match', [
-    pytest.param((0.0, 0.0), 'true_positive', id='g-zero'),
-    pytest.param((0.9, 1.0), 'false_positive', id='e-one'),
-    pytest.param((0.5, 0.6), 'false_positive must be <', id='e-above-g'),
-])
+@pytest.mark.parametrize(
+    'args, match',
+    [
+        pytest.param((0.0, 0.0), 'true_positive', id='g-zero'),
+        pytest.param((0.9, 1.0), 'false_positive', id='e-one'),
+        pytest.param((0.5, 0.6), 'false_positive must be <', id='e-above-g'),
+    ],
+)
 def test_miss_posterior_validation(args, match):
     with pytest.raises(ValueError, match=match):
         P.miss_posterior_after_look(*args)
@@ -328,8 +373,9 @@ def test_value_table_validation():
 
 
 def test_plan_is_frozen_and_read_only():
-    plan = P.plan_vectorised(_model(), (5.0, 5.0, 0), np.ones((10, 12)), 3,
-                             after_look=P.dempster_after_look(0.5))
+    plan = P.plan_vectorised(
+        _model(), (5.0, 5.0, 0), np.ones((10, 12)), 3, after_look=P.dempster_after_look(0.5)
+    )
     with pytest.raises(AttributeError):
         plan.turn = 1
     with pytest.raises(ValueError):

@@ -1,4 +1,5 @@
 """Tests of the cooperation discounts, the joint planner and delay compensation (3.4, 3.5)."""
+
 import itertools
 import math
 
@@ -9,10 +10,10 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
 from coopsearch_agent.core.search import cooperation as C
-from coopsearch_agent.core.search import kernel as K
 from coopsearch_agent.core.search import delay as D
+from coopsearch_agent.core.search import kernel as K
 from coopsearch_agent.core.search import planner as P
-from coopsearch_agent.core.search.motion import MotionModel, TURNS
+from coopsearch_agent.core.search.motion import TURNS, MotionModel
 
 HYP = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -32,12 +33,14 @@ def teams(draw, model_speed=(1.0, 3.0)):
     model = _model(speed=speed, n_headings=draw(st.sampled_from([8, 16])))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     n = draw(st.integers(1, 3))
-    mates = np.column_stack([rng.uniform(0, 20, n), rng.uniform(0, 20, n),
-                             rng.integers(0, model.n_headings, n)])
+    mates = np.column_stack(
+        [rng.uniform(0, 20, n), rng.uniform(0, 20, n), rng.integers(0, model.n_headings, n)]
+    )
     return model, mates
 
 
 # ----------------------------------------------------------------------------- geometric
+
 
 def _presence_oracle(model, mate, n_steps, alpha, beta):
     """(3-15) cell by cell with scalar maths."""
@@ -63,7 +66,7 @@ def test_geometric_presence_matches_oracle_and_rings_are_disjoint(team, alpha, b
     pres = C.geometric_presence(model, mates, 5, alpha=alpha, beta=beta)
     for j, mate in enumerate(mates):
         assert_allclose(pres[j], _presence_oracle(model, mate, 5, alpha, beta), rtol=1e-12)
-    assert np.all((pres > 0).sum(axis=1) <= 1)             # ERRATA 7: disjoint rings
+    assert np.all((pres > 0).sum(axis=1) <= 1)  # ERRATA 7: disjoint rings
     assert np.all((pres >= 0) & (pres <= 1))
 
 
@@ -79,8 +82,8 @@ def test_geometric_discount_range_and_rings(team, horizon, gain_k):
     cum = np.cumsum(pres, axis=1).sum(axis=0)
     assert_allclose(rho, np.clip(1 - gain_k * cum, 0, 1), rtol=0, atol=1e-12)
     outside = pres.sum(axis=(0, 1)) == 0
-    assert np.all(rho[:, outside] == 1.0)                  # no discount outside every ring
-    assert np.all(np.diff(rho, axis=0) <= 1e-15)           # more steps, more discount
+    assert np.all(rho[:, outside] == 1.0)  # no discount outside every ring
+    assert np.all(np.diff(rho, axis=0) <= 1e-15)  # more steps, more discount
 
 
 @HYP
@@ -88,32 +91,38 @@ def test_geometric_discount_range_and_rings(team, horizon, gain_k):
 def test_geometric_discount_non_increasing_in_teammate_probability(team, horizon):
     model, mates = team
     lo = C.geometric_discount(model, mates, horizon, beta=0.25)
-    hi = C.geometric_discount(model, mates, horizon, beta=0.75)      # larger P everywhere
+    hi = C.geometric_discount(model, mates, horizon, beta=0.75)  # larger P everywhere
     assert np.all(hi <= lo)
     more = np.vstack([mates, [[10.0, 10.0, 0]]])
-    assert np.all(C.geometric_discount(model, more, horizon) <= C.geometric_discount(
-        model, mates, horizon))
-    assert np.all(C.geometric_discount(model, mates, horizon, gain_k=0.5)
-                  <= C.geometric_discount(model, mates, horizon, gain_k=0.25))
+    assert np.all(
+        C.geometric_discount(model, more, horizon) <= C.geometric_discount(model, mates, horizon)
+    )
+    assert np.all(
+        C.geometric_discount(model, mates, horizon, gain_k=0.5)
+        <= C.geometric_discount(model, mates, horizon, gain_k=0.25)
+    )
 
 
 def test_geometric_no_teammates_is_one():
     assert np.all(C.geometric_discount(_model(), np.zeros((0, 3)), 4) == 1.0)
 
 
-@pytest.mark.parametrize('kwargs, match', [
-    pytest.param(dict(teammates=np.ones((2, 2))), 'teammates', id='shape'),
-    pytest.param(dict(teammates=[[1.0, 1.0, 16]]), 'heading_index', id='heading'),
-    pytest.param(dict(teammates=[[np.nan, 1.0, 0]]), 'finite', id='nan'),
-    pytest.param(dict(alpha=-1.0), 'alpha', id='alpha'),
-    pytest.param(dict(beta=[0.5, 0.5]), 'beta', id='beta-short'),
-    pytest.param(dict(beta=-0.5), 'beta', id='beta-negative'),
-    pytest.param(dict(phi=4.0), 'phi', id='phi'),
-    pytest.param(dict(gain_k=-0.1), 'gain_k', id='gain-k'),
-    pytest.param(dict(delays=[1, 2]), 'delays', id='delays-shape'),
-    pytest.param(dict(delays=-1), 'delays', id='delays-negative'),
-    pytest.param(dict(horizon=0), 'horizon', id='horizon'),
-])
+@pytest.mark.parametrize(
+    'kwargs, match',
+    [
+        pytest.param(dict(teammates=np.ones((2, 2))), 'teammates', id='shape'),
+        pytest.param(dict(teammates=[[1.0, 1.0, 16]]), 'heading_index', id='heading'),
+        pytest.param(dict(teammates=[[np.nan, 1.0, 0]]), 'finite', id='nan'),
+        pytest.param(dict(alpha=-1.0), 'alpha', id='alpha'),
+        pytest.param(dict(beta=[0.5, 0.5]), 'beta', id='beta-short'),
+        pytest.param(dict(beta=-0.5), 'beta', id='beta-negative'),
+        pytest.param(dict(phi=4.0), 'phi', id='phi'),
+        pytest.param(dict(gain_k=-0.1), 'gain_k', id='gain-k'),
+        pytest.param(dict(delays=[1, 2]), 'delays', id='delays-shape'),
+        pytest.param(dict(delays=-1), 'delays', id='delays-negative'),
+        pytest.param(dict(horizon=0), 'horizon', id='horizon'),
+    ],
+)
 def test_geometric_validation(kwargs, match):
     args = dict(teammates=[[5.0, 5.0, 0]], horizon=4)
     args.update(kwargs)
@@ -123,6 +132,7 @@ def test_geometric_validation(kwargs, match):
 
 
 # ----------------------------------------------------------------------------- kernel
+
 
 def test_kernel_reproducible_and_normalised(tmp_path):
     model = _model()
@@ -140,15 +150,20 @@ def test_kernel_reproducible_and_normalised(tmp_path):
     K.save_kernel(path, a)
     loaded = K.load_kernel(path)
     assert_array_equal(loaded.eta, a.eta)
-    assert (loaded.speed, loaded.n_headings, loaded.turn_steps, loaded.n_samples) == \
-        (1.0, 16, 1, 300)
+    assert (loaded.speed, loaded.n_headings, loaded.turn_steps, loaded.n_samples) == (
+        1.0,
+        16,
+        1,
+        300,
+    )
 
 
 def test_kernel_matches_motion_model_in_the_limit():
     """Straight on from heading 0 with speed 1 always lands one cell east."""
     model = _model()
-    k = K.learn_transition_kernel(model, np.random.default_rng(0), n_samples=4000,
-                                  turn_probs=[0.0, 1.0, 0.0])
+    k = K.learn_transition_kernel(
+        model, np.random.default_rng(0), n_samples=4000, turn_probs=[0.0, 1.0, 0.0]
+    )
     assert k.eta[0, 0, 1, 2] == 1.0
 
 
@@ -174,6 +189,7 @@ def test_kernel_validation(tmp_path):
 
 # ----------------------------------------------------------------------------- probabilistic
 
+
 def test_probabilistic_presence_first_step_is_the_kernel(kernel):
     model = _model()
     mate = np.array([[9.3, 7.6, 5]])
@@ -181,11 +197,11 @@ def test_probabilistic_presence_first_step_is_the_kernel(kernel):
     expected = np.zeros((20, 20))
     expected[6:9, 8:11] = kernel.eta[5].sum(axis=0)
     assert_allclose(pres[0, 0], expected, rtol=0, atol=1e-15)
-    assert_allclose(pres[0].sum(axis=(1, 2)), 1.0, atol=1e-12)    # far from walls: no loss
+    assert_allclose(pres[0].sum(axis=(1, 2)), 1.0, atol=1e-12)  # far from walls: no loss
 
 
 def test_probabilistic_presence_loses_mass_off_grid(kernel):
-    pres = C.probabilistic_presence(_model(), kernel, [[0.5, 10.5, 8]], 3)   # facing the wall
+    pres = C.probabilistic_presence(_model(), kernel, [[0.5, 10.5, 8]], 3)  # facing the wall
     assert np.all(pres.sum(axis=(2, 3)) < 1.0)
 
 
@@ -211,6 +227,7 @@ def test_probabilistic_validation(kernel):
 
 # ----------------------------------------------------------------------------- full
 
+
 @settings(max_examples=20, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(1, 4))
 def test_full_with_one_agent_equals_non_cooperative(seed, horizon):
@@ -221,13 +238,23 @@ def test_full_with_one_agent_equals_non_cooperative(seed, horizon):
     al = P.miss_posterior_after_look(0.9, 0.1)
     solo = P.plan_vectorised(model, state, maps, horizon, after_look=al)
     joint = P.plan_joint(model, [state], 0, maps, horizon, after_look=al)
-    assert (joint.path_index, joint.turns, joint.n_feasible_steps) == \
-        (solo.path_index, solo.turns, solo.n_feasible_steps)
+    assert (joint.path_index, joint.turns, joint.n_feasible_steps) == (
+        solo.path_index,
+        solo.turns,
+        solo.n_feasible_steps,
+    )
     assert joint.expected_gain == solo.expected_gain
-    if solo.n_feasible_steps:                       # else the documented solo fallback
+    if solo.n_feasible_steps:  # else the documented solo fallback
         assert_array_equal(joint.joint_turns, [solo.turns])
-    via = C.plan_cooperative(model, state, maps, horizon, after_look=al,
-                             params=C.CoopParams(mode='full'), teammates=np.zeros((0, 3)))
+    via = C.plan_cooperative(
+        model,
+        state,
+        maps,
+        horizon,
+        after_look=al,
+        params=C.CoopParams(mode='full'),
+        teammates=np.zeros((0, 3)),
+    )
     assert via.path_index == solo.path_index
 
 
@@ -278,7 +305,7 @@ def test_full_agents_spread_out():
     agents = np.array([[6.0, 6.0, 0], [6.0, 6.0, 0]])
     a = P.plan_joint(model, agents, 0, maps, 3, after_look=al)
     b = P.plan_joint(model, agents, 1, maps, 3, after_look=al)
-    assert_array_equal(a.joint_turns, b.joint_turns)           # both agree on the plan
+    assert_array_equal(a.joint_turns, b.joint_turns)  # both agree on the plan
     assert a.joint_turns[0, 0] != a.joint_turns[1, 0]
 
 
@@ -293,6 +320,7 @@ def test_full_validation():
 
 # ----------------------------------------------------------------------------- intent
 
+
 def test_intent_discount_hits_exactly_the_shared_cells():
     model = _model()
     al = P.dempster_after_look(0.5)
@@ -304,21 +332,21 @@ def test_intent_discount_hits_exactly_the_shared_cells():
         pts = np.vstack([mate[:2], plan.positions])
         for t in range(1, 5):
             cells = model.swept_cells(*pts[t - 1], *pts[t])
-            swept[max(t - age, 1) - 1:, cells] = True
+            swept[max(t - age, 1) - 1 :, cells] = True
         swept = np.logical_or.accumulate(swept, axis=0).reshape(4, 20, 20)
         assert_array_equal(rho < 1, swept)
-        assert np.all(rho[swept] == 0.0)                         # K = 1 removes them
+        assert np.all(rho[swept] == 0.0)  # K = 1 removes them
         assert np.all(rho[~swept] == 1.0)
 
 
 def test_intent_counts_looks_and_empty_plans():
     model = _model()
-    pts = np.array([[11.0, 10.0], [10.0, 10.0]])                 # out and back
+    pts = np.array([[11.0, 10.0], [10.0, 10.0]])  # out and back
     rho = C.intent_discount(model, [[10.0, 10.0]], [pts], 2, gain_k=0.25)
     back = model.swept_cells(11.0, 10.0, 10.0, 10.0)
     out = model.swept_cells(10.0, 10.0, 11.0, 10.0)
     both = np.intersect1d(out, back)
-    assert_allclose(rho[1].ravel()[both], 0.5)                   # two looks
+    assert_allclose(rho[1].ravel()[both], 0.5)  # two looks
     empty = C.intent_discount(model, [[3.0, 3.0]], [np.zeros((0, 2))], 3)
     assert np.all(empty == 1.0)
     with pytest.raises(ValueError, match='plans'):
@@ -333,27 +361,40 @@ def test_intent_steers_away_from_teammate_plan():
     maps = np.ones((20, 20))
     mate_plan = P.plan_vectorised(model, (10.0, 10.0, 0), maps, 4, after_look=al)
     params = C.CoopParams(mode='intent')
-    own = C.plan_cooperative(model, (10.0, 10.0, 0), maps, 4, after_look=al, params=params,
-                             teammates=[[10.0, 10.0, 0]], plans=[mate_plan.positions])
+    own = C.plan_cooperative(
+        model,
+        (10.0, 10.0, 0),
+        maps,
+        4,
+        after_look=al,
+        params=params,
+        teammates=[[10.0, 10.0, 0]],
+        plans=[mate_plan.positions],
+    )
     assert own.turns != mate_plan.turns
 
 
 # ----------------------------------------------------------------------------- delays
 
+
 @HYP
 @given(teams(), st.integers(1, 5))
 def test_delay_zero_equals_undelayed(team, horizon):
     model, mates = team
-    assert_array_equal(C.geometric_discount(model, mates, horizon, delays=0),
-                       C.geometric_discount(model, mates, horizon))
+    assert_array_equal(
+        C.geometric_discount(model, mates, horizon, delays=0),
+        C.geometric_discount(model, mates, horizon),
+    )
     assert np.all(C.geometric_discount(model, mates, horizon, delays=0, future=False) == 1.0)
 
 
 def test_probabilistic_delay_zero_equals_undelayed(kernel):
     model = _model()
     mates = np.array([[5.5, 5.5, 0], [12.2, 13.9, 7]])
-    assert_array_equal(C.probabilistic_discount(model, kernel, mates, 4, delays=0),
-                       C.probabilistic_discount(model, kernel, mates, 4))
+    assert_array_equal(
+        C.probabilistic_discount(model, kernel, mates, 4, delays=0),
+        C.probabilistic_discount(model, kernel, mates, 4),
+    )
     assert np.all(C.probabilistic_discount(model, kernel, mates, 4, delays=0, future=False) == 1.0)
 
 
@@ -364,13 +405,21 @@ def test_delay_shifts_the_window(kernel, delay):
     mates = np.array([[5.5, 5.5, 0], [12.2, 13.9, 7]])
     horizon = 3
     long_geo = C.geometric_discount(model, mates, horizon + delay)
-    assert_allclose(C.geometric_discount(model, mates, horizon, delays=delay),
-                    long_geo[delay:], rtol=0, atol=1e-15)
+    assert_allclose(
+        C.geometric_discount(model, mates, horizon, delays=delay),
+        long_geo[delay:],
+        rtol=0,
+        atol=1e-15,
+    )
     past = C.geometric_discount(model, mates, horizon, delays=delay, future=False)
     assert_allclose(past, np.broadcast_to(long_geo[delay - 1], past.shape), atol=1e-15)
     long_prob = C.probabilistic_discount(model, kernel, mates, horizon + delay)
-    assert_allclose(C.probabilistic_discount(model, kernel, mates, horizon, delays=delay),
-                    long_prob[delay:], rtol=0, atol=1e-12)
+    assert_allclose(
+        C.probabilistic_discount(model, kernel, mates, horizon, delays=delay),
+        long_prob[delay:],
+        rtol=0,
+        atol=1e-12,
+    )
     past = C.probabilistic_discount(model, kernel, mates, horizon, delays=delay, future=False)
     assert_allclose(past, np.broadcast_to(long_prob[delay - 1], past.shape), atol=1e-12)
 
@@ -394,10 +443,10 @@ def test_estimator_recovers_constant_delay(delay):
 def test_estimator_robust_to_jitter():
     rng = np.random.default_rng(4)
     sent = np.arange(200)
-    lag = 3 + rng.integers(-1, 2, sent.size)                 # +-1 step jitter
-    lag[rng.random(sent.size) < 0.1] += 10                   # 10 % very late messages
+    lag = 3 + rng.integers(-1, 2, sent.size)  # +-1 step jitter
+    lag[rng.random(sent.size) < 0.1] += 10  # 10 % very late messages
     est = D.estimate_delays(sent, sent + lag, window=25)
-    assert np.all(np.abs(est[25:] - 3) <= 1)                  # outliers never pull it away
+    assert np.all(np.abs(est[25:] - 3) <= 1)  # outliers never pull it away
     assert np.mean(est[25:] == 3) > 0.8
 
 
@@ -421,6 +470,7 @@ def test_estimator_state_and_validation():
 
 # ----------------------------------------------------------------------------- dispatch
 
+
 @pytest.mark.parametrize('mode', C.MODES)
 def test_plan_cooperative_every_mode(mode, kernel):
     model = _model()
@@ -428,9 +478,18 @@ def test_plan_cooperative_every_mode(mode, kernel):
     maps = np.random.default_rng(2).random((2, 20, 20)) * 0.01
     mates = np.array([[8.0, 9.0, 0], [12.0, 10.0, 8]])
     plans = [P.plan_vectorised(model, m, maps, 4, after_look=al).positions for m in mates]
-    plan = C.plan_cooperative(model, (10.0, 10.0, 4), maps, 3 if mode == 'full' else 4,
-                              after_look=al, params=C.CoopParams(mode=mode), teammates=mates,
-                              plans=plans, kernel=kernel, delays=1 if mode != 'full' else 0)
+    plan = C.plan_cooperative(
+        model,
+        (10.0, 10.0, 4),
+        maps,
+        3 if mode == 'full' else 4,
+        after_look=al,
+        params=C.CoopParams(mode=mode),
+        teammates=mates,
+        plans=plans,
+        kernel=kernel,
+        delays=1 if mode != 'full' else 0,
+    )
     assert plan.turn in TURNS and plan.feasible
 
 
@@ -441,14 +500,44 @@ def test_plan_cooperative_validation(kernel):
     with pytest.raises(ValueError, match='mode'):
         C.CoopParams(mode='central')
     with pytest.raises(ValueError, match='kernel is required'):
-        C.plan_cooperative(model, (1.0, 1.0, 0), np.ones((20, 20)), 3, after_look=al,
-                           params=C.CoopParams(mode='probabilistic'), teammates=mates)
+        C.plan_cooperative(
+            model,
+            (1.0, 1.0, 0),
+            np.ones((20, 20)),
+            3,
+            after_look=al,
+            params=C.CoopParams(mode='probabilistic'),
+            teammates=mates,
+        )
     with pytest.raises(ValueError, match='plans is required'):
-        C.plan_cooperative(model, (1.0, 1.0, 0), np.ones((20, 20)), 3, after_look=al,
-                           params=C.CoopParams(mode='intent'), teammates=mates)
+        C.plan_cooperative(
+            model,
+            (1.0, 1.0, 0),
+            np.ones((20, 20)),
+            3,
+            after_look=al,
+            params=C.CoopParams(mode='intent'),
+            teammates=mates,
+        )
     with pytest.raises(ValueError, match='self_index'):
-        C.plan_cooperative(model, (1.0, 1.0, 0), np.ones((20, 20)), 3, after_look=al,
-                           params=C.CoopParams(mode='full'), teammates=mates, self_index=3)
+        C.plan_cooperative(
+            model,
+            (1.0, 1.0, 0),
+            np.ones((20, 20)),
+            3,
+            after_look=al,
+            params=C.CoopParams(mode='full'),
+            teammates=mates,
+            self_index=3,
+        )
     with pytest.raises(ValueError, match='delays must be 0'):
-        C.plan_cooperative(model, (1.0, 1.0, 0), np.ones((20, 20)), 3, after_look=al,
-                           params=C.CoopParams(mode='full'), teammates=mates, delays=2)
+        C.plan_cooperative(
+            model,
+            (1.0, 1.0, 0),
+            np.ones((20, 20)),
+            3,
+            after_look=al,
+            params=C.CoopParams(mode='full'),
+            teammates=mates,
+            delays=2,
+        )

@@ -1,4 +1,5 @@
 """Dempster's rule for the uncertainty-reduction objective (3-7, 3-8)."""
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -27,17 +28,28 @@ def test_dempster_mu_one_learns_nothing():
     assert_array_equal(U.dempster_update(z, np.array([[5, 1]]), 1.0), z)
 
 
-@pytest.mark.parametrize('call, match', [
-    pytest.param(lambda: U.dempster_update(np.ones((2, 2)), 1, 0.0), 'mu', id='mu-0'),
-    pytest.param(lambda: U.dempster_update(np.ones((2, 2)), 1, 1.5), 'mu', id='mu-above-1'),
-    pytest.param(lambda: U.dempster_update(np.ones((2, 2)), np.ones((2, 2)), 0.5), 'visits',
-                 id='visits-float'),
-    pytest.param(lambda: U.dempster_update(np.ones((2, 2)), -1, 0.5), 'visits', id='visits-neg'),
-    pytest.param(lambda: U.dempster_update(np.ones((2, 2)), np.ones((3,), int), 0.5), 'visits',
-                 id='visits-shape'),
-    pytest.param(lambda: U.dempster_update(-np.ones((2, 2)), 1, 0.5), 'zeta', id='zeta-neg'),
-    pytest.param(lambda: U.dempster_update([np.nan], 1, 0.5), 'zeta', id='zeta-nan'),
-])
+@pytest.mark.parametrize(
+    'call, match',
+    [
+        pytest.param(lambda: U.dempster_update(np.ones((2, 2)), 1, 0.0), 'mu', id='mu-0'),
+        pytest.param(lambda: U.dempster_update(np.ones((2, 2)), 1, 1.5), 'mu', id='mu-above-1'),
+        pytest.param(
+            lambda: U.dempster_update(np.ones((2, 2)), np.ones((2, 2)), 0.5),
+            'visits',
+            id='visits-float',
+        ),
+        pytest.param(
+            lambda: U.dempster_update(np.ones((2, 2)), -1, 0.5), 'visits', id='visits-neg'
+        ),
+        pytest.param(
+            lambda: U.dempster_update(np.ones((2, 2)), np.ones((3,), int), 0.5),
+            'visits',
+            id='visits-shape',
+        ),
+        pytest.param(lambda: U.dempster_update(-np.ones((2, 2)), 1, 0.5), 'zeta', id='zeta-neg'),
+        pytest.param(lambda: U.dempster_update([np.nan], 1, 0.5), 'zeta', id='zeta-nan'),
+    ],
+)
 def test_uncertainty_rejects(call, match):
     with pytest.raises(ValueError, match=match):
         call()

@@ -1,4 +1,5 @@
 """The simulator core: sensor statistics, the channel's delay/drop/range, determinism."""
+
 import numpy as np
 import pytest
 
@@ -9,8 +10,13 @@ from coopsearch_sim.core.world import MissionSim, MissionState
 
 
 def mission(**sections):
-    base = {'seed': 3, 'steps': 30, 'grid': {'width': 20, 'height': 20},
-            'targets': {'count': 2, 'region_size': 5}, 'agents': {'count': 2}}
+    base = {
+        'seed': 3,
+        'steps': 30,
+        'grid': {'width': 20, 'height': 20},
+        'targets': {'count': 2, 'region_size': 5},
+        'agents': {'count': 2},
+    }
     for k, v in sections.items():
         base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
     return parse_mission(base)
@@ -66,7 +72,9 @@ def test_same_seed_same_world_different_seed_different():
 def test_found_declarations_are_scored_and_end_the_mission():
     sim = MissionSim(mission())
     t1, t2 = (int(q) for q in sim.truth)
-    sim.advance({}, {}, [Found(1, t1, 0.95, 0, 1), Found(1, t1 + 1, 0.95, 0, 2)])   # first one counts
+    sim.advance(
+        {}, {}, [Found(1, t1, 0.95, 0, 1), Found(1, t1 + 1, 0.95, 0, 2)]
+    )  # first one counts
     assert sim.record().found_true == 1 and sim.state == MissionState.RUNNING
     sim.advance({}, {}, [Found(2, (t2 + 1) % 400, 0.91, 1, 2)])
     rec = sim.record()

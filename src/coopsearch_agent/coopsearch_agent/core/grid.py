@@ -5,6 +5,7 @@ from the south edge, column ``j`` from the west edge) has flat index ``q = i * W
 centre ``(x, y) = (j + 0.5, i + 0.5)`` in grid units (cells).  Poses published in the ROS
 ``map`` frame are these coordinates times ``grid.resolution_m``.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -19,7 +20,9 @@ def check_shape(shape) -> tuple[int, int]:
     try:
         h, w = (int(v) for v in shape)
     except (TypeError, ValueError):
-        raise ValueError(f'shape must be a pair (H, W) of positive integers, got {shape!r}') from None
+        raise ValueError(
+            f'shape must be a pair (H, W) of positive integers, got {shape!r}'
+        ) from None
     if h < 1 or w < 1:
         raise ValueError(f'shape must be a pair (H, W) of positive integers, got {shape!r}')
     return h, w
@@ -59,8 +62,9 @@ def check_cells(cells, shape, *, unique: bool = True) -> np.ndarray:
         srt = np.sort(arr) if unique else arr[:1]
         repeated = bool(np.any(srt[1:] == srt[:-1]))
     if lo < 0 or hi >= n_cells:
-        raise ValueError(f'cells must lie in the grid, flat indices in [0, {n_cells - 1}]; '
-                         f'got [{lo}, {hi}]')
+        raise ValueError(
+            f'cells must lie in the grid, flat indices in [0, {n_cells - 1}]; got [{lo}, {hi}]'
+        )
     if repeated:
         raise ValueError('cells must not repeat within one reading')
     return arr.astype(np.int64, copy=False)

@@ -17,6 +17,7 @@ Cells follow :mod:`coopsearch_agent.core.grid`; distances and ranges are in grid
 Drawing readings from the ground truth is the simulator's job
 (:mod:`coopsearch_sim.core.emulation`).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -24,7 +25,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from coopsearch_agent.core import grid as _grid
-
 
 #: Lower bound of a true-positive rate (a detector no better than a coin is useless).
 MIN_TRUE_POSITIVE = 0.5
@@ -74,7 +74,9 @@ def _check_rate(value, name, lo, hi) -> float:
 def _check_range(value) -> float:
     v = float(value)
     if not (np.isfinite(v) and v > 0.0):
-        raise ValueError(f'sensing_range must be a positive finite distance in grid units, got {value!r}')
+        raise ValueError(
+            f'sensing_range must be a positive finite distance in grid units, got {value!r}'
+        )
     return v
 
 
@@ -86,13 +88,17 @@ def check_confusion(confusion, name: str = 'confusion') -> np.ndarray:
     """
     c = np.array(confusion, dtype=np.float64)
     if c.ndim != 2 or c.shape[0] != c.shape[1] or c.shape[0] < 2:
-        raise ValueError(f'{name} must be a square (m+1, m+1) matrix with m >= 1, got shape {c.shape}')
+        raise ValueError(
+            f'{name} must be a square (m+1, m+1) matrix with m >= 1, got shape {c.shape}'
+        )
     if not np.all(np.isfinite(c)) or c.min() < 0.0 or c.max() > 1.0:
         raise ValueError(f'{name} entries must be probabilities in [0, 1]')
     rows = c.sum(axis=1)
     if np.any(np.abs(rows - 1.0) > ROW_SUM_TOL):
         bad = int(np.argmax(np.abs(rows - 1.0)))
-        raise ValueError(f'{name} rows (true class) must sum to 1; row {bad} sums to {rows[bad]:.12g}')
+        raise ValueError(
+            f'{name} rows (true class) must sum to 1; row {bad} sums to {rows[bad]:.12g}'
+        )
     if np.any(np.diag(c) < MIN_CORRECT_RATE):
         raise ValueError(f'{name} diagonal (correct classification) must be >= {MIN_CORRECT_RATE}')
     c.setflags(write=False)
@@ -119,7 +125,9 @@ class BernoulliSensor:
 
     def __post_init__(self):
         object.__setattr__(self, 'gamma', _check_rate(self.gamma, 'gamma', MIN_TRUE_POSITIVE, 1.0))
-        object.__setattr__(self, 'epsilon', _check_rate(self.epsilon, 'epsilon', 0.0, MAX_FALSE_POSITIVE))
+        object.__setattr__(
+            self, 'epsilon', _check_rate(self.epsilon, 'epsilon', 0.0, MAX_FALSE_POSITIVE)
+        )
         table = np.array([[1.0 - self.epsilon, self.epsilon], [1.0 - self.gamma, self.gamma]])
         table.setflags(write=False)
         object.__setattr__(self, 'likelihood_table', table)
@@ -160,8 +168,12 @@ class RangeBernoulliSensor:
     n_types = 1
 
     def __post_init__(self):
-        object.__setattr__(self, 'gamma0', _check_rate(self.gamma0, 'gamma0', MIN_TRUE_POSITIVE, 1.0))
-        object.__setattr__(self, 'epsilon0', _check_rate(self.epsilon0, 'epsilon0', 0.0, MAX_FALSE_POSITIVE))
+        object.__setattr__(
+            self, 'gamma0', _check_rate(self.gamma0, 'gamma0', MIN_TRUE_POSITIVE, 1.0)
+        )
+        object.__setattr__(
+            self, 'epsilon0', _check_rate(self.epsilon0, 'epsilon0', 0.0, MAX_FALSE_POSITIVE)
+        )
         object.__setattr__(self, 'sensing_range', _check_range(self.sensing_range))
 
     def rates(self, centres_xy, sensor_xy=None) -> tuple[np.ndarray, np.ndarray]:
@@ -196,13 +208,13 @@ class CategoricalSensor:
         return self.confusion.shape[0] - 1
 
     @classmethod
-    def from_bernoulli(cls, gamma: float, epsilon: float) -> 'CategoricalSensor':
+    def from_bernoulli(cls, gamma: float, epsilon: float) -> CategoricalSensor:
         """The m = 1 classifier equivalent to :class:`BernoulliSensor` (Remark 1 of 2.1.2.1)."""
         b = BernoulliSensor(gamma, epsilon)
         return cls(np.array([[1.0 - b.epsilon, b.epsilon], [1.0 - b.gamma, b.gamma]]))
 
     @classmethod
-    def from_detection(cls, gamma: float, epsilon: float, classification) -> 'CategoricalSensor':
+    def from_detection(cls, gamma: float, epsilon: float, classification) -> CategoricalSensor:
         """Build ``eta`` from detection rates and a classification matrix, (2-13).
 
         ``eta_j^i = mu_j^i gamma_j`` for a reported type ``i >= 1``, and
@@ -220,7 +232,11 @@ class CategoricalSensor:
         mu = np.asarray(classification, dtype=np.float64)
         if mu.ndim != 2 or mu.shape[0] != mu.shape[1] + 1:
             raise ValueError(f'classification must have shape (m+1, m), got {mu.shape}')
-        if not np.all(np.isfinite(mu)) or mu.min() < 0.0 or np.any(np.abs(mu.sum(axis=1) - 1.0) > ROW_SUM_TOL):
+        if (
+            not np.all(np.isfinite(mu))
+            or mu.min() < 0.0
+            or np.any(np.abs(mu.sum(axis=1) - 1.0) > ROW_SUM_TOL)
+        ):
             raise ValueError('classification rows must be probabilities summing to 1')
         det = np.full(mu.shape[0], b.gamma)
         det[0] = b.epsilon
@@ -307,7 +323,9 @@ def footprint_rates(sensor, centres_xy, sensor_xy=None):
         return sensor.rates(centres_xy, sensor_xy)
     if is_categorical(sensor):
         return sensor.confusions(centres_xy, sensor_xy)
-    raise ValueError(f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}')
+    raise ValueError(
+        f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}'
+    )
 
 
 def cell_rates(sensor, cells, shape, sensor_xy=None) -> tuple[np.ndarray, np.ndarray]:
@@ -364,4 +382,6 @@ def cell_likelihoods(sensor, cells, shape, outcomes, sensor_xy=None) -> np.ndarr
     if isinstance(sensor, RangeCategoricalSensor):
         conf = sensor.confusions(_grid.flat_centres(cells, shape[1]), sensor_xy)
         return conf[np.arange(conf.shape[0]), :, outcomes].T
-    raise ValueError(f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}')
+    raise ValueError(
+        f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}'
+    )

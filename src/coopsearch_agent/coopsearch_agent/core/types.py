@@ -1,4 +1,5 @@
 """Plain data exchanged between the cores (ROS-free mirrors of coopsearch_msgs)."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -13,18 +14,39 @@ class Reading:
     agent_id: int
     step: int
     seq: int
-    x: float                 # sensor position [cells]
+    x: float  # sensor position [cells]
     y: float
     heading_index: int
-    cells: np.ndarray        # (N,) int64 flat indices, sorted, distinct
-    outcomes: np.ndarray     # (N,) int64: 0/1 or the reported class per cell; (1,) for a whole footprint
-    whole: bool = False      # one outcome for the whole footprint (single-sensor scenarios 3 and 8)
+    cells: np.ndarray  # (N,) int64 flat indices, sorted, distinct
+    outcomes: (
+        np.ndarray
+    )  # (N,) int64: 0/1 or the reported class per cell; (1,) for a whole footprint
+    whole: bool = False  # one outcome for the whole footprint (single-sensor scenarios 3 and 8)
 
     def __eq__(self, other):
-        return (isinstance(other, Reading)
-                and (self.agent_id, self.step, self.seq, self.x, self.y, self.heading_index, self.whole)
-                == (other.agent_id, other.step, other.seq, other.x, other.y, other.heading_index, other.whole)
-                and np.array_equal(self.cells, other.cells) and np.array_equal(self.outcomes, other.outcomes))
+        return (
+            isinstance(other, Reading)
+            and (
+                self.agent_id,
+                self.step,
+                self.seq,
+                self.x,
+                self.y,
+                self.heading_index,
+                self.whole,
+            )
+            == (
+                other.agent_id,
+                other.step,
+                other.seq,
+                other.x,
+                other.y,
+                other.heading_index,
+                other.whole,
+            )
+            and np.array_equal(self.cells, other.cells)
+            and np.array_equal(self.outcomes, other.outcomes)
+        )
 
 
 @dataclass(frozen=True)
@@ -47,10 +69,10 @@ class Share:
     x: float
     y: float
     heading_index: int
-    readings: tuple = ()     # tuple[Reading, ...]
-    found: tuple = ()        # tuple[Found, ...]
-    intent: tuple = ()       # ((x, y), ...) planned positions for steps k+1..k+T [cells]
-    plan: tuple = ()         # the chosen turns for steps k..k+T-1; plan[0] is executed
+    readings: tuple = ()  # tuple[Reading, ...]
+    found: tuple = ()  # tuple[Found, ...]
+    intent: tuple = ()  # ((x, y), ...) planned positions for steps k+1..k+T [cells]
+    plan: tuple = ()  # the chosen turns for steps k..k+T-1; plan[0] is executed
 
 
 @dataclass(frozen=True)
@@ -59,10 +81,10 @@ class Decision:
 
     step: int
     turn: int
-    plan: tuple              # turns, plan[0] == turn
-    plan_positions: tuple    # ((x, y), ...) [cells]
+    plan: tuple  # turns, plan[0] == turn
+    plan_positions: tuple  # ((x, y), ...) [cells]
     expected_gain: float
-    newly_found: tuple       # tuple[Found, ...]
+    newly_found: tuple  # tuple[Found, ...]
     share: Share
     decision_time_s: float = field(default=0.0, compare=False)
 

@@ -5,6 +5,7 @@ with probability ``drop`` (drawn at send time, receivers in id order, from a cal
 generator) or because sender and receiver are farther apart than ``range_cells`` at send
 time.  Messages due at one step are delivered in (send step, sender) order.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,13 +18,17 @@ class Channel:
     order), from the positions at send time.
     """
 
-    def __init__(self, n_agents: int, delay: int, drop: float, range_cells: float, rng: np.random.Generator):
+    def __init__(
+        self, n_agents: int, delay: int, drop: float, range_cells: float, rng: np.random.Generator
+    ):
         self.n_agents = n_agents
         self.delay = int(delay)
         self.drop = float(drop)
         self.range_cells = float(range_cells)
         self.rng = rng
-        self._queue: dict[int, list] = {}    # delivery step -> [(send_step, sender, receiver, payload)]
+        self._queue: dict[
+            int, list
+        ] = {}  # delivery step -> [(send_step, sender, receiver, payload)]
         self.sent = 0
         self.dropped = 0
 
@@ -44,7 +49,7 @@ class Channel:
             self._queue.setdefault(due, []).append((step, sender, receiver, payload))
 
     def deliver(self, step: int) -> dict:
-        """Messages due at ``step``: ``{receiver: [payload, ...]}`` sorted by (send step, sender)."""
+        """Messages due at ``step``, ``{receiver: [payload, ...]}``, by (send step, sender)."""
         out: dict[int, list] = {}
         for _, _, receiver, payload in sorted(self._queue.pop(step, []), key=lambda m: m[:3]):
             out.setdefault(receiver, []).append(payload)

@@ -4,6 +4,7 @@ The simulator draws every reading an agent receives from a ground-truth label ma
 sensor model the agents assume (:mod:`coopsearch_agent.core.sensors`) and a caller-supplied
 ``numpy.random.Generator``; nothing here touches a global random state.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,10 +16,14 @@ from coopsearch_agent.core import sensors as _sensors
 def _check_truth(truth, sensor) -> np.ndarray:
     t = np.asarray(truth)
     if t.ndim != 2 or t.dtype.kind not in 'iub':
-        raise ValueError(f'truth must be an (H, W) integer label map, got shape {t.shape} dtype {t.dtype}')
+        raise ValueError(
+            f'truth must be an (H, W) integer label map, got shape {t.shape} dtype {t.dtype}'
+        )
     m = sensor.n_types if _sensors.is_categorical(sensor) else None
     if t.size and (t.min() < 0 or (m is not None and t.max() > m)):
-        raise ValueError(f'truth labels must be in [0, {m if m is not None else "inf"}] (0 = no target)')
+        raise ValueError(
+            f'truth labels must be in [0, {m if m is not None else "inf"}] (0 = no target)'
+        )
     return t
 
 
@@ -50,7 +55,9 @@ def emulate_cell_outcomes(sensor, truth, cells, rng, sensor_xy=None) -> np.ndarr
     """
     rng = _check_rng(rng)
     if not (_sensors.is_bernoulli(sensor) or _sensors.is_categorical(sensor)):
-        raise ValueError(f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}')
+        raise ValueError(
+            f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}'
+        )
     truth = _check_truth(truth, sensor)
     cells = _grid.check_cells(cells, truth.shape)
     centres = _grid.cell_centres(cells, truth.shape)
@@ -60,9 +67,9 @@ def emulate_cell_outcomes(sensor, truth, cells, rng, sensor_xy=None) -> np.ndarr
         p_hit = np.where(labels > 0, gamma, epsilon)
         return (rng.random(cells.size) < p_hit).astype(np.int64)
     conf = sensor.confusions(centres, sensor_xy)
-    rows = conf[np.arange(cells.size), labels, :]           # (N, m+1)
+    rows = conf[np.arange(cells.size), labels, :]  # (N, m+1)
     cum = np.cumsum(rows, axis=1)
-    u = rng.random(cells.size)[:, None] * cum[:, -1:]      # scale guards the last cum < 1 by rounding
+    u = rng.random(cells.size)[:, None] * cum[:, -1:]  # scale guards the last cum < 1 by rounding
     return np.minimum((cum <= u).sum(axis=1), rows.shape[1] - 1).astype(np.int64)
 
 

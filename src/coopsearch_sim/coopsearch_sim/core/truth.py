@@ -4,6 +4,7 @@ True target cells are drawn from their own seeded stream (uniform in each uncert
 region, or given); :class:`Scoreboard` counts truly and falsely found targets apart
 (ERRATA 5).  Only the simulator and the tools that rebuild results import this.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -46,13 +47,17 @@ class Scoreboard:
     def __init__(self, truth_cells, known_number: bool):
         self.truth = [int(q) for q in truth_cells]
         self.known_number = known_number
-        self.declared: dict[int, tuple] = {}      # target_id -> (Found, truly found)
-        self.false_cells: dict[int, Found] = {}   # unknown number: declarations at empty cells
+        self.declared: dict[int, tuple] = {}  # target_id -> (Found, truly found)
+        self.false_cells: dict[int, Found] = {}  # unknown number: declarations at empty cells
 
     def declare(self, found) -> None:
         for f in sorted(found, key=lambda f: (f.agent_id, f.target_id, f.cell)):
             if f.target_id == 0:
-                hits = [t + 1 for t, q in enumerate(self.truth) if q == int(f.cell) and t + 1 not in self.declared]
+                hits = [
+                    t + 1
+                    for t, q in enumerate(self.truth)
+                    if q == int(f.cell) and t + 1 not in self.declared
+                ]
                 if hits:
                     self.declared[hits[0]] = (f, True)
                 else:
@@ -77,8 +82,24 @@ class Scoreboard:
 
     def as_list(self) -> list:
         """Every scored declaration, JSON-ready, targets first."""
-        out = [{'target_id': t, 'cell': int(f.cell), 'step': int(f.step), 'agent_id': int(f.agent_id), 'true': ok}
-               for t, (f, ok) in sorted(self.declared.items())]
-        out += [{'target_id': 0, 'cell': q, 'step': int(f.step), 'agent_id': int(f.agent_id), 'true': False}
-                for q, f in sorted(self.false_cells.items())]
+        out = [
+            {
+                'target_id': t,
+                'cell': int(f.cell),
+                'step': int(f.step),
+                'agent_id': int(f.agent_id),
+                'true': ok,
+            }
+            for t, (f, ok) in sorted(self.declared.items())
+        ]
+        out += [
+            {
+                'target_id': 0,
+                'cell': q,
+                'step': int(f.step),
+                'agent_id': int(f.agent_id),
+                'true': False,
+            }
+            for q, f in sorted(self.false_cells.items())
+        ]
         return out

@@ -5,6 +5,7 @@ so the two produce the same trajectories for the same seed.  Random draws come
 from generators seeded by the mission seed, one stream per purpose, in a fixed
 order (agents by id, cells ascending), so a run is reproducible bit for bit.
 """
+
 from __future__ import annotations
 
 import enum
@@ -67,8 +68,13 @@ class MissionSim:
         self.known_number = m.belief.scenario in KNOWN_NUMBER
         self._sensor_rng = np.random.default_rng([m.seed, _STREAM_SENSOR])
         res = m.grid.resolution_m
-        self.channel = Channel(m.agents.count, m.comms.delay, m.comms.drop, m.comms.range_m / res,
-                               np.random.default_rng([m.seed, _STREAM_COMMS]))
+        self.channel = Channel(
+            m.agents.count,
+            m.comms.delay,
+            m.comms.drop,
+            m.comms.range_m / res,
+            np.random.default_rng([m.seed, _STREAM_COMMS]),
+        )
         self.x = {i: float(s[0]) for i, s in zip(self.ids, m.agents.start)}
         self.y = {i: float(s[1]) for i, s in zip(self.ids, m.agents.start)}
         self.h = {i: int(s[2]) for i, s in zip(self.ids, m.agents.start)}
@@ -79,7 +85,9 @@ class MissionSim:
         self.score = Scoreboard(self.truth, self.known_number)
         self.time_to_find_all: int | None = None
         self.trajectories = {i: [(self.x[i], self.y[i])] for i in self.ids}
-        self.readings = {i: self._sense(i, self.motion.footprint_cells(self.x[i], self.y[i])) for i in self.ids}
+        self.readings = {
+            i: self._sense(i, self.motion.footprint_cells(self.x[i], self.y[i])) for i in self.ids
+        }
         self.inbox: dict[int, list] = {}
 
     # ---- sensing -------------------------------------------------------------------------
@@ -88,14 +96,33 @@ class MissionSim:
         if cells.size == 0:
             outcomes = np.zeros(1 if self.whole_footprint else 0, dtype=np.int64)
         elif self.whole_footprint:
-            outcomes = np.array([emulation.emulate_footprint_outcome(self.sensor, self.labels, cells,
-                                                                   self._sensor_rng, xy)], dtype=np.int64)
+            outcomes = np.array(
+                [
+                    emulation.emulate_footprint_outcome(
+                        self.sensor, self.labels, cells, self._sensor_rng, xy
+                    )
+                ],
+                dtype=np.int64,
+            )
         else:
-            outcomes = np.asarray(emulation.emulate_cell_outcomes(self.sensor, self.labels, cells, self._sensor_rng, xy),
-                                  dtype=np.int64)
+            outcomes = np.asarray(
+                emulation.emulate_cell_outcomes(
+                    self.sensor, self.labels, cells, self._sensor_rng, xy
+                ),
+                dtype=np.int64,
+            )
         self.seq[agent_id] += 1
-        return Reading(agent_id=agent_id, step=self.step, seq=self.seq[agent_id], x=xy[0], y=xy[1],
-                       heading_index=self.h[agent_id], cells=cells, outcomes=outcomes, whole=self.whole_footprint)
+        return Reading(
+            agent_id=agent_id,
+            step=self.step,
+            seq=self.seq[agent_id],
+            x=xy[0],
+            y=xy[1],
+            heading_index=self.h[agent_id],
+            cells=cells,
+            outcomes=outcomes,
+            whole=self.whole_footprint,
+        )
 
     # ---- one step ------------------------------------------------------------------------
     @property
@@ -155,10 +182,17 @@ class MissionSim:
     def record(self) -> StepRecord:
         res = self.mission.grid.resolution_m
         ids = self.live_ids()
-        return StepRecord(step=self.step, state=self.state, n_targets=len(self.truth),
-                          found_true=self.score.found_true, found_false=self.score.found_false,
-                          live_agents=len(ids),
-                          positives=int(sum(int(self.readings[i].outcomes.sum()) for i in ids)),
-                          cells_sensed=int(sum(self.readings[i].cells.size for i in ids)),
-                          agent_ids=ids, x_m=tuple(self.x[i] * res for i in ids),
-                          y_m=tuple(self.y[i] * res for i in ids), heading_index=tuple(self.h[i] for i in ids))
+        return StepRecord(
+            step=self.step,
+            state=self.state,
+            n_targets=len(self.truth),
+            found_true=self.score.found_true,
+            found_false=self.score.found_false,
+            live_agents=len(ids),
+            positives=int(sum(int(self.readings[i].outcomes.sum()) for i in ids)),
+            cells_sensed=int(sum(self.readings[i].cells.size for i in ids)),
+            agent_ids=ids,
+            x_m=tuple(self.x[i] * res for i in ids),
+            y_m=tuple(self.y[i] * res for i in ids),
+            heading_index=tuple(self.h[i] for i in ids),
+        )

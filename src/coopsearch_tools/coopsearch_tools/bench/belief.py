@@ -16,6 +16,7 @@ confusion diagonal 0.8 for two target types).  The unknown-number models have on
 listed as ``relative``.  Before timing, each model is checked against the reference on the
 smallest grid (maximum absolute difference, reported in the JSON).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,10 +29,10 @@ import time
 
 import numpy as np
 
+from coopsearch_agent.core import sensors as S
 from coopsearch_agent.core.belief import base as B
 from coopsearch_agent.core.belief.factory import make_model
 from coopsearch_agent.core.belief.priors import uniform_prior
-from coopsearch_agent.core import sensors as S
 from coopsearch_tools.argtypes import positive_int
 
 #: Goals on the project's 2-core machine at 1000 x 1000 with a 2 x 2 footprint.
@@ -49,20 +50,42 @@ N_TYPES = 2
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``coopsearch bench belief``."""
-    parser.add_argument('--json', type=pathlib.Path, default=None, help='write the results to this JSON file')
+    parser.add_argument(
+        '--json', type=pathlib.Path, default=None, help='write the results to this JSON file'
+    )
     parser.add_argument('--quick', action='store_true', help=f'small grids only {QUICK_SIZES}')
-    parser.add_argument('--sizes', type=positive_int, nargs='+', default=None,
-                        help=f'grid sides to measure (default {DEFAULT_SIZES})')
-    parser.add_argument('--footprints', type=positive_int, nargs='+', default=[2, 5],
-                        help='k for the k x k footprints of the multi-cell scenarios (default 2 5)')
-    parser.add_argument('--scenarios', type=positive_int, nargs='+', default=list(range(1, 11)),
-                        help='scenarios to measure (default all)')
-    parser.add_argument('--ref-max-size', type=positive_int, default=1000,
-                        help='largest grid side for the plain reference (default 1000)')
+    parser.add_argument(
+        '--sizes',
+        type=positive_int,
+        nargs='+',
+        default=None,
+        help=f'grid sides to measure (default {DEFAULT_SIZES})',
+    )
+    parser.add_argument(
+        '--footprints',
+        type=positive_int,
+        nargs='+',
+        default=[2, 5],
+        help='k for the k x k footprints of the multi-cell scenarios (default 2 5)',
+    )
+    parser.add_argument(
+        '--scenarios',
+        type=positive_int,
+        nargs='+',
+        default=list(range(1, 11)),
+        help='scenarios to measure (default all)',
+    )
+    parser.add_argument(
+        '--ref-max-size',
+        type=positive_int,
+        default=1000,
+        help='largest grid side for the plain reference (default 1000)',
+    )
     parser.add_argument('--seed', type=int, default=0)
 
 
 # -- setup ------------------------------------------------------------------------------
+
 
 def _sensor(scenario):
     if scenario in B.CATEGORICAL:
@@ -102,6 +125,7 @@ def _readings(scenario, side, k, n, rng):
 
 # -- the plain reference: dense, every cell, straight from the printed rules ------------------
 
+
 class Reference:
     """Straightforward full-grid update of each scenario (probabilities in linear space)."""
 
@@ -120,7 +144,7 @@ class Reference:
     def update(self, cells, outcomes):
         s = self.scenario
         g, e = GAMMA, EPSILON
-        if s in (1, 2):           # (2-1), (2-2) on every cell, likelihood 1 outside the footprint
+        if s in (1, 2):  # (2-1), (2-2) on every cell, likelihood 1 outside the footprint
             l1 = np.ones(self.n)
             l0 = np.ones(self.n)
             hit = np.asarray(outcomes) == 1
@@ -128,7 +152,7 @@ class Reference:
             l0[cells] = np.where(hit, e, 1 - e)
             p = self.p[0]
             self.p[0] = p * l1 / (p * l1 + (1 - p) * l0)
-        elif s == 3:              # ERRATA 1 closed form on every cell
+        elif s == 3:  # ERRATA 1 closed form on every cell
             p = self.p[0]
             inside = np.zeros(self.n, dtype=bool)
             inside[cells] = True
@@ -141,13 +165,13 @@ class Reference:
                 l1 = np.where(inside, 1 - (1 - g) * x, 1.0)
                 l0 = np.where(inside, 1 - (1 - e) * x, 1.0)
             self.p[0] = p * l1 / (p * l1 + (1 - p) * l0)
-        elif s in (4, 5):         # (2-12), (2-16)
+        elif s in (4, 5):  # (2-12), (2-16)
             conf = self.sensor.confusion
             lik = np.ones((N_TYPES + 1, self.n))
             lik[:, cells] = conf[:, np.asarray(outcomes)]
             full = np.vstack([1 - self.p.sum(axis=0), self.p]) * lik
             self.p = full[1:] / full.sum(axis=0)
-        elif s in (6, 7):         # (2-20), (2-24): one virtual sensor after the other
+        elif s in (6, 7):  # (2-20), (2-24): one virtual sensor after the other
             for q, o in zip(cells, outcomes):
                 l_in, l_out = (g, e) if o == 1 else (1 - g, 1 - e)
                 lik = np.full(self.n, l_out)
@@ -157,7 +181,7 @@ class Reference:
                 z = self.p.sum(axis=1) + self.absent
                 self.p /= z[:, None]
                 self.absent /= z
-        elif s == 8:              # (2-27) with the OR likelihoods of ERRATA 1
+        elif s == 8:  # (2-27) with the OR likelihoods of ERRATA 1
             n = len(cells)
             if outcomes == 0:
                 l_in = np.full(n, (1 - g) * (1 - e) ** (n - 1))
@@ -172,7 +196,7 @@ class Reference:
             z = self.p.sum(axis=1) + self.absent
             self.p /= z[:, None]
             self.absent /= z
-        else:                     # (2-37), (2-41): dense factors, one virtual sensor after the other
+        else:  # (2-37), (2-41): dense factors, one virtual sensor after the other
             conf = self.sensor.confusion
             for q, o in zip(cells, outcomes):
                 eta = conf[:, o]
@@ -186,6 +210,7 @@ class Reference:
 
 
 # -- timing ----------------------------------------------------------------------------------
+
 
 def _time_updates(target, reads, budget_s=MEASURE_S):
     times = []
@@ -227,7 +252,9 @@ def run(args) -> dict:
     for scenario in args.scenarios:
         if not 1 <= scenario <= 10:
             raise ValueError(f'scenario must be in [1, 10], got {scenario}')
-        checks[scenario] = _check_against_reference(scenario, min(sizes), max(args.footprints), rng)
+        checks[scenario] = _check_against_reference(
+            scenario, min(sizes), max(args.footprints), rng
+        )
         sensor = _sensor(scenario)
         ks = [1] if scenario in B.SINGLE_CELL else sorted(set(args.footprints))
         forms = ['relative', 'full'] if scenario in B.KNOWN_NUMBER else ['relative']
@@ -237,38 +264,75 @@ def run(args) -> dict:
                 if k > side:
                     continue
                 reads = _readings(scenario, side, k, 256, rng)
-                targets = [(form, make_model(scenario, (side, side), prior, sensor, form)) for form in forms]
+                targets = [
+                    (form, make_model(scenario, (side, side), prior, sensor, form))
+                    for form in forms
+                ]
                 if side <= args.ref_max_size:
                     targets.append(('reference', Reference(scenario, prior, sensor)))
                 for form, target in targets:
                     med, reps = _time_updates(target, reads)
-                    rows.append({'scenario': scenario, 'side': side, 'cells': side * side, 'footprint': k,
-                                 'form': form, 'median_us': med * 1e6, 'reps': reps})
-                    print(f'  scenario {scenario:2d}  {side:5d}^2  {k}x{k}  {form:9s} {med * 1e6:12.1f} us'
-                          f'  ({reps} reps)', file=sys.stderr, flush=True)
+                    rows.append(
+                        {
+                            'scenario': scenario,
+                            'side': side,
+                            'cells': side * side,
+                            'footprint': k,
+                            'form': form,
+                            'median_us': med * 1e6,
+                            'reps': reps,
+                        }
+                    )
+                    print(
+                        f'  scenario {scenario:2d}  {side:5d}^2  {k}x{k}  {form:9s}'
+                        f' {med * 1e6:12.1f} us'
+                        f'  ({reps} reps)',
+                        file=sys.stderr,
+                        flush=True,
+                    )
                 del targets
-    return {'machine': {'python': platform.python_version(), 'numpy': np.__version__,
-                        'cpus': os.cpu_count(), 'platform': platform.platform()},
-            'settings': {'gamma': GAMMA, 'epsilon': EPSILON, 'confusion_diagonal': CORRECT,
-                         'n_types': N_TYPES, 'measure_s': MEASURE_S, 'sizes': list(sizes),
-                         'footprints': list(args.footprints)},
-            'goals': {'relative_us_at_1000_2x2': GOAL_RELATIVE_US, 'full_ms_at_1000_2x2': GOAL_FULL_MS},
-            'max_abs_diff_vs_reference': {str(s): v for s, v in checks.items()},
-            'rows': rows}
+    return {
+        'machine': {
+            'python': platform.python_version(),
+            'numpy': np.__version__,
+            'cpus': os.cpu_count(),
+            'platform': platform.platform(),
+        },
+        'settings': {
+            'gamma': GAMMA,
+            'epsilon': EPSILON,
+            'confusion_diagonal': CORRECT,
+            'n_types': N_TYPES,
+            'measure_s': MEASURE_S,
+            'sizes': list(sizes),
+            'footprints': list(args.footprints),
+        },
+        'goals': {
+            'relative_us_at_1000_2x2': GOAL_RELATIVE_US,
+            'full_ms_at_1000_2x2': GOAL_FULL_MS,
+        },
+        'max_abs_diff_vs_reference': {str(s): v for s, v in checks.items()},
+        'rows': rows,
+    }
 
 
 def format_table(results) -> str:
-    """Median microseconds per update: one line per (scenario, footprint, form), one column per size."""
+    """Median microseconds per update: one line per (scenario, footprint, form), one column
+    per size."""
     rows = results['rows']
     sizes = sorted({r['side'] for r in rows})
-    keys = sorted({(r['scenario'], r['footprint'], r['form']) for r in rows},
-                  key=lambda t: (t[0], t[1], ['relative', 'full', 'reference'].index(t[2])))
+    keys = sorted(
+        {(r['scenario'], r['footprint'], r['form']) for r in rows},
+        key=lambda t: (t[0], t[1], ['relative', 'full', 'reference'].index(t[2])),
+    )
     cell = {(r['scenario'], r['footprint'], r['form'], r['side']): r['median_us'] for r in rows}
     head = f'{"scen":>4} {"fp":>4} {"form":<9}' + ''.join(f'{s:>9}^2' for s in sizes)
     lines = ['median time of one update [us]', head, '-' * len(head)]
     for s, k, form in keys:
-        vals = ''.join(f'{cell[(s, k, form, z)]:11.1f}' if (s, k, form, z) in cell else f'{"-":>11}'
-                       for z in sizes)
+        vals = ''.join(
+            f'{cell[(s, k, form, z)]:11.1f}' if (s, k, form, z) in cell else f'{"-":>11}'
+            for z in sizes
+        )
         lines.append(f'{s:>4} {f"{k}x{k}":>4} {form:<9}{vals}')
     return '\n'.join(lines)
 
@@ -279,15 +343,23 @@ def goal_report(results) -> list[str]:
     rows = results['rows']
     for s in sorted({r['scenario'] for r in rows}):
         k = 1 if s in B.SINGLE_CELL else 2
-        by = {(r['form'], r['side']): r['median_us'] for r in rows if r['scenario'] == s and r['footprint'] == k}
+        by = {
+            (r['form'], r['side']): r['median_us']
+            for r in rows
+            if r['scenario'] == s and r['footprint'] == k
+        }
         rel = by.get(('relative', 1000))
         if rel is not None:
-            out.append(f'scenario {s:2d} relative {rel:8.1f} us  (goal <= {GOAL_RELATIVE_US:g} us: '
-                       f'{"ok" if rel <= GOAL_RELATIVE_US else "MISSED"})')
+            out.append(
+                f'scenario {s:2d} relative {rel:8.1f} us  (goal <= {GOAL_RELATIVE_US:g} us: '
+                f'{"ok" if rel <= GOAL_RELATIVE_US else "MISSED"})'
+            )
         full = by.get(('full', 1000))
         if full is not None:
-            out.append(f'scenario {s:2d} full     {full / 1000:8.2f} ms  (goal <= {GOAL_FULL_MS:g} ms: '
-                       f'{"ok" if full / 1000 <= GOAL_FULL_MS else "MISSED"})')
+            out.append(
+                f'scenario {s:2d} full     {full / 1000:8.2f} ms  (goal <= {GOAL_FULL_MS:g} ms: '
+                f'{"ok" if full / 1000 <= GOAL_FULL_MS else "MISSED"})'
+            )
         sides = sorted(z for f, z in by if f == 'relative')
         if len(sides) >= 2:
             growth = by[('relative', sides[-1])] / by[('relative', sides[0])]
@@ -306,8 +378,10 @@ def main(args) -> int:
     print()
     for line in goal_report(results):
         print(line)
-    print('max |model - reference| on the smallest grid:',
-          ', '.join(f'{s}: {v:.1e}' for s, v in results['max_abs_diff_vs_reference'].items()))
+    print(
+        'max |model - reference| on the smallest grid:',
+        ', '.join(f'{s}: {v:.1e}' for s, v in results['max_abs_diff_vs_reference'].items()),
+    )
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=1))

@@ -8,6 +8,7 @@ status); "whole launch" adds start-up, discovery, shutdown and rebuilding the re
 bag.  Prints a table and writes JSON.  The two runs also have to agree step for step,
 which the benchmark checks.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,13 +28,17 @@ from coopsearch_tools.argtypes import positive_int
 def _mission(n_agents: int, steps: int, seed: int) -> dict:
     # a large terrain and an unreachable step limit: every run takes exactly `steps` steps
     width = 30 + 10 * n_agents
-    return {'name': f'bench-{n_agents}', 'seed': seed, 'steps': steps,
-            'grid': {'width': width, 'height': 40},
-            'targets': {'count': 3, 'region_size': 8},
-            'agents': {'count': n_agents, 'speed': 2.0},
-            'belief': {'threshold': 0.999999},
-            'planner': {'kind': 'dp', 'T': 4, 'cooperation': 'geometric'},
-            'record': {'belief_every': 10}}
+    return {
+        'name': f'bench-{n_agents}',
+        'seed': seed,
+        'steps': steps,
+        'grid': {'width': width, 'height': 40},
+        'targets': {'count': 3, 'region_size': 8},
+        'agents': {'count': n_agents, 'speed': 2.0},
+        'belief': {'threshold': 0.999999},
+        'planner': {'kind': 'dp', 'T': 4, 'cooperation': 'geometric'},
+        'record': {'belief_every': 10},
+    }
 
 
 def run(args) -> dict:
@@ -67,31 +72,57 @@ def run(args) -> dict:
             # the stepping itself, from the recorder's receive stamps of the first and last status
             stamps = [t for t, _ in read_topic(out / 'bag', topics.STATUS)]
             stepping_s = (stamps[-1] - stamps[0]) * 1e-9
-            rows.append({'agents': n, 'steps': steps, 'run_s': t_run, 'launch_total_s': t_launch,
-                         'launch_stepping_s': stepping_s,
-                         'run_steps_per_s': steps / t_run, 'launch_steps_per_s': steps / stepping_s,
-                         'bag_messages': sum(metrics['bag_message_counts'].values()), 'agree': agree})
-    return {'benchmark': 'mission', 'machine': {'python': platform.python_version(), 'cpus': os.cpu_count(),
-                                                'platform': platform.platform()},
-            'steps': args.steps, 'rows': rows}
+            rows.append(
+                {
+                    'agents': n,
+                    'steps': steps,
+                    'run_s': t_run,
+                    'launch_total_s': t_launch,
+                    'launch_stepping_s': stepping_s,
+                    'run_steps_per_s': steps / t_run,
+                    'launch_steps_per_s': steps / stepping_s,
+                    'bag_messages': sum(metrics['bag_message_counts'].values()),
+                    'agree': agree,
+                }
+            )
+    return {
+        'benchmark': 'mission',
+        'machine': {
+            'python': platform.python_version(),
+            'cpus': os.cpu_count(),
+            'platform': platform.platform(),
+        },
+        'steps': args.steps,
+        'rows': rows,
+    }
 
 
 def format_table(results: dict) -> str:
-    lines = ['| agents | steps | in-process [steps/s] | distributed [steps/s] | distributed / in-process | '
-             'whole launch [s] | bag messages | same steps.csv |',
-             '|---:|---:|---:|---:|---:|---:|---:|---|']
+    lines = [
+        '| agents | steps | in-process [steps/s] | distributed [steps/s] | distributed / '
+        'in-process | '
+        'whole launch [s] | bag messages | same steps.csv |',
+        '|---:|---:|---:|---:|---:|---:|---:|---|',
+    ]
     for r in results['rows']:
-        lines.append(f"| {r['agents']} | {r['steps']} | {r['run_steps_per_s']:.1f} | {r['launch_steps_per_s']:.1f} | "
-                     f"{r['launch_steps_per_s'] / r['run_steps_per_s']:.2f} | {r['launch_total_s']:.1f} | "
-                     f"{r['bag_messages']} | {'yes' if r['agree'] else 'NO'} |")
+        lines.append(
+            f"| {r['agents']} | {r['steps']} | {r['run_steps_per_s']:.1f} | "
+            f"{r['launch_steps_per_s']:.1f} | "
+            f"{r['launch_steps_per_s'] / r['run_steps_per_s']:.2f} | {r['launch_total_s']:.1f} | "
+            f"{r['bag_messages']} | {'yes' if r['agree'] else 'NO'} |"
+        )
     return '\n'.join(lines)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('--agents', type=positive_int, nargs='+', default=[2, 4, 8], help='team sizes')
+    parser.add_argument(
+        '--agents', type=positive_int, nargs='+', default=[2, 4, 8], help='team sizes'
+    )
     parser.add_argument('--steps', type=positive_int, default=40, help='steps per mission')
     parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--json', type=pathlib.Path, default=None, help='write the results to this JSON file')
+    parser.add_argument(
+        '--json', type=pathlib.Path, default=None, help='write the results to this JSON file'
+    )
 
 
 def main(args) -> int:
@@ -101,6 +132,8 @@ def main(args) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2) + '\n')
     if not all(r['agree'] for r in results['rows']):
-        print('coopsearch bench mission: distributed and in-process runs disagree', file=sys.stderr)
+        print(
+            'coopsearch bench mission: distributed and in-process runs disagree', file=sys.stderr
+        )
         return 1
     return 0

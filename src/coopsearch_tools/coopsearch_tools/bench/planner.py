@@ -14,6 +14,7 @@ seeded random agent states (scenario of thesis section 3.4.2.2: 20 x 20 grid, 16
 speed 1 cell/step, 2 x 2 footprint, four 5 x 5 target regions plus the virtual target,
 miss-posterior after-look with g = 0.9, e = 0.1).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,8 +29,8 @@ import numpy as np
 
 from coopsearch_agent.core.search import cooperation as coop
 from coopsearch_agent.core.search import planner as plan
-from coopsearch_tools.argtypes import positive_float, positive_int
 from coopsearch_agent.core.search.motion import MotionModel
+from coopsearch_tools.argtypes import positive_float, positive_int
 
 #: Goals on the project's 2-core machine (ms per decision, speed-up factor).
 GOAL_T5_MS = 2.0
@@ -49,16 +50,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--json', type=pathlib.Path, default=None, help='write results here')
     parser.add_argument('--min-horizon', type=_horizon, default=3)
     parser.add_argument('--max-horizon', type=_horizon, default=8)
-    parser.add_argument('--ref-max-horizon', type=_horizon, default=5,
-                        help='largest horizon at which the recursive reference is timed')
-    parser.add_argument('--coop-horizon', type=_horizon, default=5,
-                        help='horizon of the cooperation-mode table')
-    parser.add_argument('--agents', type=positive_int, nargs='+', default=[2, 3, 4],
-                        help='team sizes of the cooperation-mode table')
-    parser.add_argument('--full-max-levels', type=positive_int, default=10,
-                        help="run 'full' only where n_agents * T <= this")
-    parser.add_argument('--min-time', type=positive_float, default=0.3,
-                        help='minimum time spent per measurement [s]')
+    parser.add_argument(
+        '--ref-max-horizon',
+        type=_horizon,
+        default=5,
+        help='largest horizon at which the recursive reference is timed',
+    )
+    parser.add_argument(
+        '--coop-horizon', type=_horizon, default=5, help='horizon of the cooperation-mode table'
+    )
+    parser.add_argument(
+        '--agents',
+        type=positive_int,
+        nargs='+',
+        default=[2, 3, 4],
+        help='team sizes of the cooperation-mode table',
+    )
+    parser.add_argument(
+        '--full-max-levels',
+        type=positive_int,
+        default=10,
+        help="run 'full' only where n_agents * T <= this",
+    )
+    parser.add_argument(
+        '--min-time',
+        type=positive_float,
+        default=0.3,
+        help='minimum time spent per measurement [s]',
+    )
     parser.add_argument('--min-repeats', type=positive_int, default=7)
     parser.add_argument('--seed', type=int, default=0)
 
@@ -66,17 +85,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _scenario(rng: np.random.Generator):
     model = MotionModel(20, 20, 1.0, 16, 1, 2)
     maps = np.zeros((5, 20, 20))
-    for i in range(4):                              # four 5 x 5 regions, uniform prior
+    for i in range(4):  # four 5 x 5 regions, uniform prior
         r, c = rng.integers(0, 16, 2)
-        maps[i, r:r + 5, c:c + 5] = 1.0 / 25.0
-    maps[4] = 1.0 / 400.0                            # the virtual target
+        maps[i, r : r + 5, c : c + 5] = 1.0 / 25.0
+    maps[4] = 1.0 / 400.0  # the virtual target
     return model, maps
 
 
 def _states(rng, model, n):
-    return np.column_stack([rng.uniform(3, model.width - 3, n),
-                            rng.uniform(3, model.height - 3, n),
-                            rng.integers(0, model.n_headings, n)])
+    return np.column_stack(
+        [
+            rng.uniform(3, model.width - 3, n),
+            rng.uniform(3, model.height - 3, n),
+            rng.integers(0, model.n_headings, n),
+        ]
+    )
 
 
 def _median_ms(fn, cases, min_time, min_repeats, max_repeats=100000):
@@ -84,8 +107,9 @@ def _median_ms(fn, cases, min_time, min_repeats, max_repeats=100000):
     times = []
     start = time.perf_counter()
     i = 0
-    while (len(times) < min_repeats or time.perf_counter() - start < min_time) \
-            and len(times) < max_repeats:
+    while (len(times) < min_repeats or time.perf_counter() - start < min_time) and len(
+        times
+    ) < max_repeats:
         case = cases[i % len(cases)]
         t0 = time.perf_counter()
         fn(case)
@@ -106,79 +130,135 @@ def run(args) -> dict:
     for horizon in range(args.min_horizon, args.max_horizon + 1):
         vec_ms, n_vec = _median_ms(
             lambda s: plan.plan_vectorised(model, s, maps, horizon, after_look=al),
-            cases, args.min_time, args.min_repeats)
-        row = {'T': horizon, 'n_paths': 3 ** horizon, 'vectorised_ms': vec_ms,
-               'vectorised_repeats': n_vec, 'recursive_ms': None, 'speedup': None}
+            cases,
+            args.min_time,
+            args.min_repeats,
+        )
+        row = {
+            'T': horizon,
+            'n_paths': 3**horizon,
+            'vectorised_ms': vec_ms,
+            'vectorised_repeats': n_vec,
+            'recursive_ms': None,
+            'speedup': None,
+        }
         if horizon <= args.ref_max_horizon:
             ref_ms, n_ref = _median_ms(
                 lambda s: plan.plan_recursive(model, s, maps, horizon, after_look=al),
-                cases, args.min_time, 3, max_repeats=max(3, args.min_repeats))
+                cases,
+                args.min_time,
+                3,
+                max_repeats=max(3, args.min_repeats),
+            )
             row.update(recursive_ms=ref_ms, recursive_repeats=n_ref, speedup=ref_ms / vec_ms)
         results['horizon'].append(row)
 
-    kernel = coop.learn_transition_kernel(model, np.random.default_rng(args.seed),
-                                          n_samples=2000)
+    kernel = coop.learn_transition_kernel(model, np.random.default_rng(args.seed), n_samples=2000)
     horizon = args.coop_horizon
     for n_agents in args.agents:
         teams = [_states(rng, model, n_agents) for _ in range(8)]
-        intents = [[plan.plan_vectorised(model, tuple(m), maps, horizon, after_look=al).positions
-                    for m in team[1:]] for team in teams]
+        intents = [
+            [
+                plan.plan_vectorised(model, tuple(m), maps, horizon, after_look=al).positions
+                for m in team[1:]
+            ]
+            for team in teams
+        ]
         cases_t = list(range(len(teams)))
         discounts = {
             'none': None,
             'geometric': lambda k: coop.geometric_discount(model, teams[k][1:], horizon),
-            'probabilistic': lambda k: coop.probabilistic_discount(model, kernel, teams[k][1:],
-                                                                   horizon),
+            'probabilistic': lambda k: coop.probabilistic_discount(
+                model, kernel, teams[k][1:], horizon
+            ),
             'intent': lambda k: coop.intent_discount(model, teams[k][1:], intents[k], horizon),
             'full': None,
         }
         for mode in coop.MODES:
-            row = {'mode': mode, 'n_agents': n_agents, 'T': horizon, 'discount_ms': None,
-                   'decision_ms': None}
+            row = {
+                'mode': mode,
+                'n_agents': n_agents,
+                'T': horizon,
+                'discount_ms': None,
+                'decision_ms': None,
+            }
             if mode == 'full' and n_agents * horizon > args.full_max_levels:
                 row['skipped'] = f'n_agents * T = {n_agents * horizon} > {args.full_max_levels}'
                 results['coop'].append(row)
                 continue
             if discounts[mode] is not None:
-                row['discount_ms'], _ = _median_ms(discounts[mode], cases_t, args.min_time,
-                                                   args.min_repeats)
+                row['discount_ms'], _ = _median_ms(
+                    discounts[mode], cases_t, args.min_time, args.min_repeats
+                )
             params = coop.CoopParams(mode=mode)
 
             def decide(k, params=params):
                 team = teams[k]
-                return coop.plan_cooperative(model, tuple(team[0]), maps, horizon, after_look=al,
-                                             params=params, teammates=team[1:],
-                                             plans=intents[k], kernel=kernel)
+                return coop.plan_cooperative(
+                    model,
+                    tuple(team[0]),
+                    maps,
+                    horizon,
+                    after_look=al,
+                    params=params,
+                    teammates=team[1:],
+                    plans=intents[k],
+                    kernel=kernel,
+                )
 
-            row['decision_ms'], _ = _median_ms(decide, cases_t, args.min_time,
-                                               args.min_repeats if mode != 'full' else 3)
+            row['decision_ms'], _ = _median_ms(
+                decide, cases_t, args.min_time, args.min_repeats if mode != 'full' else 3
+            )
             results['coop'].append(row)
         # 'full' at the largest affordable horizon for this team size, for scale.
         t_full = min(args.full_max_levels // n_agents, plan.MAX_HORIZON)
         if t_full >= 1 and t_full != horizon:
             params = coop.CoopParams(mode='full')
             ms, _ = _median_ms(
-                lambda k: coop.plan_cooperative(model, tuple(teams[k][0]), maps, t_full,
-                                                after_look=al, params=params,
-                                                teammates=teams[k][1:]),
-                cases_t, args.min_time, 3)
-            results['coop'].append({'mode': 'full', 'n_agents': n_agents, 'T': t_full,
-                                    'discount_ms': None, 'decision_ms': ms})
+                lambda k: coop.plan_cooperative(
+                    model,
+                    tuple(teams[k][0]),
+                    maps,
+                    t_full,
+                    after_look=al,
+                    params=params,
+                    teammates=teams[k][1:],
+                ),
+                cases_t,
+                args.min_time,
+                3,
+            )
+            results['coop'].append(
+                {
+                    'mode': 'full',
+                    'n_agents': n_agents,
+                    'T': t_full,
+                    'discount_ms': None,
+                    'decision_ms': ms,
+                }
+            )
 
     by_t = {r['T']: r for r in results['horizon']}
     geo = [r['discount_ms'] for r in results['coop'] if r['mode'] == 'geometric']
     results['goals'] = {
         'T5_ms<=2': None if 5 not in by_t else by_t[5]['vectorised_ms'] <= GOAL_T5_MS,
         'T8_ms<=50': None if 8 not in by_t else by_t[8]['vectorised_ms'] <= GOAL_T8_MS,
-        'speedup_T5>=100': None if 5 not in by_t or by_t[5]['speedup'] is None
+        'speedup_T5>=100': None
+        if 5 not in by_t or by_t[5]['speedup'] is None
         else by_t[5]['speedup'] >= GOAL_SPEEDUP_T5,
         'geometric_ms<1': None if not geo else max(geo) < GOAL_GEOMETRIC_MS,
     }
-    results['machine'] = {'python': platform.python_version(), 'numpy': np.__version__,
-                          'cpus': os.cpu_count(), 'platform': platform.platform()}
-    results['scenario'] = ('20x20 grid, 16 headings, speed 1, footprint 2, 4 target regions + '
-                           'virtual target, miss-posterior after-look; median of perf_counter '
-                           'timings over 16 (or 8 teams of) seeded random states')
+    results['machine'] = {
+        'python': platform.python_version(),
+        'numpy': np.__version__,
+        'cpus': os.cpu_count(),
+        'platform': platform.platform(),
+    }
+    results['scenario'] = (
+        '20x20 grid, 16 headings, speed 1, footprint 2, 4 target regions + '
+        'virtual target, miss-posterior after-look; median of perf_counter '
+        'timings over 16 (or 8 teams of) seeded random states'
+    )
     return results
 
 
@@ -187,19 +267,29 @@ def _fmt(v, spec='.3f'):
 
 
 def format_tables(results: dict) -> str:
-    lines = ['Planner, one agent, no cooperation (ms per decision, median)', '',
-             '| T | paths | vectorised [ms] | recursive [ms] | speed-up |',
-             '|---|------:|----------------:|---------------:|---------:|']
+    lines = [
+        'Planner, one agent, no cooperation (ms per decision, median)',
+        '',
+        '| T | paths | vectorised [ms] | recursive [ms] | speed-up |',
+        '|---|------:|----------------:|---------------:|---------:|',
+    ]
     for r in results['horizon']:
-        lines.append(f"| {r['T']} | {r['n_paths']} | {_fmt(r['vectorised_ms'])} | "
-                     f"{_fmt(r['recursive_ms'], '.1f')} | {_fmt(r['speedup'], '.0f')} |")
-    lines += ['', 'Cooperation modes (ms, median)', '',
-              '| mode | agents | T | discount [ms] | decision [ms] |',
-              '|------|-------:|--:|--------------:|--------------:|']
+        lines.append(
+            f"| {r['T']} | {r['n_paths']} | {_fmt(r['vectorised_ms'])} | "
+            f"{_fmt(r['recursive_ms'], '.1f')} | {_fmt(r['speedup'], '.0f')} |"
+        )
+    lines += [
+        '',
+        'Cooperation modes (ms, median)',
+        '',
+        '| mode | agents | T | discount [ms] | decision [ms] |',
+        '|------|-------:|--:|--------------:|--------------:|',
+    ]
     for r in results['coop']:
         dec = r.get('skipped') or _fmt(r['decision_ms'])
-        lines.append(f"| {r['mode']} | {r['n_agents']} | {r['T']} | {_fmt(r['discount_ms'])} | "
-                     f"{dec} |")
+        lines.append(
+            f"| {r['mode']} | {r['n_agents']} | {r['T']} | {_fmt(r['discount_ms'])} | {dec} |"
+        )
     lines += ['', 'Goals: ' + ', '.join(f'{k}: {v}' for k, v in results['goals'].items())]
     return '\n'.join(lines)
 

@@ -7,6 +7,7 @@ completely and computes the posterior before touching its state: on ``ValueError
 is unchanged.  An observation that has probability 0 under the current belief (e.g. a
 detection by a sensor with ``epsilon = 0`` where every prior is 0) raises ``ValueError`` too.
 """
+
 from __future__ import annotations
 
 import copy as _copy
@@ -15,7 +16,6 @@ import numpy as np
 
 from coopsearch_agent.core import grid as _grid
 from coopsearch_agent.core import sensors as _sensors
-
 
 #: A map's scale offset absorbs its total when the total leaves [RESCALE_LOW, RESCALE_HIGH]
 #: (O(1) above; an exact O(grid) resum below, which the drop rule normally pre-empts).
@@ -54,7 +54,9 @@ CATEGORICAL = frozenset({4, 5, 9, 10})
 FORMS = ('relative', 'full')
 
 
-_IMPOSSIBLE = 'outcomes: the reading has zero probability under the current belief and sensor model'
+_IMPOSSIBLE = (
+    'outcomes: the reading has zero probability under the current belief and sensor model'
+)
 
 
 def _log(x) -> np.ndarray:
@@ -109,7 +111,7 @@ class BeliefModel:
         """Number of probability maps (types, or targets for known-number models)."""
         raise NotImplementedError
 
-    def copy(self) -> 'BeliefModel':
+    def copy(self) -> BeliefModel:
         """An independent deep copy (the sensor, immutable, is shared)."""
         memo = {id(self.sensor): self.sensor}
         return _copy.deepcopy(self, memo)
@@ -132,24 +134,32 @@ class BeliefModel:
         cells = _grid.check_cells(cells, self.shape)
         n = cells.size
         if n != 1 and self.scenario in SINGLE_CELL:
-            raise ValueError(f'cells: scenario {self.scenario} has a single-cell footprint, got {n} cells')
+            raise ValueError(
+                f'cells: scenario {self.scenario} has a single-cell footprint, got {n} cells'
+            )
         n_classes = self.sensor.n_types + 1
         out = np.asarray(outcomes)
         if self.single_sensor:
             if out.size != 1 or out.ndim > 1:
-                raise ValueError(f'outcomes must be one int (0 or 1) for a single-sensor footprint, '
-                                 f'got shape {out.shape}')
+                raise ValueError(
+                    f'outcomes must be one int (0 or 1) for a single-sensor footprint, '
+                    f'got shape {out.shape}'
+                )
             if n == 0:
                 raise ValueError('cells must not be empty for a single-sensor reading')
         elif out.shape != (n,):
             raise ValueError(f'outcomes must have shape ({n},) like cells, got {out.shape}')
         if out.size:
             if out.dtype.kind not in 'iub':
-                raise ValueError(f'outcomes must be integers in [0, {n_classes - 1}], got dtype {out.dtype}')
+                raise ValueError(
+                    f'outcomes must be integers in [0, {n_classes - 1}], got dtype {out.dtype}'
+                )
             vals = out.ravel().tolist() if out.size <= _grid.SMALL_FOOTPRINT else None
             lo, hi = (min(vals), max(vals)) if vals is not None else (out.min(), out.max())
             if lo < 0 or hi >= n_classes:
-                raise ValueError(f'outcomes must be integers in [0, {n_classes - 1}], got [{lo}, {hi}]')
+                raise ValueError(
+                    f'outcomes must be integers in [0, {n_classes - 1}], got [{lo}, {hi}]'
+                )
         if self.single_sensor:
             out = int(out.ravel()[0])
         else:
@@ -191,8 +201,12 @@ class BeliefModel:
 def _check_sensor(scenario, sensor):
     if scenario in CATEGORICAL:
         if not _sensors.is_categorical(sensor):
-            raise ValueError(f'sensor: scenario {scenario} needs a categorical sensor '
-                             f'(CategoricalSensor or RangeCategoricalSensor), got {type(sensor).__name__}')
+            raise ValueError(
+                f'sensor: scenario {scenario} needs a categorical sensor '
+                f'(CategoricalSensor or RangeCategoricalSensor), got {type(sensor).__name__}'
+            )
     elif not _sensors.is_bernoulli(sensor):
-        raise ValueError(f'sensor: scenario {scenario} needs a Bernoulli sensor '
-                         f'(BernoulliSensor or RangeBernoulliSensor), got {type(sensor).__name__}')
+        raise ValueError(
+            f'sensor: scenario {scenario} needs a Bernoulli sensor '
+            f'(BernoulliSensor or RangeBernoulliSensor), got {type(sensor).__name__}'
+        )

@@ -5,14 +5,17 @@ scenario   targets      types   footprint                  rule                c
 =========  ===========  ======  =========================  ==================  ===========
 1          unknown      1       single cell                (2-1)               UnknownNumberModel
 2          unknown      1       multi-cell, per cell       (2-2)               UnknownNumberModel
-3          unknown      1       multi-cell, one outcome    (2-11), ERRATA 1    UnknownSingleSensorModel
+3          unknown      1       multi-cell, one outcome    (2-11), ERRATA 1
+UnknownSingleSensorModel
 4          unknown      m       single cell                (2-12)              UnknownNumberModel
 5          unknown      m       multi-cell, per cell       (2-16)              UnknownNumberModel
 6          known        1       single cell                (2-20)/(2-22)       KnownBernoulliModel
 7          known        1       multi-cell, per cell       (2-24)/(2-25)       KnownBernoulliModel
 8          known        1       multi-cell, one outcome    (2-27)/(2-28)       KnownBernoulliModel
-9          known        m       single cell                (2-37)/(2-39)       KnownCategoricalModel
-10         known        m       multi-cell, per cell       (2-41)/(2-42)       KnownCategoricalModel
+9          known        m       single cell                (2-37)/(2-39)
+KnownCategoricalModel
+10         known        m       multi-cell, per cell       (2-41)/(2-42)
+KnownCategoricalModel
 =========  ===========  ======  =========================  ==================  ===========
 
 Grid conventions: a grid of ``H`` rows by ``W`` columns, maps of shape ``(H, W)``, cell
@@ -47,6 +50,7 @@ Both forms give the same numbers.  Exactness against brute-force enumeration, th
 approximations (scenario 3 after overlapping detections, several maps in scenario 8, the
 virtual target, scenarios 9 and 10) and their measured size are in docs/models.md.
 """
+
 from __future__ import annotations
 
 from coopsearch_agent.core.belief.base import FORMS, BeliefModel

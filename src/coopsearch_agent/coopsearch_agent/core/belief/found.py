@@ -9,6 +9,7 @@ One rule for both kinds of map:
 * unknown number: one map per type over independent cells; a cell not yet declared whose
   largest class probability reaches the threshold holds "a target".
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -74,6 +75,8 @@ def found_cells(probabilities, declared, threshold: float = FOUND_THRESHOLD):
     thr = _check_threshold(threshold)
     done = np.asarray(declared, dtype=bool)
     if done.shape != (p.shape[1] * p.shape[2],):
-        raise ValueError(f'declared must have shape ({p.shape[1] * p.shape[2]},), got {done.shape}')
+        raise ValueError(
+            f'declared must have shape ({p.shape[1] * p.shape[2]},), got {done.shape}'
+        )
     best = p.reshape(p.shape[0], -1).max(axis=0)
     return [(int(q), float(best[q])) for q in np.flatnonzero((best >= thr) & ~done)]

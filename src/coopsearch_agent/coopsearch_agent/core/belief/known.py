@@ -16,6 +16,7 @@ map (:func:`coopsearch_agent.core.belief.priors.virtual_target_prior`).  Two for
 Both forms give the same numbers.  Scenarios 9 and 10 update each type's marginal map and
 approximate the joint posterior (ERRATA 4); docs/models.md measures by how much.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,19 @@ import numpy as np
 
 from coopsearch_agent.core import sensors as _sensors
 from coopsearch_agent.core.belief.base import (
-    _IMPOSSIBLE, FORMS, FULL_RENORMALISE_EVERY, MASS_TOL, RESCALE_HIGH, RESCALE_LOW, RESYNC_DROP,
-    BeliefModel, _check_probabilities, _check_sensor, _exclusive_sum, _log)
+    _IMPOSSIBLE,
+    FORMS,
+    FULL_RENORMALISE_EVERY,
+    MASS_TOL,
+    RESCALE_HIGH,
+    RESCALE_LOW,
+    RESYNC_DROP,
+    BeliefModel,
+    _check_probabilities,
+    _check_sensor,
+    _exclusive_sum,
+    _log,
+)
 
 
 class _KnownBase(BeliefModel):
@@ -56,11 +68,15 @@ class _KnownBase(BeliefModel):
         if p.ndim == 2:
             p = p[None]
         if p.ndim != 3 or p.shape[1:] != self.shape:
-            raise ValueError(f'priors must have shape (n_maps, {self.shape[0]}, {self.shape[1]}), got {p.shape}')
+            raise ValueError(
+                f'priors must have shape (n_maps, {self.shape[0]}, {self.shape[1]}), got {p.shape}'
+            )
         mass = p.sum(axis=(1, 2))
         if np.any(mass > 1.0 + MASS_TOL):
             bad = int(np.argmax(mass))
-            raise ValueError(f'priors: map {bad} sums to {mass[bad]:.12g}; each map must sum to <= 1')
+            raise ValueError(
+                f'priors: map {bad} sums to {mass[bad]:.12g}; each map must sum to <= 1'
+            )
         # a mass within MASS_TOL of 1 means "the target surely exists": a rounding
         # residue as absent weight would otherwise dominate after long runs of misses
         absent = np.where(mass >= 1.0 - MASS_TOL, 0.0, 1.0 - mass)
@@ -92,7 +108,7 @@ class _KnownBase(BeliefModel):
         return self._delta / self._totals()
 
     def absent_probability(self) -> np.ndarray:
-        """Probability that each map's target is absent, ``(n_maps,)``; ``target_mass + this = 1``."""
+        """Probability that each map's target is absent, ``(n_maps,)``."""
         return self._absent_scaled() / self._totals()
 
     def renormalise(self) -> None:
@@ -140,7 +156,7 @@ class _KnownBase(BeliefModel):
         if old_log_in is None:
             old_log_in = self._logw[:, cells]
         c_old = self._c
-        c = np.maximum(c_old, new_log_in.max(axis=1))      # keeps every exp() below <= 1
+        c = np.maximum(c_old, new_log_in.max(axis=1))  # keeps every exp() below <= 1
         moved = not np.array_equal(c, c_old)
         shift = np.exp(c_old - c) if moved else 1.0
         cc = c[:, None]
@@ -156,7 +172,7 @@ class _KnownBase(BeliefModel):
         suspect = totals < RESYNC_DROP * ref
         if collapse is not None:
             suspect &= ~collapse
-        if suspect.any():                      # rare: most of the map's mass just vanished
+        if suspect.any():  # rare: most of the map's mass just vanished
             for k in np.flatnonzero(suspect):
                 e = np.exp(self._logw[k] - c[k])
                 e[cells] = e_new[k]
@@ -178,7 +194,7 @@ class _KnownBase(BeliefModel):
 
     def _after_update(self, totals):
         if self._relative:
-            if totals.max() > RESCALE_HIGH:    # O(1): move the scale into the offset
+            if totals.max() > RESCALE_HIGH:  # O(1): move the scale into the offset
                 big = totals > RESCALE_HIGH
                 self._c = np.where(big, self._c + np.log(totals), self._c)
                 self._delta = np.where(big, self._delta / totals, self._delta)
@@ -247,7 +263,9 @@ class KnownBernoulliModel(_KnownBase):
 
     def __init__(self, scenario, shape, priors, sensor, form='relative'):
         if scenario not in (6, 7, 8):
-            raise ValueError(f'scenario must be 6, 7 or 8 for KnownBernoulliModel, got {scenario!r}')
+            raise ValueError(
+                f'scenario must be 6, 7 or 8 for KnownBernoulliModel, got {scenario!r}'
+            )
         self.single_sensor = scenario == 8
         super().__init__(scenario, shape, priors, sensor, form)
 
@@ -256,7 +274,7 @@ class KnownBernoulliModel(_KnownBase):
             self._update_single(cells, outcomes, sensor_xy)
             return
         lik = _sensors.cell_likelihoods(self.sensor, cells, self.shape, outcomes, sensor_xy)
-        l0, l1 = lik[0], lik[1]         # outcome | no target / target in the cell
+        l0, l1 = lik[0], lik[1]  # outcome | no target / target in the cell
         if l0.min() > 0.0:
             self._apply_ratios(cells, l1 / l0)
             return
@@ -274,15 +292,19 @@ class KnownBernoulliModel(_KnownBase):
         if outcome == 0:
             self._apply_ratios(cells, (1.0 - gamma) / (1.0 - epsilon))
             return
-        log_keep = np.log1p(-epsilon)                       # log(1 - e_j), e_j <= 0.5
+        log_keep = np.log1p(-epsilon)  # log(1 - e_j), e_j <= 0.5
         l_in = -np.expm1(_log(1.0 - gamma) + _exclusive_sum(log_keep))
         l_out = -np.expm1(log_keep.sum())
         if l_out > 0.0:
             self._apply_ratios(cells, l_in / l_out)
-        else:                                               # every e_j = 0
+        else:  # every e_j = 0
             collapse = np.ones(self.n_maps, dtype=bool)
-            self._apply_ratios(cells, np.ones_like(l_in), np.broadcast_to(l_in, (self.n_maps, cells.size)),
-                               collapse)
+            self._apply_ratios(
+                cells,
+                np.ones_like(l_in),
+                np.broadcast_to(l_in, (self.n_maps, cells.size)),
+                collapse,
+            )
 
 
 class KnownCategoricalModel(_KnownBase):
@@ -312,10 +334,14 @@ class KnownCategoricalModel(_KnownBase):
 
     def __init__(self, scenario, shape, priors, sensor, form='relative'):
         if scenario not in (9, 10):
-            raise ValueError(f'scenario must be 9 or 10 for KnownCategoricalModel, got {scenario!r}')
+            raise ValueError(
+                f'scenario must be 9 or 10 for KnownCategoricalModel, got {scenario!r}'
+            )
         super().__init__(scenario, shape, priors, sensor, form)
         if self.n_maps != sensor.n_types:
-            raise ValueError(f'priors must hold one map per type: {sensor.n_types} maps, got {self.n_maps}')
+            raise ValueError(
+                f'priors must hold one map per type: {sensor.n_types} maps, got {self.n_maps}'
+            )
         if np.any(np.exp(self._logw).sum(axis=0) > 1.0 + MASS_TOL):
             raise ValueError('priors: the type probabilities of a cell must sum to <= 1')
 
@@ -371,14 +397,14 @@ def _marginal_scan(eta, vals, totals):
         p = [vals[j][s] / (rest[j] + inside[j]) for j in range(m)]
         e = [eta[j + 1][s] for j in range(m)]
         ep = [e[j] * p[j] for j in range(m)]
-        z = eta[0][s] * max(1.0 - sum(p), 0.0) + sum(ep)           # (2-30)
+        z = eta[0][s] * max(1.0 - sum(p), 0.0) + sum(ep)  # (2-30)
         if not z > 0.0:
             raise ValueError(_IMPOSSIBLE)
         for j in range(m):
             rest_j = 1.0 - p[j]
             if rest_j <= 0.0:
-                continue        # the map is a point mass at this cell: unchanged
-            others = max(z - ep[j], 0.0)                              # sum_{k != j} eta_k p^k
+                continue  # the map is a point mass at this cell: unchanged
+            others = max(z - ep[j], 0.0)  # sum_{k != j} eta_k p^k
             ratio = e[j] * rest_j / others if others > 0.0 else math.inf
             if math.isfinite(ratio):
                 ratios[j][s] = ratio
@@ -386,7 +412,7 @@ def _marginal_scan(eta, vals, totals):
                 vals[j][s] = old * ratio
                 before = inside[j]
                 inside[j] += vals[j][s] - old
-                if inside[j] < RESYNC_DROP * before:      # cancellation guard
+                if inside[j] < RESYNC_DROP * before:  # cancellation guard
                     inside[j] = math.fsum(vals[j])
             else:
                 # only "type j in this cell" explains the outcome: every other hypothesis

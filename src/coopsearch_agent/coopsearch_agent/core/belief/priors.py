@@ -1,5 +1,6 @@
 """Prior maps: a uniform prior over a region, the virtual target, a mission's priors and its
 initial uncertainty map (section 3.4.1.2)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,8 +35,10 @@ def uniform_prior(shape, region: Region | None = None, mass: float = 1.0) -> np.
         raise ValueError(f'mass must be in [0, 1], got {mass!r}')
     reg = Region(0, 0, w, h) if region is None else Region(*(int(v) for v in region))
     if not reg.fits(w, h):
-        raise ValueError(f'region {tuple(reg)!r} (col0, row0, n_cols, n_rows) must lie inside '
-                         f'the {w}x{h} grid with a positive size')
+        raise ValueError(
+            f'region {tuple(reg)!r} (col0, row0, n_cols, n_rows) must lie inside '
+            f'the {w}x{h} grid with a positive size'
+        )
     prior = np.zeros((h, w))
     prior[reg.slices] = float(mass) / reg.area
     return prior

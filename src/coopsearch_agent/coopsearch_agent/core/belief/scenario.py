@@ -1,18 +1,25 @@
 """A mission's sensing scenario: its sensor, its priors, and an agent's belief over them.
 
-Binds the ten scenario models of :func:`~coopsearch_agent.core.belief.factory.make_model` to a mission: which sensor the
+Binds the ten scenario models of :func:`~coopsearch_agent.core.belief.factory.make_model` to a
+mission: which sensor the
 simulator emulates and the agents assume, the prior maps built from the targets'
 uncertainty regions, and :class:`Belief`, the agent's maps together with the
 bookkeeping of found targets (one declaration per map when the number of targets
 is known, one per cell when it is not).
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from coopsearch_agent.core import grid, sensors
 from coopsearch_agent.core.belief import found as _found
-from coopsearch_agent.core.belief.base import CATEGORICAL, KNOWN_NUMBER, SINGLE_CELL, WHOLE_FOOTPRINT
+from coopsearch_agent.core.belief.base import (
+    CATEGORICAL,
+    KNOWN_NUMBER,
+    SINGLE_CELL,
+    WHOLE_FOOTPRINT,
+)
 from coopsearch_agent.core.belief.factory import make_model
 from coopsearch_agent.core.belief.priors import build_priors
 from coopsearch_agent.core.mission.schema import Mission
@@ -49,7 +56,7 @@ def layer_names(mission: Mission) -> list:
     if sc in KNOWN_NUMBER and sc not in CATEGORICAL:
         return [f'target_{i + 1}' for i in range(t.count)] + (['virtual'] if t.virtual else [])
     if sc in KNOWN_NUMBER:
-        return [f'target_{i + 1}' for i in range(t.count)]       # one map per type = per target
+        return [f'target_{i + 1}' for i in range(t.count)]  # one map per type = per target
     n_types = len(mission.sensor.confusion) - 1 if sc in CATEGORICAL else 1
     return [f'type_{k}' for k in range(1, n_types + 1)]
 
@@ -82,15 +89,18 @@ class Belief:
         return self.model.n_maps
 
     def _args(self, r: Reading):
-        outcomes = int(r.outcomes[0]) if self.whole_footprint and len(r.outcomes) == 1 else r.outcomes
+        outcomes = (
+            int(r.outcomes[0]) if self.whole_footprint and len(r.outcomes) == 1 else r.outcomes
+        )
         xy = (r.x, r.y) if self.range_dependent else None
         return r.cells, outcomes, xy
 
     def check(self, r: Reading) -> str | None:
         """Why a reading cannot be applied, or None."""
         if r.whole != self.whole_footprint:
-            return ('a whole-footprint reading' if r.whole else 'a per-cell reading') + \
-                f' does not fit scenario {self.scenario}'
+            return (
+                'a whole-footprint reading' if r.whole else 'a per-cell reading'
+            ) + f' does not fit scenario {self.scenario}'
         try:
             cells, outcomes, xy = self._args(r)
             if self.single_cell:
@@ -125,17 +135,21 @@ class Belief:
         p = self.probabilities()
         if self.known:
             real = self.searching.copy()
-            real[self.n_real:] = False                     # the virtual target is never declared
+            real[self.n_real :] = False  # the virtual target is never declared
             hits = _found.found_maps(p, real, thr)
             for k, _, _ in hits:
                 self.searching[k] = False
-            return [Found(target_id=k + 1, cell=q, probability=pr, step=step, agent_id=agent_id)
-                    for k, q, pr in hits]
+            return [
+                Found(target_id=k + 1, cell=q, probability=pr, step=step, agent_id=agent_id)
+                for k, q, pr in hits
+            ]
         hits = _found.found_cells(p, self.declared, thr)
         for q, _ in hits:
             self.declared[q] = True
-        return [Found(target_id=0, cell=q, probability=pr, step=step, agent_id=agent_id)
-                for q, pr in hits]
+        return [
+            Found(target_id=0, cell=q, probability=pr, step=step, agent_id=agent_id)
+            for q, pr in hits
+        ]
 
     def mark_found(self, f: Found) -> None:
         """A teammate declared a target: take it off our search list too."""

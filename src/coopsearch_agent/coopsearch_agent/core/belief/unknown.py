@@ -5,13 +5,21 @@ class per cell (class 0 = no target), so that arbitrarily long missions neither 
 nor drift; every update is O(footprint).  Scenario 3 (one outcome for the whole footprint)
 uses the closed forms of ERRATA 1.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from coopsearch_agent.core import sensors as _sensors
 from coopsearch_agent.core.belief.base import (
-    _IMPOSSIBLE, MASS_TOL, BeliefModel, _check_probabilities, _check_sensor, _exclusive_sum, _log)
+    _IMPOSSIBLE,
+    MASS_TOL,
+    BeliefModel,
+    _check_probabilities,
+    _check_sensor,
+    _exclusive_sum,
+    _log,
+)
 
 
 class _UnknownBase(BeliefModel):
@@ -62,11 +70,15 @@ class UnknownNumberModel(_UnknownBase):
 
     def __init__(self, scenario, shape, priors, sensor):
         if scenario not in (1, 2, 4, 5):
-            raise ValueError(f'scenario must be 1, 2, 4 or 5 for UnknownNumberModel, got {scenario!r}')
+            raise ValueError(
+                f'scenario must be 1, 2, 4 or 5 for UnknownNumberModel, got {scenario!r}'
+            )
         super().__init__(scenario, shape, priors, sensor)
 
     def _update(self, cells, outcomes, sensor_xy):
-        self._fuse(cells, _sensors.cell_likelihoods(self.sensor, cells, self.shape, outcomes, sensor_xy))
+        self._fuse(
+            cells, _sensors.cell_likelihoods(self.sensor, cells, self.shape, outcomes, sensor_xy)
+        )
 
 
 class UnknownSingleSensorModel(_UnknownBase):
@@ -98,8 +110,9 @@ class UnknownSingleSensorModel(_UnknownBase):
             lik = np.stack([1.0 - epsilon, 1.0 - gamma])
         else:
             p = np.exp(self._logp[:, cells])
-            log_miss = _log((1.0 - gamma) * p[1] + (1.0 - epsilon) * p[0])   # log(1 - P(D_j))
+            log_miss = _log((1.0 - gamma) * p[1] + (1.0 - epsilon) * p[0])  # log(1 - P(D_j))
             log_x = _exclusive_sum(log_miss)
-            lik = np.stack([-np.expm1(_log(1.0 - epsilon) + log_x),
-                            -np.expm1(_log(1.0 - gamma) + log_x)])
+            lik = np.stack(
+                [-np.expm1(_log(1.0 - epsilon) + log_x), -np.expm1(_log(1.0 - gamma) + log_x)]
+            )
         self._fuse(cells, lik)

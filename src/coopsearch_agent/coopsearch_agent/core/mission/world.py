@@ -1,5 +1,6 @@
 """What a mission draws from its seed before anything runs: the targets' uncertainty regions
 (disjoint, Remark 2 of thesis 2.2.1.2) and the agents' start poses."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -9,24 +10,30 @@ import numpy as np
 from coopsearch_agent.core.mission.schema import Mission, MissionError
 from coopsearch_agent.core.region import Region
 
-
 #: Attempts at placing one more random region before giving up.
 REGION_TRIES = 1000
 
 
-def _disjoint_regions(width: int, height: int, size: int, count: int, rng: np.random.Generator) -> tuple:
+def _disjoint_regions(
+    width: int, height: int, size: int, count: int, rng: np.random.Generator
+) -> tuple:
     """``count`` random square regions that do not overlap (Remark 2 of thesis 2.2.1.2)."""
     regions = []
     for _ in range(count):
         for _ in range(REGION_TRIES):
-            c0, r0 = int(rng.integers(0, width - size + 1)), int(rng.integers(0, height - size + 1))
+            c0, r0 = (
+                int(rng.integers(0, width - size + 1)),
+                int(rng.integers(0, height - size + 1)),
+            )
             new = Region(c0, r0, size, size)
             if not any(new.overlaps(other) for other in regions):
                 regions.append(new)
                 break
         else:
-            raise MissionError(f'targets.region_size: cannot place {count} disjoint {size}x{size} regions in the '
-                               f'{width}x{height} grid; use fewer or smaller regions')
+            raise MissionError(
+                f'targets.region_size: cannot place {count} disjoint {size}x{size} regions in the '
+                f'{width}x{height} grid; use fewer or smaller regions'
+            )
     return tuple(regions)
 
 
@@ -46,5 +53,8 @@ def resolve(m: Mission) -> Mission:
         xs = (np.arange(a.count) + 0.5) * g.width / a.count
         start = tuple((float(x), 0.5, a.n_headings // 4) for x in xs)
     start = tuple((float(x), float(y), int(h)) for x, y, h in start)
-    return dataclasses.replace(m, targets=dataclasses.replace(t, regions=tuple(Region(*r) for r in regions)),
-                               agents=dataclasses.replace(a, start=start))
+    return dataclasses.replace(
+        m,
+        targets=dataclasses.replace(t, regions=tuple(Region(*r) for r in regions)),
+        agents=dataclasses.replace(a, start=start),
+    )

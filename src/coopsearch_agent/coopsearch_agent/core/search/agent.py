@@ -4,6 +4,7 @@ The agent node and the in-process runner both drive this class, so a
 distributed run and an in-process run with the same inputs take the same
 decisions.  Malformed input is dropped and counted, never applied.
 """
+
 from __future__ import annotations
 
 import time
@@ -35,8 +36,9 @@ def mission_kernel(mission: Mission, motion: MotionModel):
         kernel = load_kernel(p.kernel_file)
         kernel.check(motion)
         return kernel
-    return learn_transition_kernel(motion, np.random.default_rng([mission.seed, _STREAM_KERNEL]),
-                                   n_samples=p.kernel_samples)
+    return learn_transition_kernel(
+        motion, np.random.default_rng([mission.seed, _STREAM_KERNEL]), n_samples=p.kernel_samples
+    )
 
 
 class AgentCore:
@@ -50,15 +52,16 @@ class AgentCore:
         self.motion = motion_model(mission)
         self.maps = Belief(mission)
         self.n_real = mission.targets.count
-        self.found: dict[tuple, Found] = {}      # (target_id, cell if target_id == 0 else -1) -> Found
+        self.found: dict[tuple, Found] = {}  # (target_id, cell if target_id == 0 else -1) -> Found
         self.last_seq: dict[int, int] = {}
         self.teammates: dict[int, Share] = {}
         self.dropped: Counter = Counter()
         self.applied = 0
         p = mission.planner
         self.horizon = 1 if p.kind == 'greedy' else p.T
-        self.coop = CoopParams(mode=p.cooperation, alpha=p.alpha, beta=p.beta, gain_k=p.K,
-                               intent_gain_k=p.K_intent)
+        self.coop = CoopParams(
+            mode=p.cooperation, alpha=p.alpha, beta=p.beta, gain_k=p.K, intent_gain_k=p.K_intent
+        )
         b = mission.belief
         self.uncertainty = None
         if b.objective == 'uncertainty':
@@ -67,7 +70,9 @@ class AgentCore:
             self.after_look = dempster_after_look(b.mu)
         else:
             self.after_look = miss_posterior_after_look(*detection_rates(mission))
-        self.kernel = mission_kernel(mission, self.motion) if p.cooperation == 'probabilistic' else None
+        self.kernel = (
+            mission_kernel(mission, self.motion) if p.cooperation == 'probabilistic' else None
+        )
         self.delay_estimates: dict[int, DelayEstimate] = {}
 
     # ---- input ---------------------------------------------------------------------------
@@ -90,8 +95,9 @@ class AgentCore:
         self.maps.apply(r)
         if self.uncertainty is not None:
             # one look per reading cell; m looks in one step compose to mu^m (3-8)
-            self.uncertainty[r.cells] = dempster_update(self.uncertainty[r.cells], 1,
-                                                        self.mission.belief.mu)
+            self.uncertainty[r.cells] = dempster_update(
+                self.uncertainty[r.cells], 1, self.mission.belief.mu
+            )
         self.last_seq[r.agent_id] = r.seq
         self.applied += 1
         return True
@@ -129,8 +135,10 @@ class AgentCore:
         for j in ids:
             s = self.teammates[j]
             if s.plan and s.intent:
-                x1, y1 = self.motion.clip(*s.intent[0])       # the simulator clips a forced move
-                h1 = (s.heading_index + s.plan[0] * self.motion.turn_steps) % self.motion.n_headings
+                x1, y1 = self.motion.clip(*s.intent[0])  # the simulator clips a forced move
+                h1 = (
+                    s.heading_index + s.plan[0] * self.motion.turn_steps
+                ) % self.motion.n_headings
             else:
                 x1, y1, h1 = s.x, s.y, s.heading_index
             states.append((x1, y1, h1))
@@ -138,16 +146,31 @@ class AgentCore:
             if mode == 'known':
                 ages.append(self.mission.comms.delay)
             elif mode == 'estimated':
-                ages.append(int(self.delay_estimates[j].delay) if j in self.delay_estimates else age)
+                ages.append(
+                    int(self.delay_estimates[j].delay) if j in self.delay_estimates else age
+                )
             else:
                 ages.append(0)
             starts.append((s.x, s.y, s.heading_index))
             plans.append(np.asarray(s.intent, dtype=float).reshape(-1, 2))
-        return ids, np.asarray(states, dtype=float).reshape(-1, 3), np.asarray(ages, dtype=np.int64), starts, plans
+        return (
+            ids,
+            np.asarray(states, dtype=float).reshape(-1, 3),
+            np.asarray(ages, dtype=np.int64),
+            starts,
+            plans,
+        )
 
     # ---- one step ------------------------------------------------------------------------
-    def decide(self, step: int, x: float, y: float, heading_index: int,
-               own: list[Reading], inbox: list[Share]) -> Decision:
+    def decide(
+        self,
+        step: int,
+        x: float,
+        y: float,
+        heading_index: int,
+        own: list[Reading],
+        inbox: list[Share],
+    ) -> Decision:
         """Fuse this step's input and choose the next action.
 
         ``inbox`` is applied in (step, agent_id) order and before the own
@@ -166,12 +189,27 @@ class AgentCore:
             self.found[(f.target_id, f.cell if f.target_id == 0 else -1)] = f
         plan = self.plan(step, x, y, heading_index)
         positions = tuple((float(px), float(py)) for px, py in plan.positions)
-        share = Share(agent_id=self.agent_id, step=step, x=x, y=y, heading_index=heading_index,
-                      readings=tuple(own), found=tuple(self.found[k] for k in sorted(self.found)),
-                      intent=positions, plan=tuple(int(t) for t in plan.turns))
-        return Decision(step=step, turn=int(plan.turn), plan=tuple(int(t) for t in plan.turns),
-                        plan_positions=positions, expected_gain=float(plan.expected_gain),
-                        newly_found=tuple(newly), share=share, decision_time_s=time.perf_counter() - t0)
+        share = Share(
+            agent_id=self.agent_id,
+            step=step,
+            x=x,
+            y=y,
+            heading_index=heading_index,
+            readings=tuple(own),
+            found=tuple(self.found[k] for k in sorted(self.found)),
+            intent=positions,
+            plan=tuple(int(t) for t in plan.turns),
+        )
+        return Decision(
+            step=step,
+            turn=int(plan.turn),
+            plan=tuple(int(t) for t in plan.turns),
+            plan_positions=positions,
+            expected_gain=float(plan.expected_gain),
+            newly_found=tuple(newly),
+            share=share,
+            decision_time_s=time.perf_counter() - t0,
+        )
 
     def plan(self, step: int, x: float, y: float, heading_index: int):
         """One rolling-horizon decision with the mission's cooperation mode."""
@@ -184,15 +222,27 @@ class AgentCore:
                 mode = 'none'
         params = self.coop if mode == self.coop.mode else CoopParams(mode='none')
         if mode == 'intent':
-            states_for_mode, delays = np.asarray(starts, dtype=float).reshape(-1, 3), \
-                np.array([max(1, step - self.teammates[j].step) for j in ids], dtype=np.int64)
+            states_for_mode, delays = (
+                np.asarray(starts, dtype=float).reshape(-1, 3),
+                np.array([max(1, step - self.teammates[j].step) for j in ids], dtype=np.int64),
+            )
         else:
             states_for_mode, delays = states, ages
         self_index = sum(1 for j in ids if j < self.agent_id)
-        return plan_cooperative(self.motion, (x, y, heading_index), maps, self.horizon,
-                                after_look=self.after_look, params=params, teammates=states_for_mode,
-                                plans=plans, kernel=self.kernel, delays=delays, self_index=self_index,
-                                discount=self.mission.planner.lam)
+        return plan_cooperative(
+            self.motion,
+            (x, y, heading_index),
+            maps,
+            self.horizon,
+            after_look=self.after_look,
+            params=params,
+            teammates=states_for_mode,
+            plans=plans,
+            kernel=self.kernel,
+            delays=delays,
+            self_index=self_index,
+            discount=self.mission.planner.lam,
+        )
 
     def value_layers(self) -> np.ndarray:
         """What the planner collects, ``(M, H, W)``: the maps of the targets still searched,

@@ -24,17 +24,18 @@ compensation without cooperation on the future).
 
 Teammate states are ``(N, 3)`` arrays of ``(x, y, heading_index)`` in grid cells.
 """
+
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Optional
 
 import numpy as np
 
 from coopsearch_agent.core.search import planner as _planner
 from coopsearch_agent.core.search.kernel import TransitionKernel
 from coopsearch_agent.core.search.motion import MotionModel
-
 
 MODES = ('none', 'geometric', 'probabilistic', 'full', 'intent')
 
@@ -51,23 +52,31 @@ def _teammates(model: MotionModel, teammates) -> np.ndarray:
     if arr.ndim == 1:
         arr = arr[None]
     if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f'teammates must be an (N, 3) array of (x, y, heading_index), '
-                         f'got shape {np.shape(teammates)}')
+        raise ValueError(
+            f'teammates must be an (N, 3) array of (x, y, heading_index), '
+            f'got shape {np.shape(teammates)}'
+        )
     if not np.all(np.isfinite(arr)):
         raise ValueError('teammates must be finite')
     h = arr[:, 2]
     if np.any(h != np.round(h)) or np.any(h < 0) or np.any(h >= model.n_headings):
-        raise ValueError(f'teammates heading_index must be integers in [0, {model.n_headings}), '
-                         f'got {h.tolist()}')
+        raise ValueError(
+            f'teammates heading_index must be integers in [0, {model.n_headings}), '
+            f'got {h.tolist()}'
+        )
     return arr
 
 
 def _delays(delays, n: int) -> np.ndarray:
-    d = np.broadcast_to(np.asarray(0 if delays is None else delays), (n,)) \
-        if np.ndim(delays) == 0 else np.asarray(delays)
+    d = (
+        np.broadcast_to(np.asarray(0 if delays is None else delays), (n,))
+        if np.ndim(delays) == 0
+        else np.asarray(delays)
+    )
     if d.shape != (n,):
-        raise ValueError(f'delays must be a scalar or have one entry per teammate ({n}), '
-                         f'got shape {d.shape}')
+        raise ValueError(
+            f'delays must be a scalar or have one entry per teammate ({n}), got shape {d.shape}'
+        )
     if d.size and (np.any(d != np.round(d)) or np.any(d < 0)):
         raise ValueError(f'delays must be integers >= 0 [steps], got {d.tolist()}')
     return d.astype(np.int64)
@@ -118,8 +127,8 @@ def _geometric_rings(model, mate, n_steps, alpha, beta, phi):
     dy = (np.arange(r0, r1) + 0.5 - mate[1])[:, None]
     r = np.hypot(dx, dy)
     bearing = np.arctan2(dy, dx) - float(model.heading_angle(mate[2]))
-    off = np.abs((bearing + np.pi) % (2.0 * np.pi) - np.pi)        # |angle to heading|
-    theta = 2.0 * phi * (1.0 + alpha * r)                             # arc angle (3-13)
+    off = np.abs((bearing + np.pi) % (2.0 * np.pi) - np.pi)  # |angle to heading|
+    theta = 2.0 * phi * (1.0 + alpha * r)  # arc angle (3-13)
     ring = np.maximum(1, np.ceil(r / model.speed)).astype(np.int64)  # r_{t-1} < r <= r_t
     ring = np.where((off <= theta / 2.0) & (ring <= n_steps), ring, 0)
     b = beta[np.clip(ring - 1, 0, max(n_steps - 1, 0))]
@@ -138,15 +147,24 @@ def _geometric_args(model, alpha, beta, phi, n_steps):
     if b.ndim == 0:
         b = np.full(max(n_steps, 1), float(b))
     if b.ndim != 1 or b.size < n_steps:
-        raise ValueError(f'beta must be a scalar or have at least {n_steps} entries (one per '
-                         f'look-ahead step), got shape {np.shape(beta)}')
+        raise ValueError(
+            f'beta must be a scalar or have at least {n_steps} entries (one per '
+            f'look-ahead step), got shape {np.shape(beta)}'
+        )
     if not np.all(np.isfinite(b)) or np.any(b < 0.0):
         raise ValueError(f'beta must be finite and >= 0, got {np.asarray(beta).tolist()}')
     return alpha, b, phi
 
 
-def geometric_presence(model: MotionModel, teammates, n_steps: int, *, alpha: float = 0.0,
-                       beta=0.5, phi: Optional[float] = None) -> np.ndarray:
+def geometric_presence(
+    model: MotionModel,
+    teammates,
+    n_steps: int,
+    *,
+    alpha: float = 0.0,
+    beta=0.5,
+    phi: Optional[float] = None,
+) -> np.ndarray:
     """Geometric estimate (3-15) of each teammate's presence at each future step.
 
     Parameters
@@ -181,9 +199,18 @@ def geometric_presence(model: MotionModel, teammates, n_steps: int, *, alpha: fl
     return out
 
 
-def geometric_discount(model: MotionModel, teammates, horizon: int, *, alpha: float = 0.0,
-                       beta=0.5, gain_k: float = 0.25, phi: Optional[float] = None,
-                       delays=0, future: bool = True) -> np.ndarray:
+def geometric_discount(
+    model: MotionModel,
+    teammates,
+    horizon: int,
+    *,
+    alpha: float = 0.0,
+    beta=0.5,
+    gain_k: float = 0.25,
+    phi: Optional[float] = None,
+    delays=0,
+    future: bool = True,
+) -> np.ndarray:
     """Geometric cooperation discount (3-16), with delay compensation (3-24, 3-25).
 
     Parameters
@@ -206,11 +233,13 @@ def geometric_discount(model: MotionModel, teammates, horizon: int, *, alpha: fl
     -------
     (T, H, W) ndarray in [0, 1]
     """
-    horizon, mates, d, k, n_steps = _discount_inputs(model, teammates, horizon, delays, gain_k, future)
+    horizon, mates, d, k, n_steps = _discount_inputs(
+        model, teammates, horizon, delays, gain_k, future
+    )
     alpha, b, phi = _geometric_args(model, alpha, beta, phi, n_steps)
     cum = np.zeros((horizon, model.height, model.width))
     tau = np.arange(1, horizon + 1)[:, None, None] if future else np.zeros((horizon, 1, 1), int)
-    for j, mate in enumerate(mates):                    # a handful of teammates
+    for j, mate in enumerate(mates):  # a handful of teammates
         if d[j] + (horizon if future else 0) == 0:
             continue
         rows, cols, ring, prob = _geometric_rings(model, mate, n_steps, alpha, b, phi)
@@ -238,8 +267,12 @@ def _propagate(model, kernel, mate, n_steps):
     prob = np.zeros((n_h, wh, ww))
     prob[int(mate[2]), r - r0, c - c0] = 1.0
     mass = kernel.eta.sum(axis=(0, 1))
-    offsets = [(a - rad, b - rad) for a in range(2 * rad + 1) for b in range(2 * rad + 1)
-               if mass[a, b] > 0.0]
+    offsets = [
+        (a - rad, b - rad)
+        for a in range(2 * rad + 1)
+        for b in range(2 * rad + 1)
+        if mass[a, b] > 0.0
+    ]
     # (n_h0, n_off * n_h1): one matrix product moves every heading for every offset.
     kmat = np.stack([kernel.eta[:, :, a + rad, b + rad] for a, b in offsets], axis=1)
     kmat = kmat.reshape(n_h, -1)
@@ -257,8 +290,9 @@ def _propagate(model, kernel, mate, n_steps):
     return out
 
 
-def probabilistic_presence(model: MotionModel, kernel: TransitionKernel, teammates,
-                           n_steps: int) -> np.ndarray:
+def probabilistic_presence(
+    model: MotionModel, kernel: TransitionKernel, teammates, n_steps: int
+) -> np.ndarray:
     """Probabilistic estimate (3-20, 3-21) of each teammate's presence.
 
     Returns
@@ -278,14 +312,21 @@ def probabilistic_presence(model: MotionModel, kernel: TransitionKernel, teammat
     if n_steps < 0:
         raise ValueError(f'n_steps must be >= 0, got {n_steps!r}')
     out = np.zeros((len(mates), n_steps, model.height, model.width))
-    for j, mate in enumerate(mates):                    # a handful of teammates
+    for j, mate in enumerate(mates):  # a handful of teammates
         out[j] = _propagate(model, kernel, mate, n_steps)
     return out
 
 
-def probabilistic_discount(model: MotionModel, kernel: TransitionKernel, teammates,
-                           horizon: int, *, gain_k: float = 0.25, delays=0,
-                           future: bool = True) -> np.ndarray:
+def probabilistic_discount(
+    model: MotionModel,
+    kernel: TransitionKernel,
+    teammates,
+    horizon: int,
+    *,
+    gain_k: float = 0.25,
+    delays=0,
+    future: bool = True,
+) -> np.ndarray:
     """Probabilistic cooperation discount (3-22), with delay compensation (3-26, 3-27).
 
     Arguments as :func:`geometric_discount`, with the learned ``kernel``.
@@ -294,8 +335,10 @@ def probabilistic_discount(model: MotionModel, kernel: TransitionKernel, teammat
     -------
     (T, H, W) ndarray in [0, 1]
     """
-    horizon, mates, d, k, n_steps = _discount_inputs(model, teammates, horizon, delays, gain_k, future)
-    pres = probabilistic_presence(model, kernel, mates, n_steps)     # (N, S, H, W)
+    horizon, mates, d, k, n_steps = _discount_inputs(
+        model, teammates, horizon, delays, gain_k, future
+    )
+    pres = probabilistic_presence(model, kernel, mates, n_steps)  # (N, S, H, W)
     cum = np.zeros((horizon, model.height, model.width))
     if n_steps:
         csum = np.cumsum(pres, axis=1)
@@ -306,8 +349,9 @@ def probabilistic_discount(model: MotionModel, kernel: TransitionKernel, teammat
     return _discount_from_cumulative(cum, k)
 
 
-def intent_discount(model: MotionModel, starts, plans: Sequence, horizon: int, *,
-                    gain_k: float = 1.0, ages=0) -> np.ndarray:
+def intent_discount(
+    model: MotionModel, starts, plans: Sequence, horizon: int, *, gain_k: float = 1.0, ages=0
+) -> np.ndarray:
     """Discount the cells teammates' shared plans sweep (our addition to the thesis).
 
     Parameters
@@ -351,7 +395,7 @@ def intent_discount(model: MotionModel, starts, plans: Sequence, horizon: int, *
         y0.append(path[:-1, 1])
         x1.append(path[1:, 0])
         y1.append(path[1:, 1])
-        when.append(np.arange(1, len(pts) + 1) - d[j])          # our look-ahead step
+        when.append(np.arange(1, len(pts) + 1) - d[j])  # our look-ahead step
     cum = np.zeros((horizon, model.n_cells))
     if sum(len(w) for w in when):
         cells = _planner.segment_cells(model, *(np.concatenate(a) for a in (x0, y0, x1, y1)))
@@ -399,10 +443,22 @@ class CoopParams:
             raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
 
 
-def plan_cooperative(model: MotionModel, state, maps, horizon: int, *, after_look,
-                     params: CoopParams = CoopParams(), teammates=None, plans=None,
-                     kernel: Optional[TransitionKernel] = None, delays=0, self_index: int = 0,
-                     discount: float = 1.0, delta=1.0) -> _planner.Plan:
+def plan_cooperative(
+    model: MotionModel,
+    state,
+    maps,
+    horizon: int,
+    *,
+    after_look,
+    params: CoopParams = CoopParams(),
+    teammates=None,
+    plans=None,
+    kernel: Optional[TransitionKernel] = None,
+    delays=0,
+    self_index: int = 0,
+    discount: float = 1.0,
+    delta=1.0,
+) -> _planner.Plan:
     """One decision of agent ``state`` in cooperation mode ``params.mode``.
 
     Parameters
@@ -424,26 +480,51 @@ def plan_cooperative(model: MotionModel, state, maps, horizon: int, *, after_loo
     if mode == 'none' or len(mates) == 0:
         rho = None
     elif mode == 'geometric':
-        rho = geometric_discount(model, mates, horizon, alpha=params.alpha, beta=params.beta,
-                                 gain_k=params.gain_k, delays=delays, future=params.future)
+        rho = geometric_discount(
+            model,
+            mates,
+            horizon,
+            alpha=params.alpha,
+            beta=params.beta,
+            gain_k=params.gain_k,
+            delays=delays,
+            future=params.future,
+        )
     elif mode == 'probabilistic':
         if kernel is None:
             raise ValueError("kernel is required for mode 'probabilistic'")
-        rho = probabilistic_discount(model, kernel, mates, horizon, gain_k=params.gain_k,
-                                     delays=delays, future=params.future)
+        rho = probabilistic_discount(
+            model,
+            kernel,
+            mates,
+            horizon,
+            gain_k=params.gain_k,
+            delays=delays,
+            future=params.future,
+        )
     elif mode == 'intent':
         if plans is None:
             raise ValueError("plans is required for mode 'intent'")
-        rho = intent_discount(model, mates, plans, horizon, gain_k=params.intent_gain_k,
-                              ages=delays)
-    else:                                               # 'full'
+        rho = intent_discount(
+            model, mates, plans, horizon, gain_k=params.intent_gain_k, ages=delays
+        )
+    else:  # 'full'
         if np.any(_delays(delays, len(mates)) != 0):
             raise ValueError("delays must be 0 for mode 'full' (it plans from current states)")
         if not 0 <= int(self_index) <= len(mates):
             raise ValueError(f'self_index must be in [0, {len(mates)}], got {self_index!r}')
         own = np.asarray(state, dtype=float).reshape(1, 3)
         agents = np.insert(mates, int(self_index), own, axis=0)
-        return _planner.plan_joint(model, agents, int(self_index), maps, horizon,
-                                   after_look=after_look, discount=discount, delta=delta)
-    return _planner.plan_vectorised(model, state, maps, horizon, after_look=after_look, rho=rho,
-                                    discount=discount, delta=delta)
+        return _planner.plan_joint(
+            model,
+            agents,
+            int(self_index),
+            maps,
+            horizon,
+            after_look=after_look,
+            discount=discount,
+            delta=delta,
+        )
+    return _planner.plan_vectorised(
+        model, state, maps, horizon, after_look=after_look, rho=rho, discount=discount, delta=delta
+    )

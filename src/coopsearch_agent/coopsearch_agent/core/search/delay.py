@@ -10,12 +10,12 @@ step stamp is trusted, the age of the freshest message at decision step ``k`` is
 ``k - sent_step``; the estimate is for when that is not usable (missing or out-of-order
 messages, predicting the age of the next one).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-
 
 #: Default number of recent messages the running median looks at.
 DEFAULT_WINDOW = 9
@@ -69,9 +69,10 @@ def update_delay_estimate(estimate: DelayEstimate, sent_step, received_step) -> 
             raise ValueError(f'{name} must be an integer >= 0, got {v!r}')
     lag = int(received_step) - int(sent_step)
     if lag < 0:
-        raise ValueError(f'received_step must be >= sent_step, got {received_step!r} < '
-                         f'{sent_step!r}')
-    lags = (estimate.lags + (lag,))[-estimate.window:]
+        raise ValueError(
+            f'received_step must be >= sent_step, got {received_step!r} < {sent_step!r}'
+        )
+    lags = (estimate.lags + (lag,))[-estimate.window :]
     return DelayEstimate(lags, estimate.window)
 
 
@@ -91,8 +92,10 @@ def estimate_delays(sent_steps, received_steps, window: int = DEFAULT_WINDOW) ->
     s = np.asarray(sent_steps)
     r = np.asarray(received_steps)
     if s.shape != r.shape or s.ndim != 1:
-        raise ValueError(f'sent_steps and received_steps must be 1-D of equal length, got '
-                         f'{s.shape} and {r.shape}')
+        raise ValueError(
+            f'sent_steps and received_steps must be 1-D of equal length, got '
+            f'{s.shape} and {r.shape}'
+        )
     est = DelayEstimate(window=window)
     out = np.empty(s.size, dtype=np.int64)
     for i in range(s.size):

@@ -5,6 +5,7 @@ step later, displaced by ``(j, k)`` cells with heading ``phi``, learned by Monte
 random plans (:func:`learn_transition_kernel`, a caller-supplied generator), saved and loaded
 as ``.npz`` (``coopsearch kernel``, ``planner.kernel_file``).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -13,7 +14,6 @@ import numpy as np
 
 from coopsearch_agent.core.search.motion import TURNS, MotionModel
 from coopsearch_agent.core.types import readonly
-
 
 #: Tolerance on the normalisation of a loaded kernel (each ``phi_0`` slice sums to 1).
 KERNEL_SUM_TOL = 1e-9
@@ -47,16 +47,20 @@ class TransitionKernel:
 
     def check(self, model: MotionModel) -> None:
         """Raise ValueError unless the kernel was learned for this model's kinematics."""
-        if (self.n_headings, self.turn_steps) != (model.n_headings, model.turn_steps) \
-                or not np.isclose(self.speed, model.speed, rtol=0, atol=1e-12):
+        if (self.n_headings, self.turn_steps) != (
+            model.n_headings,
+            model.turn_steps,
+        ) or not np.isclose(self.speed, model.speed, rtol=0, atol=1e-12):
             raise ValueError(
                 f'kernel was learned for speed={self.speed}, n_headings={self.n_headings}, '
                 f'turn_steps={self.turn_steps}; model has speed={model.speed}, '
-                f'n_headings={model.n_headings}, turn_steps={model.turn_steps}')
+                f'n_headings={model.n_headings}, turn_steps={model.turn_steps}'
+            )
 
 
-def learn_transition_kernel(model: MotionModel, rng: np.random.Generator, *,
-                            n_samples: int = 2000, turn_probs=None) -> TransitionKernel:
+def learn_transition_kernel(
+    model: MotionModel, rng: np.random.Generator, *, n_samples: int = 2000, turn_probs=None
+) -> TransitionKernel:
     """Learn ``eta`` offline by Monte Carlo, as section 3.4.2.2 describes.
 
     For every initial heading ``phi_0``, ``n_samples`` agents start at a uniformly random
@@ -97,13 +101,21 @@ def learn_transition_kernel(model: MotionModel, rng: np.random.Generator, *,
     eta = np.zeros((n_h, n_h, 2 * rad + 1, 2 * rad + 1))
     np.add.at(eta, (h0, h1, drow + rad, dcol + rad), 1.0)
     eta /= n_samples
-    return TransitionKernel(readonly(eta, float), float(model.speed), n_h, model.turn_steps, n_samples)
+    return TransitionKernel(
+        readonly(eta, float), float(model.speed), n_h, model.turn_steps, n_samples
+    )
 
 
 def save_kernel(path, kernel: TransitionKernel) -> None:
     """Write a kernel to an ``.npz`` file."""
-    np.savez(path, eta=kernel.eta, speed=kernel.speed, n_headings=kernel.n_headings,
-             turn_steps=kernel.turn_steps, n_samples=kernel.n_samples)
+    np.savez(
+        path,
+        eta=kernel.eta,
+        speed=kernel.speed,
+        n_headings=kernel.n_headings,
+        turn_steps=kernel.turn_steps,
+        n_samples=kernel.n_samples,
+    )
 
 
 def load_kernel(path) -> TransitionKernel:
@@ -111,13 +123,21 @@ def load_kernel(path) -> TransitionKernel:
     with np.load(path) as f:
         try:
             eta = np.asarray(f['eta'], dtype=float)
-            meta = (float(f['speed']), int(f['n_headings']), int(f['turn_steps']),
-                    int(f['n_samples']))
+            meta = (
+                float(f['speed']),
+                int(f['n_headings']),
+                int(f['turn_steps']),
+                int(f['n_samples']),
+            )
         except KeyError as exc:
             raise ValueError(f'{path}: not a transition kernel file (missing {exc})') from None
     n_h = meta[1]
-    if eta.ndim != 4 or eta.shape[:2] != (n_h, n_h) or eta.shape[2] != eta.shape[3] \
-            or eta.shape[2] % 2 != 1:
+    if (
+        eta.ndim != 4
+        or eta.shape[:2] != (n_h, n_h)
+        or eta.shape[2] != eta.shape[3]
+        or eta.shape[2] % 2 != 1
+    ):
         raise ValueError(f'{path}: eta has shape {eta.shape}, expected (n, n, 2R+1, 2R+1)')
     if np.any(eta < 0) or np.any(np.abs(eta.sum(axis=(1, 2, 3)) - 1.0) > KERNEL_SUM_TOL):
         raise ValueError(f'{path}: eta is not a normalised probability kernel')

@@ -12,6 +12,7 @@ Grid conventions used throughout coopsearch: a grid of ``height`` rows and
 covering ``x in [j, j+1)``, ``y in [i, i+1)`` in grid units, flat index
 ``q = i * width + j``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ TURNS = (-1, 0, 1)
 
 #: Direction cosines smaller than this are rounding noise and taken as zero.
 DIRECTION_SNAP = 1e-12
+
 
 @dataclass(frozen=True)
 class MotionModel:
@@ -88,7 +90,11 @@ class MotionModel:
         c, s = np.cos(theta), np.sin(theta)
         c = np.where(np.abs(c) < DIRECTION_SNAP, 0.0, c)
         s = np.where(np.abs(s) < DIRECTION_SNAP, 0.0, s)
-        return (np.asarray(x, dtype=float) + self.speed * c, np.asarray(y, dtype=float) + self.speed * s, h1)
+        return (
+            np.asarray(x, dtype=float) + self.speed * c,
+            np.asarray(y, dtype=float) + self.speed * s,
+            h1,
+        )
 
     def inside(self, x, y):
         """True where a position lies in the grid."""
@@ -99,15 +105,19 @@ class MotionModel:
     def clip(self, x, y):
         """Clamp a position into the grid (used by the simulator for a forced move)."""
         eps = 1e-9
-        return (float(np.clip(x, 0.0, self.width - eps)), float(np.clip(y, 0.0, self.height - eps)))
+        return (
+            float(np.clip(x, 0.0, self.width - eps)),
+            float(np.clip(y, 0.0, self.height - eps)),
+        )
 
     def footprint_cells(self, x, y):
         """Flat indices of the square footprint centred at (x, y), clipped to the grid.
 
         Returns a sorted ``(N,) int64`` array (N <= footprint**2).
         """
-        return self._cells_at(np.atleast_1d(np.asarray(x, dtype=float)),
-                              np.atleast_1d(np.asarray(y, dtype=float)))
+        return self._cells_at(
+            np.atleast_1d(np.asarray(x, dtype=float)), np.atleast_1d(np.asarray(y, dtype=float))
+        )
 
     def swept_cells(self, x0, y0, x1, y1):
         """Cells the footprint covers while moving from (x0, y0) to (x1, y1).
@@ -121,7 +131,7 @@ class MotionModel:
         s = self.footprint
         ts = [np.array([0.0, 1.0])]
         for p0, p1 in ((x0, x1), (y0, y1)):
-            a = p0 - s / 2.0 + 0.5              # the corner coordinate whose floor is the block's index
+            a = p0 - s / 2.0 + 0.5  # the corner coordinate whose floor is the block's index
             d = p1 - p0
             if d != 0.0:
                 lo, hi = sorted((a, a + d))
@@ -150,6 +160,11 @@ class MotionModel:
 def motion_model(mission: Mission) -> MotionModel:
     """The kinematics of a mission's agents (every agent and the simulator use the same)."""
     a = mission.agents
-    return MotionModel(width=mission.grid.width, height=mission.grid.height, speed=a.speed,
-                       n_headings=a.n_headings, turn_steps=mission.turn_steps,
-                       footprint=mission.sensor.footprint)
+    return MotionModel(
+        width=mission.grid.width,
+        height=mission.grid.height,
+        speed=a.speed,
+        n_headings=a.n_headings,
+        turn_steps=mission.turn_steps,
+        footprint=mission.sensor.footprint,
+    )

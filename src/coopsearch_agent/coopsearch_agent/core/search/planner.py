@@ -39,10 +39,12 @@ boxed in near a corner) the planner picks among the paths with the longest feasi
 prefix value; if even every first move leaves the grid, it returns the first move whose end
 point is closest to the grid centre (the simulator then clips the move).
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -63,6 +65,7 @@ AfterLook = Callable[[np.ndarray], np.ndarray]
 
 
 # ----------------------------------------------------------------------------- after-look
+
 
 def dempster_after_look(mu: float) -> AfterLook:
     """After-look map for Dempster uncertainty maps (3-7): ``zeta -> mu * zeta``.
@@ -121,6 +124,7 @@ def miss_posterior_after_look(true_positive: float, false_positive: float) -> Af
 
 # ----------------------------------------------------------------------------- results
 
+
 @dataclass(frozen=True, eq=False)
 class Plan:
     """Result of one planning decision.
@@ -166,6 +170,7 @@ class Plan:
 
 # ----------------------------------------------------------------------------- validation
 
+
 def _check_horizon(horizon) -> int:
     if isinstance(horizon, (bool, np.bool_)) or int(horizon) != horizon:
         raise ValueError(f'horizon must be an integer in [1, {MAX_HORIZON}], got {horizon!r}')
@@ -188,17 +193,22 @@ def _check_states(model: MotionModel, states, name: str) -> tuple:
     if arr.ndim == 1:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f'{name} must be (x, y, heading_index) or an (N, 3) array, '
-                         f'got shape {np.shape(states)}')
+        raise ValueError(
+            f'{name} must be (x, y, heading_index) or an (N, 3) array, '
+            f'got shape {np.shape(states)}'
+        )
     if not np.all(np.isfinite(arr)):
         raise ValueError(f'{name} must be finite')
     x, y, h = arr[:, 0], arr[:, 1], arr[:, 2]
     if np.any(h != np.round(h)) or np.any(h < 0) or np.any(h >= model.n_headings):
-        raise ValueError(f'{name} heading_index must be an integer in [0, {model.n_headings}), '
-                         f'got {h.tolist()}')
+        raise ValueError(
+            f'{name} heading_index must be an integer in [0, {model.n_headings}), got {h.tolist()}'
+        )
     if not np.all(model.inside(x, y)):
-        raise ValueError(f'{name} positions must lie in the grid x in [0, {model.width}), '
-                         f'y in [0, {model.height}), got {arr[:, :2].tolist()}')
+        raise ValueError(
+            f'{name} positions must lie in the grid x in [0, {model.width}), '
+            f'y in [0, {model.height}), got {arr[:, :2].tolist()}'
+        )
     return x.copy(), y.copy(), h.astype(np.int64)
 
 
@@ -207,8 +217,10 @@ def _check_maps(model: MotionModel, maps) -> np.ndarray:
     if arr.ndim == 2:
         arr = arr[None]
     if arr.ndim != 3 or arr.shape[1:] != (model.height, model.width):
-        raise ValueError(f'maps must be (H, W) or (M, H, W) with (H, W) = '
-                         f'({model.height}, {model.width}), got shape {np.shape(maps)}')
+        raise ValueError(
+            f'maps must be (H, W) or (M, H, W) with (H, W) = '
+            f'({model.height}, {model.width}), got shape {np.shape(maps)}'
+        )
     if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
         raise ValueError('maps must be finite and >= 0')
     return arr
@@ -219,8 +231,10 @@ def _check_rho(model: MotionModel, rho, horizon: int) -> np.ndarray:
         return np.ones((horizon, model.height, model.width))
     arr = np.asarray(rho, dtype=float)
     if arr.shape != (horizon, model.height, model.width):
-        raise ValueError(f'rho must have shape (horizon, H, W) = '
-                         f'({horizon}, {model.height}, {model.width}), got {arr.shape}')
+        raise ValueError(
+            f'rho must have shape (horizon, H, W) = '
+            f'({horizon}, {model.height}, {model.width}), got {arr.shape}'
+        )
     if not np.all(np.isfinite(arr)) or np.any(arr < 0.0) or np.any(arr > 1.0):
         raise ValueError('rho must lie in [0, 1]')
     return arr
@@ -232,8 +246,11 @@ def _step_weights(horizon: int, discount, delta) -> np.ndarray:
     lam = float(discount)
     if not 0.0 < lam <= 1.0:
         raise ValueError(f'discount (lambda) must be in (0, 1], got {discount!r}')
-    d = np.broadcast_to(np.asarray(delta, dtype=float), (horizon,)) if np.ndim(delta) == 0 \
+    d = (
+        np.broadcast_to(np.asarray(delta, dtype=float), (horizon,))
+        if np.ndim(delta) == 0
         else np.asarray(delta, dtype=float)
+    )
     if d.shape != (horizon,):
         raise ValueError(f'delta must be a scalar or have shape ({horizon},), got {d.shape}')
     if not np.all(np.isfinite(d)) or np.any(d < 0.0) or np.any(d > 1.0):
@@ -242,6 +259,7 @@ def _step_weights(horizon: int, discount, delta) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- value table
+
 
 def value_table(maps, after_look: AfterLook, n_looks: int) -> np.ndarray:
     """Cell values after ``m`` earlier looks, ``m = 0 .. n_looks-1``.
@@ -280,6 +298,7 @@ def value_table(maps, after_look: AfterLook, n_looks: int) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- swept cells
 
+
 def segment_cells(model: MotionModel, x0, y0, x1, y1) -> np.ndarray:
     """Vectorised :meth:`MotionModel.swept_cells` for many segments at once.
 
@@ -295,8 +314,9 @@ def segment_cells(model: MotionModel, x0, y0, x1, y1) -> np.ndarray:
         padding and for footprint cells outside the grid.  Row ``i`` holds (with repeats)
         exactly the set ``model.swept_cells(x0[i], y0[i], x1[i], y1[i])``.
     """
-    rows, cols, keep = _segment_rows_cols(model, *(np.atleast_1d(np.asarray(a, dtype=float))
-                                                   for a in (x0, y0, x1, y1)))
+    rows, cols, keep = _segment_rows_cols(
+        model, *(np.atleast_1d(np.asarray(a, dtype=float)) for a in (x0, y0, x1, y1))
+    )
     ok = keep & (rows >= 0) & (rows < model.height) & (cols >= 0) & (cols < model.width)
     return np.where(ok, rows * model.width + cols, -1)
 
@@ -317,10 +337,18 @@ def _segment_rows_cols(model: MotionModel, x0, y0, x1, y1):
 def _not_start_or_end(rows, cols, start, end, s):
     """Cells outside the start block, or inside the end block (swept_cells' rule)."""
     (sr, sc), (er, ec) = start, end
-    in_start = ((rows >= sr[:, None]) & (rows < sr[:, None] + s)
-                & (cols >= sc[:, None]) & (cols < sc[:, None] + s))
-    in_end = ((rows >= er[:, None]) & (rows < er[:, None] + s)
-              & (cols >= ec[:, None]) & (cols < ec[:, None] + s))
+    in_start = (
+        (rows >= sr[:, None])
+        & (rows < sr[:, None] + s)
+        & (cols >= sc[:, None])
+        & (cols < sc[:, None] + s)
+    )
+    in_end = (
+        (rows >= er[:, None])
+        & (rows < er[:, None] + s)
+        & (cols >= ec[:, None])
+        & (cols < ec[:, None] + s)
+    )
     return ~in_start | in_end
 
 
@@ -359,12 +387,19 @@ def _swept_blocks(model: MotionModel, x0, y0, x1, y1):
         ``(row, col)`` of the start and end blocks.
     """
     s = model.footprint
-    t = np.concatenate([np.zeros((len(x0), 1)), np.ones((len(x0), 1)),
-                        _crossing_times(x0, x1, s), _crossing_times(y0, y1, s)], axis=1)
+    t = np.concatenate(
+        [
+            np.zeros((len(x0), 1)),
+            np.ones((len(x0), 1)),
+            _crossing_times(x0, x1, s),
+            _crossing_times(y0, y1, s),
+        ],
+        axis=1,
+    )
     t = np.sort(np.clip(t, 0.0, 1.0), axis=1)
     dup = np.zeros(t.shape, dtype=bool)
     dup[:, 1:] = t[:, 1:] == t[:, :-1]
-    t = np.sort(np.where(dup, np.inf, t), axis=1)       # distinct times first, then inf
+    t = np.sort(np.where(dup, np.inf, t), axis=1)  # distinct times first, then inf
     mid = (t[:, :-1] + t[:, 1:]) / 2.0
     valid = np.concatenate([np.isfinite(mid), np.ones((len(x0), 1), dtype=bool)], axis=1)
     mid = np.where(np.isfinite(mid), mid, 1.0)
@@ -372,22 +407,25 @@ def _swept_blocks(model: MotionModel, x0, y0, x1, y1):
     ys = np.concatenate([y0[:, None] + mid * (y1 - y0)[:, None], y1[:, None]], axis=1)
     col0 = np.floor(xs - s / 2.0 + 0.5).astype(np.int64)
     row0 = np.floor(ys - s / 2.0 + 0.5).astype(np.int64)
-    start = (np.floor(y0 - s / 2.0 + 0.5).astype(np.int64),
-             np.floor(x0 - s / 2.0 + 0.5).astype(np.int64))
+    start = (
+        np.floor(y0 - s / 2.0 + 0.5).astype(np.int64),
+        np.floor(x0 - s / 2.0 + 0.5).astype(np.int64),
+    )
     end = (row0[:, -1], col0[:, -1])
     return row0, col0, valid, start, end
 
 
 # ----------------------------------------------------------------------------- tree engine
 
+
 @dataclass(frozen=True)
 class _Tree:
-    value: np.ndarray          # (P,) prefix value of every leaf
-    depth: np.ndarray          # (P,) number of leading feasible levels of every leaf
-    levels: list               # per level: (agent, x1, y1, h1) arrays over that level's nodes
+    value: np.ndarray  # (P,) prefix value of every leaf
+    depth: np.ndarray  # (P,) number of leading feasible levels of every leaf
+    levels: list  # per level: (agent, x1, y1, h1) arrays over that level's nodes
     n_agents: int
     horizon: int
-    cells: Optional[list] = None   # per level: (N, E) flat grid indices swept, -1 off grid
+    cells: Optional[list] = None  # per level: (N, E) flat grid indices swept, -1 off grid
 
 
 def _window(model: MotionModel, x, y, horizon: int):
@@ -411,12 +449,13 @@ def _to_window(model: MotionModel, arr: np.ndarray, r0, c0, wh, ww) -> np.ndarra
     gr0, gc0 = max(r0, 0), max(c0, 0)
     gr1, gc1 = min(r0 + wh, model.height), min(c0 + ww, model.width)
     if gr1 > gr0 and gc1 > gc0:
-        out[:, gr0 - r0:gr1 - r0, gc0 - c0:gc1 - c0] = arr[:, gr0:gr1, gc0:gc1]
+        out[:, gr0 - r0 : gr1 - r0, gc0 - c0 : gc1 - c0] = arr[:, gr0:gr1, gc0:gc1]
     return np.concatenate([out.reshape(arr.shape[0], -1), np.zeros((arr.shape[0], 1))], axis=1)
 
 
-def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
-                 keep_cells=False) -> _Tree:
+def _expand_tree(
+    model, xs, ys, hs, horizon, maps, after_look, rho, weights, keep_cells=False
+) -> _Tree:
     """Score the whole (joint) tree level by level with array operations.
 
     Level ``l`` moves agent ``l % n`` for its step ``tau = l // n``; every node carries the
@@ -435,11 +474,12 @@ def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
     v_loc = np.zeros((n * horizon, n_loc))
     v_win = v_loc[:, :-1].reshape(n * horizon, wh, ww)
     if gr1 > gr0 and gc1 > gc0:
-        v_win[:, gr0 - r0:gr1 - r0, gc0 - c0:gc1 - c0] = value_table(maps[:, gr0:gr1, gc0:gc1], after_look,
-                                                                     n * horizon)
-    dummy = n_loc - 1                               # slot for dropped samples; value 0
+        v_win[:, gr0 - r0 : gr1 - r0, gc0 - c0 : gc1 - c0] = value_table(
+            maps[:, gr0:gr1, gc0:gc1], after_look, n * horizon
+        )
+    dummy = n_loc - 1  # slot for dropped samples; value 0
     s = model.footprint
-    foot_r = np.repeat(np.arange(s), s)             # footprint offsets, row-major
+    foot_r = np.repeat(np.arange(s), s)  # footprint offsets, row-major
     foot_c = np.tile(np.arange(s), s)
 
     # Phase 1: every node's position, level by level (sequential float accumulation, as the
@@ -449,7 +489,9 @@ def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
     ah = [np.array([h], dtype=np.int64) for h in hs]
     # one step's displacement per heading, computed as MotionModel.step computes it
     _, _, all_h = model.step(0.0, 0.0, np.arange(model.n_headings), 0)
-    step_x, step_y, _ = model.step(np.zeros(model.n_headings), np.zeros(model.n_headings), all_h, 0)
+    step_x, step_y, _ = model.step(
+        np.zeros(model.n_headings), np.zeros(model.n_headings), all_h, 0
+    )
     turn_offsets = _TURNS * model.turn_steps
     levels, seg0x, seg0y = [], [], []
     for lev in range(n_levels):
@@ -478,15 +520,18 @@ def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
     cols = (col0[:, :, None] + foot_c).reshape(n_seg, -1)
     keep = np.repeat(valid, s * s, axis=1) & _not_start_or_end(rows, cols, start, end, s)
     loc_all = np.where(keep, (rows - r0) * ww + (cols - c0), dummy)
-    loc_all.sort(axis=1)                            # swept_cells order; repeats adjacent
+    loc_all.sort(axis=1)  # swept_cells order; repeats adjacent
     first_all = np.ones(loc_all.shape, dtype=bool)
     first_all[:, 1:] = loc_all[:, 1:] != loc_all[:, :-1]
     n_looks = v_loc.shape[0]
-    if rho is None or not np.any(rho != 1.0):       # no cooperation: the same table every step
+    if rho is None or not np.any(rho != 1.0):  # no cooperation: the same table every step
         vr, tau_stride = v_loc.ravel(), 0
     else:
         rho_loc = _to_window(model, rho, r0, c0, wh, ww)
-        vr, tau_stride = (v_loc[None, :, :] * rho_loc[:, None, :]).ravel(), n_looks   # (T, looks, window)
+        vr, tau_stride = (
+            (v_loc[None, :, :] * rho_loc[:, None, :]).ravel(),
+            n_looks,
+        )  # (T, looks, window)
 
     # Phase 3: look counts and gains, level by level.
     counts = np.zeros((1, n_loc), dtype=np.int16)
@@ -497,9 +542,9 @@ def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
     for lev in range(n_levels):
         tau = lev // n
         n_child = 3 * value.size
-        loc = loc_all[lo:lo + n_child]
-        first = first_all[lo:lo + n_child]
-        inside = inside_all[lo:lo + n_child]
+        loc = loc_all[lo : lo + n_child]
+        first = first_all[lo : lo + n_child]
+        inside = inside_all[lo : lo + n_child]
         lo += n_child
         child = np.arange(n_child)[:, None]
         looks = counts[child // 3, loc].astype(np.intp)
@@ -508,7 +553,7 @@ def _expand_tree(model, xs, ys, hs, horizon, maps, after_look, rho, weights,
         step_ok = (pdepth == lev) & inside
         value = np.repeat(value, 3) + np.where(step_ok, weights[tau] * g, 0.0)
         depth = pdepth + step_ok
-        if keep_cells:                              # for tests: window slots -> grid cells
+        if keep_cells:  # for tests: window slots -> grid cells
             rr, cc = loc // ww + r0, loc % ww + c0
             on = (loc != dummy) & (rr >= 0) & (rr < model.height) & (cc >= 0) & (cc < model.width)
             kept.append(np.where(on, rr * model.width + cc, -1))
@@ -545,12 +590,24 @@ def _centre_fallback(model: MotionModel, x: float, y: float, h: int) -> int:
     return int(np.argmin(d2))
 
 
-def _plan_from_digits(model, x, y, h, digits_own, value, depth, index, n_paths,
-                      joint=None, tree: Optional[_Tree] = None, agent: int = 0) -> Plan:
+def _plan_from_digits(
+    model,
+    x,
+    y,
+    h,
+    digits_own,
+    value,
+    depth,
+    index,
+    n_paths,
+    joint=None,
+    tree: Optional[_Tree] = None,
+    agent: int = 0,
+) -> Plan:
     turns = _TURNS[digits_own]
     pos = np.empty((len(turns), 2))
     head = np.empty(len(turns), dtype=np.int64)
-    if tree is not None:                            # read the states the tree computed
+    if tree is not None:  # read the states the tree computed
         n_levels = len(tree.levels)
         for tau in range(len(turns)):
             lev = tau * tree.n_agents + agent
@@ -564,21 +621,29 @@ def _plan_from_digits(model, x, y, h, digits_own, value, depth, index, n_paths,
             cx, cy, ch = model.step(cx, cy, ch, u)
             pos[i] = (cx, cy)
             head[i] = ch
-    return Plan(turn=int(turns[0]), turns=tuple(int(u) for u in turns), positions=readonly(pos),
-                headings=readonly(head), expected_gain=float(value),
-                n_feasible_steps=int(depth), path_index=int(index), n_paths=int(n_paths),
-                joint_turns=None if joint is None else readonly(joint))
+    return Plan(
+        turn=int(turns[0]),
+        turns=tuple(int(u) for u in turns),
+        positions=readonly(pos),
+        headings=readonly(head),
+        expected_gain=float(value),
+        n_feasible_steps=int(depth),
+        path_index=int(index),
+        n_paths=int(n_paths),
+        joint_turns=None if joint is None else readonly(joint),
+    )
 
 
 def _infeasible_plan(model, x, y, h, horizon, n_paths) -> Plan:
     first = _centre_fallback(model, x, y, h)
-    digits = np.ones(horizon, dtype=np.int64)       # then straight on
+    digits = np.ones(horizon, dtype=np.int64)  # then straight on
     digits[0] = first
     index = int(np.sum(digits * 3 ** np.arange(horizon - 1, -1, -1)))
     return _plan_from_digits(model, x, y, h, digits, 0.0, 0, index, n_paths)
 
 
 # ----------------------------------------------------------------------------- public planners
+
 
 def _prepare(model, state, maps, horizon, after_look, rho, discount, delta):
     _check_model(model)
@@ -591,8 +656,17 @@ def _prepare(model, state, maps, horizon, after_look, rho, discount, delta):
     return horizon, rho, weights, maps
 
 
-def plan_vectorised(model: MotionModel, state, maps, horizon: int, *, after_look: AfterLook,
-                    rho=None, discount: float = 1.0, delta=1.0) -> Plan:
+def plan_vectorised(
+    model: MotionModel,
+    state,
+    maps,
+    horizon: int,
+    *,
+    after_look: AfterLook,
+    rho=None,
+    discount: float = 1.0,
+    delta=1.0,
+) -> Plan:
     """Best turn sequence over the horizon, whole tree scored with array operations.
 
     Parameters
@@ -622,20 +696,39 @@ def plan_vectorised(model: MotionModel, state, maps, horizon: int, *, after_look
     x, y, h = _check_states(model, state, 'state')
     if x.size != 1:
         raise ValueError(f'state must be a single (x, y, heading_index), got {x.size} states')
-    horizon, rho, weights, maps = _prepare(model, state, maps, horizon, after_look, rho,
-                                           discount, delta)
+    horizon, rho, weights, maps = _prepare(
+        model, state, maps, horizon, after_look, rho, discount, delta
+    )
     tree = _expand_tree(model, x, y, h, horizon, maps, after_look, rho, weights)
     n_paths = tree.value.size
     index = _select(tree.value, tree.depth)
     if index is None:
         return _infeasible_plan(model, float(x[0]), float(y[0]), int(h[0]), horizon, n_paths)
-    return _plan_from_digits(model, float(x[0]), float(y[0]), int(h[0]),
-                             _digits(index, horizon), tree.value[index], tree.depth[index],
-                             index, n_paths, tree=tree)
+    return _plan_from_digits(
+        model,
+        float(x[0]),
+        float(y[0]),
+        int(h[0]),
+        _digits(index, horizon),
+        tree.value[index],
+        tree.depth[index],
+        index,
+        n_paths,
+        tree=tree,
+    )
 
 
-def plan_recursive(model: MotionModel, state, maps, horizon: int, *, after_look: AfterLook,
-                   rho=None, discount: float = 1.0, delta=1.0) -> Plan:
+def plan_recursive(
+    model: MotionModel,
+    state,
+    maps,
+    horizon: int,
+    *,
+    after_look: AfterLook,
+    rho=None,
+    discount: float = 1.0,
+    delta=1.0,
+) -> Plan:
     """Reference implementation of :func:`plan_vectorised`: the thesis's recursive DP.
 
     Visits the tree node by node with scalar :meth:`MotionModel.step` and
@@ -645,8 +738,9 @@ def plan_recursive(model: MotionModel, state, maps, horizon: int, *, after_look:
     x, y, h = _check_states(model, state, 'state')
     if x.size != 1:
         raise ValueError(f'state must be a single (x, y, heading_index), got {x.size} states')
-    horizon, rho, weights, maps = _prepare(model, state, maps, horizon, after_look, rho,
-                                           discount, delta)
+    horizon, rho, weights, maps = _prepare(
+        model, state, maps, horizon, after_look, rho, discount, delta
+    )
     values = value_table(maps, after_look, horizon)
     v_flat = values.reshape(values.shape[0], -1)
     rho_flat = rho.reshape(horizon, -1)
@@ -678,12 +772,31 @@ def plan_recursive(model: MotionModel, state, maps, horizon: int, *, after_look:
     index = _select(value, depth)
     if index is None:
         return _infeasible_plan(model, float(x[0]), float(y[0]), int(h[0]), horizon, value.size)
-    return _plan_from_digits(model, float(x[0]), float(y[0]), int(h[0]), _digits(index, horizon),
-                             value[index], depth[index], index, value.size)
+    return _plan_from_digits(
+        model,
+        float(x[0]),
+        float(y[0]),
+        int(h[0]),
+        _digits(index, horizon),
+        value[index],
+        depth[index],
+        index,
+        value.size,
+    )
 
 
-def plan_joint(model: MotionModel, agents, self_index: int, maps, horizon: int, *,
-               after_look: AfterLook, rho=None, discount: float = 1.0, delta=1.0) -> Plan:
+def plan_joint(
+    model: MotionModel,
+    agents,
+    self_index: int,
+    maps,
+    horizon: int,
+    *,
+    after_look: AfterLook,
+    rho=None,
+    discount: float = 1.0,
+    delta=1.0,
+) -> Plan:
     """Fully cooperative decision: expand the joint tree of the whole team (section 3.4.2.2).
 
     Every agent solves the same centralised problem (the team in a fixed order, e.g. by id)
@@ -711,24 +824,45 @@ def plan_joint(model: MotionModel, agents, self_index: int, maps, horizon: int, 
     """
     xs, ys, hs = _check_states(model, agents, 'agents')
     n = xs.size
-    if isinstance(self_index, (bool, np.bool_)) or int(self_index) != self_index \
-            or not 0 <= int(self_index) < n:
+    if (
+        isinstance(self_index, (bool, np.bool_))
+        or int(self_index) != self_index
+        or not 0 <= int(self_index) < n
+    ):
         raise ValueError(f'self_index must be an integer in [0, {n}), got {self_index!r}')
     self_index = int(self_index)
     horizon = _check_horizon(horizon)
     if n * horizon > MAX_JOINT_LEVELS:
         raise ValueError(f'n_agents * horizon must be <= {MAX_JOINT_LEVELS}, got {n} * {horizon}')
-    horizon, rho_arr, weights, maps_arr = _prepare(model, agents, maps, horizon, after_look,
-                                                   rho, discount, delta)
+    horizon, rho_arr, weights, maps_arr = _prepare(
+        model, agents, maps, horizon, after_look, rho, discount, delta
+    )
     tree = _expand_tree(model, xs, ys, hs, horizon, maps_arr, after_look, rho_arr, weights)
     index = _select(tree.value, tree.depth, min_depth=self_index + 1)
     if index is None:
-        return plan_vectorised(model, (xs[self_index], ys[self_index], hs[self_index]), maps,
-                               horizon, after_look=after_look, rho=rho, discount=discount,
-                               delta=delta)
-    digits = _digits(index, n * horizon).reshape(horizon, n).T    # (n, T)
+        return plan_vectorised(
+            model,
+            (xs[self_index], ys[self_index], hs[self_index]),
+            maps,
+            horizon,
+            after_look=after_look,
+            rho=rho,
+            discount=discount,
+            delta=delta,
+        )
+    digits = _digits(index, n * horizon).reshape(horizon, n).T  # (n, T)
     own_depth = int(np.clip((tree.depth[index] - self_index + n - 1) // n, 0, horizon))
-    return _plan_from_digits(model, float(xs[self_index]), float(ys[self_index]),
-                             int(hs[self_index]), digits[self_index], tree.value[index],
-                             own_depth, index, tree.value.size, joint=_TURNS[digits],
-                             tree=tree, agent=self_index)
+    return _plan_from_digits(
+        model,
+        float(xs[self_index]),
+        float(ys[self_index]),
+        int(hs[self_index]),
+        digits[self_index],
+        tree.value[index],
+        own_depth,
+        index,
+        tree.value.size,
+        joint=_TURNS[digits],
+        tree=tree,
+        agent=self_index,
+    )

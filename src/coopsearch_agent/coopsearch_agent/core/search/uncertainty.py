@@ -3,6 +3,7 @@
 A look at a cell with reduction rate ``mu`` multiplies its uncertainty by ``mu`` (3-7);
 ``m`` looks compose to ``mu ** m`` (3-8).  Maps follow :mod:`coopsearch_agent.core.grid`.
 """
+
 from __future__ import annotations
 
 import numpy as np
