@@ -5,6 +5,7 @@ lived under /opt/python/cp311-cp311; their ``*rosidl_generator_pyExport.cmake``
 files name those folders, and CMake refuses imported targets with non-existent
 include paths.  This rewrites them to the local ones.  Idempotent.
 """
+
 import pathlib
 import re
 import sys
@@ -18,7 +19,9 @@ def main() -> int:
     py_include = sysconfig.get_paths()['include']
     np_include = numpy.get_include()
     pattern = re.compile(r'/opt/python/cp\d+-cp\d+/include/python3\.\d+')
-    np_pattern = re.compile(r'/opt/python/cp\d+-cp\d+/lib/python3\.\d+/site-packages/numpy/_core/include')
+    np_pattern = re.compile(
+        r'/opt/python/cp\d+-cp\d+/lib/python3\.\d+/site-packages/numpy/_core/include'
+    )
     changed = 0
     for path in sorted(prefix.glob('share/*/cmake/*rosidl_generator_pyExport.cmake')):
         text = path.read_text()

@@ -85,7 +85,7 @@ def _check_theta(theta) -> np.ndarray:
 
 def _safe_xi(xi, xi_min: float):
     """Sign-preserving floor ``sign(xi) max(|xi|, xi_min)``, ``sign(0) := +1``."""
-    return np.where(xi >= 0.0, 1.0, -1.0) * np.maximum(np.abs(xi), xi_min)
+    return np.where(xi > 0.0, 1.0, -1.0) * np.maximum(np.abs(xi), xi_min)
 
 
 def _rates(ux, uy, theta, xi, xi_min: float) -> tuple:
