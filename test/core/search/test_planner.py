@@ -1,5 +1,7 @@
 """Tests of the rolling-horizon DP planner (thesis eqs. 3-3 to 3-12)."""
 
+import pathlib
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -10,6 +12,9 @@ from coopsearch_agent.core.search import planner as P
 from coopsearch_agent.core.search.motion import TURNS, MotionModel
 
 HYP = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
 
 
 def _model(width=12, height=10, speed=1.0, n_headings=16, turn_steps=1, footprint=2):
@@ -158,15 +163,36 @@ def test_vectorised_equals_recursive_horizon_5_and_ties():
     assert a.turns == (-1, -1, -1)
 
 
-def test_reproducible_bit_for_bit():
-    model = _model(20, 20)
+def test_reproducible_bit_for_bit_across_processes():
+    """The same decision in a fresh interpreter (another process, its own numpy state) is the
+    same to the last bit: what makes launch = run hold."""
+    import subprocess
+    import sys
+
+    code = (
+        'import numpy as np\n'
+        'from coopsearch_agent.core.search import planner as P\n'
+        'from coopsearch_agent.core.search.motion import MotionModel\n'
+        'm = MotionModel(20, 20, 3.0, 8, 1, 2)\n'
+        'maps = np.random.default_rng(7).random((3, 20, 20))\n'
+        'p = P.plan_vectorised(m, (4.2, 7.9, 5), maps, 6, after_look=P.dempster_after_look(0.5))\n'
+        'print(p.path_index, p.expected_gain.hex(), p.positions.tobytes().hex())\n'
+    )
+    src = [str(ROOT / 'src' / 'coopsearch_agent')]
+    runs = [
+        subprocess.run(
+            [sys.executable, '-c', f'import sys; sys.path[:0] = {src!r}\n' + code],
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout
+        for _ in range(2)
+    ]
+    model = MotionModel(20, 20, 3.0, 8, 1, 2)
     maps = np.random.default_rng(7).random((3, 20, 20))
-    al = P.dempster_after_look(0.5)
-    a = P.plan_vectorised(model, (4.2, 7.9, 5), maps, 6, after_look=al)
-    b = P.plan_vectorised(model, (4.2, 7.9, 5), maps, 6, after_look=al)
-    assert a.path_index == b.path_index
-    assert a.expected_gain == b.expected_gain
-    assert_array_equal(a.positions, b.positions)
+    here = P.plan_vectorised(model, (4.2, 7.9, 5), maps, 6, after_look=P.dempster_after_look(0.5))
+    mine = f'{here.path_index} {here.expected_gain.hex()} {here.positions.tobytes().hex()}\n'
+    assert runs[0] == runs[1] == mine
 
 
 # ----------------------------------------------------------------------------- hand-checked map

@@ -473,24 +473,50 @@ def test_estimator_state_and_validation():
 
 @pytest.mark.parametrize('mode', C.MODES)
 def test_plan_cooperative_every_mode(mode, kernel):
+    """Each mode's discount reaches the planner: the dispatched plan is the planner's plan with
+    that mode's rho (or the joint tree), and it differs from the plan without cooperation."""
     model = _model()
     al = P.miss_posterior_after_look(0.9, 0.1)
     maps = np.random.default_rng(2).random((2, 20, 20)) * 0.01
-    mates = np.array([[8.0, 9.0, 0], [12.0, 10.0, 8]])
+    # teammates right beside the agent, so every discount bites on the cells it would sweep
+    mates = np.array([[10.0, 11.0, 4], [11.0, 10.0, 4]])
     plans = [P.plan_vectorised(model, m, maps, 4, after_look=al).positions for m in mates]
-    plan = C.plan_cooperative(
+    horizon = 2 if mode == 'full' else 4
+    delays = 0 if mode == 'full' else 1
+    params = C.CoopParams(mode=mode, gain_k=4.0, intent_gain_k=4.0)
+    state = (10.0, 10.0, 4)
+    got = C.plan_cooperative(
         model,
-        (10.0, 10.0, 4),
+        state,
         maps,
-        3 if mode == 'full' else 4,
+        horizon,
         after_look=al,
-        params=C.CoopParams(mode=mode),
+        params=params,
         teammates=mates,
         plans=plans,
         kernel=kernel,
-        delays=1 if mode != 'full' else 0,
+        delays=delays,
     )
-    assert plan.turn in TURNS and plan.feasible
+    alone = P.plan_vectorised(model, state, maps, horizon, after_look=al)
+    rho = {
+        'none': None,
+        'geometric': C.geometric_discount(model, mates, horizon, gain_k=4.0, delays=delays),
+        'probabilistic': C.probabilistic_discount(
+            model, kernel, mates, horizon, gain_k=4.0, delays=delays
+        ),
+        'intent': C.intent_discount(model, mates, plans, horizon, gain_k=4.0, ages=delays),
+    }
+    if mode == 'full':
+        want = P.plan_joint(
+            model, np.insert(mates, 0, state, axis=0), 0, maps, horizon, after_look=al
+        )
+    else:
+        want = P.plan_vectorised(model, state, maps, horizon, after_look=al, rho=rho[mode])
+    assert (got.turns, got.expected_gain) == (want.turns, want.expected_gain)
+    if mode == 'none':
+        assert got.expected_gain == alone.expected_gain
+    else:
+        assert got.expected_gain != alone.expected_gain, f'{mode} discount did not reach the plan'
 
 
 def test_plan_cooperative_validation(kernel):

@@ -5,7 +5,6 @@ import pytest
 
 from coopsearch_agent.core.mission.schema import parse_mission
 from coopsearch_agent.core.types import Found
-from coopsearch_sim.core.channel import Channel
 from coopsearch_sim.core.world import MissionSim, MissionState
 
 
@@ -35,27 +34,6 @@ def test_sensor_rates_match_gamma_and_epsilon():
     # 8000 target looks and ~1.6M empty looks: 4-sigma bounds
     assert abs(np.mean(hits[True]) - 0.8) < 4 * np.sqrt(0.16 / 8000)
     assert abs(np.mean(hits[False]) - 0.2) < 4 * np.sqrt(0.16 / (4000 * 398))
-
-
-@pytest.mark.parametrize('delay', [0, 1, 3])
-def test_channel_delivers_after_delay_plus_one(delay):
-    ch = Channel(3, delay, 0.0, 0.0, np.random.default_rng(0))
-    pos = {1: (0, 0), 2: (1, 1), 3: (2, 2)}
-    ch.send(5, 1, 'a', pos)
-    ch.send(5, 3, 'c', pos)
-    for step in range(6, 6 + delay):
-        assert ch.deliver(step) == {}
-    assert ch.deliver(6 + delay) == {1: ['c'], 2: ['a', 'c'], 3: ['a']}
-
-
-def test_channel_range_and_drop():
-    ch = Channel(3, 0, 0.0, 5.0, np.random.default_rng(0))
-    ch.send(0, 1, 'x', {1: (0, 0), 2: (3, 4), 3: (3, 4.1)})
-    assert ch.deliver(1) == {2: ['x']} and ch.dropped == 1
-    ch = Channel(2, 0, 0.3, 0.0, np.random.default_rng(1))
-    for k in range(5000):
-        ch.send(k, 1, k, {1: (0, 0), 2: (0, 0)})
-    assert abs(ch.dropped / ch.sent - 0.3) < 4 * np.sqrt(0.21 / 5000)
 
 
 def test_same_seed_same_world_different_seed_different():

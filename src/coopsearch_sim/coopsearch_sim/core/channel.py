@@ -21,14 +21,25 @@ class Channel:
     def __init__(
         self, n_agents: int, delay: int, drop: float, range_cells: float, rng: np.random.Generator
     ):
-        self.n_agents = n_agents
+        if isinstance(n_agents, bool) or int(n_agents) != n_agents or n_agents < 1:
+            raise ValueError(f'n_agents must be an integer >= 1, got {n_agents!r}')
+        if isinstance(delay, bool) or int(delay) != delay or delay < 0:
+            raise ValueError(f'delay must be an integer >= 0 [steps], got {delay!r}')
+        if not 0.0 <= float(drop) <= 1.0:
+            raise ValueError(f'drop must be a probability in [0, 1], got {drop!r}')
+        if not 0.0 <= float(range_cells) < np.inf:
+            raise ValueError(
+                f'range_cells must be in [0, inf) [cells] (0 = no limit), got {range_cells!r}'
+            )
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f'rng must be a numpy.random.Generator, got {type(rng).__name__}')
+        self.n_agents = int(n_agents)
         self.delay = int(delay)
         self.drop = float(drop)
         self.range_cells = float(range_cells)
         self.rng = rng
-        self._queue: dict[
-            int, list
-        ] = {}  # delivery step -> [(send_step, sender, receiver, payload)]
+        # delivery step -> [(send_step, sender, receiver, payload)]
+        self._queue: dict[int, list] = {}
         self.sent = 0
         self.dropped = 0
 
