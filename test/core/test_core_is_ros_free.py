@@ -8,7 +8,7 @@ import sys
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-CORE_FILES = sorted(ROOT.glob('src/*/*/core/*.py'))
+CORE_FILES = sorted(ROOT.glob('src/*/*/core/**/*.py'))
 ALLOWED = {
     'numpy',
     'scipy',
@@ -20,8 +20,13 @@ ALLOWED = {
 }
 
 
+def _package(path: pathlib.Path) -> str:
+    return path.relative_to(ROOT / 'src').parts[0]
+
+
 def test_there_are_cores():
-    assert {p.parts[-4] for p in CORE_FILES} >= {'coopsearch_agent', 'coopsearch_sim'}
+    assert {_package(p) for p in CORE_FILES} >= {'coopsearch_agent', 'coopsearch_sim'}
+    assert any(p.parent.name != 'core' for p in CORE_FILES)  # the concept sub-packages
 
 
 @pytest.mark.parametrize('path', CORE_FILES, ids=lambda p: str(p.relative_to(ROOT)))
@@ -46,7 +51,7 @@ def test_cores_import_without_ros_on_the_path():
     ]
     mods = sorted(
         {
-            '.'.join(p.relative_to(ROOT / 'src' / p.parts[-4]).with_suffix('').parts)
+            '.'.join(p.relative_to(ROOT / 'src' / _package(p)).with_suffix('').parts)
             for p in CORE_FILES
         }
     )
@@ -61,3 +66,25 @@ def test_cores_import_without_ros_on_the_path():
     subprocess.run(
         [sys.executable, '-I', '-c', f'import sys; sys.path[:0] = {src!r}\n' + code], check=True
     )
+
+
+#: What the simulator may not know: how agents decide (it emulates the world, not the team).
+DECISION_MODULES = ('planner', 'cooperation', 'kernel', 'delay', 'agent')
+
+
+@pytest.mark.parametrize(
+    'path',
+    [p for p in CORE_FILES if _package(p) == 'coopsearch_sim'],
+    ids=lambda p: str(p.relative_to(ROOT)),
+)
+def test_sim_core_does_not_import_the_agents_decisions(path):
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module] + [f'{node.module}.{a.name}' for a in node.names]
+            for name in names:
+                parts = name.split('.')
+                assert not (
+                    parts[:3] == ['coopsearch_agent', 'core', 'search']
+                    and len(parts) > 3
+                    and parts[3] in DECISION_MODULES
+                ), f'{path.name} imports {name}'

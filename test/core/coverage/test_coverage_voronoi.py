@@ -1,4 +1,5 @@
-"""Discrete Voronoi (thesis 4.2, eqs. 4-3 to 4-6) against brute-force oracles, and the comm rule."""
+"""Discrete Voronoi (thesis 4.2, eqs. 4-3 to 4-6) against brute-force oracles; the comm rule."""
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -11,6 +12,7 @@ HYP = settings(max_examples=40, deadline=None, suppress_health_check=[HealthChec
 
 
 # ----------------------------------------------------------------------------- oracles
+
 
 def brute_owner(points, centres):
     """Owner by a plain double loop: the first agent within TIE_RTOL of the nearest."""
@@ -51,7 +53,7 @@ def layouts(draw, max_agents=7, snap=True):
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     pts = rng.uniform(-1.0, [cols * h + 1.0, rows * h + 1.0], size=(n, 2))
     if snap and draw(st.booleans()):
-        pts = np.round(pts / (0.5 * h)) * (0.5 * h)            # many exact ties
+        pts = np.round(pts / (0.5 * h)) * (0.5 * h)  # many exact ties
     phi = rng.random(rows * cols) ** 2
     phi[rng.random(rows * cols) < 0.2] = 0.0
     return pts, grid(rows, cols, h), phi, h * h
@@ -65,6 +67,7 @@ def test_brute_owner_oracle_on_a_hand_example():
 
 # ----------------------------------------------------------------------------- owners
 
+
 @HYP
 @given(layouts(max_agents=9))
 def test_owners_equal_brute_force(layout):
@@ -72,8 +75,10 @@ def test_owners_equal_brute_force(layout):
     assert_array_equal(V.owners(pts, centres), brute_owner(pts, centres))
 
 
-PERMS = [pytest.param(p, id='order-' + ''.join(map(str, p)))
-         for p in ([0, 1, 2, 3], [3, 2, 1, 0], [2, 0, 3, 1])]
+PERMS = [
+    pytest.param(p, id='order-' + ''.join(map(str, p)))
+    for p in ([0, 1, 2, 3], [3, 2, 1, 0], [2, 0, 3, 1])
+]
 
 
 @pytest.mark.parametrize('perm', PERMS)
@@ -115,7 +120,7 @@ def test_every_cell_has_exactly_one_owner(layout):
     assert np.all((owner >= 0) & (owner < len(pts)))
     ids = np.arange(len(pts))
     cells = np.concatenate([V.local_cell(i, ids, pts, centres, phi, area).cells for i in ids])
-    assert_array_equal(np.sort(cells), np.arange(len(centres)))      # disjoint and covering
+    assert_array_equal(np.sort(cells), np.arange(len(centres)))  # disjoint and covering
 
 
 def test_single_agent_and_empty_grid():
@@ -128,6 +133,7 @@ def test_single_agent_and_empty_grid():
 
 
 # ----------------------------------------------------------------------------- moments
+
 
 @HYP
 @given(layouts())
@@ -144,10 +150,10 @@ def test_mass_centroid_and_cost_equal_brute_force_sums(layout):
 def test_an_empty_cell_has_zero_mass_and_the_agent_as_its_centroid():
     centres = grid(4, 4)
     phi = np.ones(16)
-    phi[:4] = 0.0                                  # the bottom row carries no density
-    pts = np.array([[2.0, 2.5], [1.5, 0.0], [90.0, 90.0]])   # agent 2 owns nothing at all
+    phi[:4] = 0.0  # the bottom row carries no density
+    pts = np.array([[2.0, 2.5], [1.5, 0.0], [90.0, 90.0]])  # agent 2 owns nothing at all
     part = V.partition(pts, centres, phi, 1.0)
-    assert_array_equal(np.flatnonzero(part.owner == 1), [0, 1, 2, 3])   # only row 0
+    assert_array_equal(np.flatnonzero(part.owner == 1), [0, 1, 2, 3])  # only row 0
     assert part.mass[1] == 0.0 and part.mass[2] == 0.0
     assert_array_equal(part.centroid[1:], pts[1:])
     assert part.mass[0] == 12.0
@@ -161,6 +167,7 @@ def test_results_are_read_only():
 
 
 # ----------------------------------------------------------------------------- gradient (4-6)
+
 
 @HYP
 @given(st.integers(0, 2**32 - 1), st.integers(1, 6))
@@ -180,7 +187,7 @@ def test_fd_gradient_of_discrete_H_equals_minus_M_C_minus_p(seed, n):
                 q = pts.copy()
                 q[i, d] += sgn * step
                 moved = V.partition(q, centres, phi, area)
-                assume(np.array_equal(moved.owner, part.owner))     # away from ties
+                assume(np.array_equal(moved.owner, part.owner))  # away from ties
                 costs.append(moved.cost)
             fd[i, d] = (costs[0] - costs[1]) / (2.0 * step)
     grad = -part.mass[:, None] * (part.centroid - pts)
@@ -188,6 +195,7 @@ def test_fd_gradient_of_discrete_H_equals_minus_M_C_minus_p(seed, n):
 
 
 # ----------------------------------------------------------------------------- Lloyd
+
 
 @HYP
 @given(layouts(max_agents=6, snap=False))
@@ -198,7 +206,7 @@ def test_discrete_lloyd_never_increases_H(layout):
     part = V.partition(pts, centres, phi, area)
     for _ in range(15):
         new = np.array(part.centroid)
-        _, _, mid = brute_moments(new, centres, phi, area, part.owner)   # old cells, new points
+        _, _, mid = brute_moments(new, centres, phi, area, part.owner)  # old cells, new points
         nxt = V.partition(new, centres, phi, area)
         slack = 1e-12 * max(part.cost, 1e-300)
         assert mid <= part.cost + slack
@@ -222,7 +230,7 @@ def test_discrete_lloyd_fixed_point_has_agents_at_their_centroids(seed):
     else:
         pytest.fail('Lloyd did not reach a fixed point in 500 iterations')
     again = V.partition(pts, centres, phi, 100.0)
-    assert_array_equal(again.centroid, pts)                 # p_i == C_i exactly
+    assert_array_equal(again.centroid, pts)  # p_i == C_i exactly
     assert_array_equal(again.owner, part.owner)
     assert np.all(np.diff(costs) <= 1e-12 * costs[0])
     assert costs[-1] < costs[0]
@@ -242,7 +250,7 @@ LINK_CASES = [
 
 @pytest.mark.parametrize('range_m,expect', LINK_CASES)
 def test_links(range_m, expect):
-    pts = np.array([[0.0, 0.0], [3.0, 4.0], [30.0, 40.0]])     # d01 = 5, d02 = 50, d12 = 45
+    pts = np.array([[0.0, 0.0], [3.0, 4.0], [30.0, 40.0]])  # d01 = 5, d02 = 50, d12 = 45
     got = V.links(pts, range_m)
     assert_array_equal(got, np.array(expect, dtype=bool))
 
@@ -263,14 +271,15 @@ def test_heterogeneous_links_equal_the_pairwise_min_rule(seed, n):
 
 # ----------------------------------------------------------------------------- local cell
 
+
 @HYP
 @given(layouts(), st.integers(0, 2**32 - 1))
 def test_local_cell_equals_global_when_everyone_is_heard(layout, seed):
     pts, centres, phi, area = layout
     rng = np.random.default_rng(seed)
-    ids = np.sort(rng.choice(1000, size=len(pts), replace=False))    # non-contiguous ids
+    ids = np.sort(rng.choice(1000, size=len(pts), replace=False))  # non-contiguous ids
     part = V.partition(pts, centres, phi, area)
-    perm = rng.permutation(len(pts))                                  # any listing order
+    perm = rng.permutation(len(pts))  # any listing order
     for k in range(len(pts)):
         cell = V.local_cell(int(ids[k]), ids[perm], pts[perm], centres, phi, area)
         assert_array_equal(cell.cells, np.flatnonzero(part.owner == k))
@@ -281,7 +290,7 @@ def test_local_cell_equals_global_when_everyone_is_heard(layout, seed):
 def test_local_cell_from_heard_neighbours_differs_from_the_global_cell():
     """On a line: agent 1 (x = 2) hears agent 0 (x = 0) but not agent 2 (x = 10, R = 5), so
     its local cell runs to the east edge, past the global bisector at x = 6."""
-    centres = grid(1, 12)                               # x = 0.5 .. 11.5
+    centres = grid(1, 12)  # x = 0.5 .. 11.5
     phi = np.ones(12)
     pts = np.array([[0.0, 0.5], [2.0, 0.5], [10.0, 0.5]])
     heard = V.links(pts, 5.0)
@@ -289,15 +298,15 @@ def test_local_cell_from_heard_neighbours_differs_from_the_global_cell():
     ids = np.flatnonzero(heard[1] | (np.arange(3) == 1))
     loc = V.local_cell(1, ids, pts[ids], centres, phi, 1.0)
     glob = V.partition(pts, centres, phi, 1.0)
-    assert_array_equal(np.flatnonzero(glob.owner == 1), np.arange(1, 6))   # x = 1.5 .. 5.5
-    assert_array_equal(loc.cells, np.arange(1, 12))                        # x = 1.5 .. 11.5
+    assert_array_equal(np.flatnonzero(glob.owner == 1), np.arange(1, 6))  # x = 1.5 .. 5.5
+    assert_array_equal(loc.cells, np.arange(1, 12))  # x = 1.5 .. 11.5
     assert loc.mass == 11.0 and glob.mass[1] == 5.0
     assert_allclose(loc.centroid, [6.5, 0.5], rtol=0, atol=1e-12)
 
 
 def test_local_cell_ties_go_to_the_lowest_id_not_the_first_listed():
     centres = np.array([[1.0, 0.0]])
-    pts = np.array([[2.0, 0.0], [0.0, 0.0]])           # equidistant
+    pts = np.array([[2.0, 0.0], [0.0, 0.0]])  # equidistant
     assert V.local_cell(7, [9, 7], pts, centres, [1.0], 1.0).cells.tolist() == [0]
     assert V.local_cell(9, [9, 7], pts, centres, [1.0], 1.0).cells.tolist() == []
     empty = V.local_cell(9, [9, 7], pts, centres, [1.0], 1.0)
@@ -335,23 +344,31 @@ def test_owners_rejects_bad_input(change, match):
         V.owners(args['points'], args['centres'])
 
 
-@pytest.mark.parametrize('range_m,match', [
-    pytest.param(-1.0, 'range_m must be >= 0', id='negative'),
-    pytest.param(np.nan, 'range_m must be >= 0', id='nan'),
-    pytest.param([1.0, 2.0, 3.0], r'range_m must be a scalar or have shape \(2,\)', id='length'),
-])
+@pytest.mark.parametrize(
+    'range_m,match',
+    [
+        pytest.param(-1.0, 'range_m must be >= 0', id='negative'),
+        pytest.param(np.nan, 'range_m must be >= 0', id='nan'),
+        pytest.param(
+            [1.0, 2.0, 3.0], r'range_m must be a scalar or have shape \(2,\)', id='length'
+        ),
+    ],
+)
 def test_links_rejects_bad_ranges(range_m, match):
     with pytest.raises(ValueError, match=match):
         V.links(GOOD['points'], range_m)
 
 
-@pytest.mark.parametrize('agent_id,ids,match', [
-    pytest.param(5, [0, 1], 'agent_id must be one of ids', id='not-listed'),
-    pytest.param(True, [0, 1], 'agent_id must be one of ids', id='bool-id'),
-    pytest.param(0, [0, 0], 'ids must be distinct', id='duplicate'),
-    pytest.param(0, [0], r'ids must be \(2,\) integers', id='length'),
-    pytest.param(0, [0.0, 1.0], r'ids must be \(2,\) integers', id='float-ids'),
-])
+@pytest.mark.parametrize(
+    'agent_id,ids,match',
+    [
+        pytest.param(5, [0, 1], 'agent_id must be one of ids', id='not-listed'),
+        pytest.param(True, [0, 1], 'agent_id must be one of ids', id='bool-id'),
+        pytest.param(0, [0, 0], 'ids must be distinct', id='duplicate'),
+        pytest.param(0, [0], r'ids must be \(2,\) integers', id='length'),
+        pytest.param(0, [0.0, 1.0], r'ids must be \(2,\) integers', id='float-ids'),
+    ],
+)
 def test_local_cell_rejects_bad_ids(agent_id, ids, match):
     with pytest.raises(ValueError, match=match):
         V.local_cell(agent_id, ids, GOOD['points'], GOOD['centres'], GOOD['phi'], 1.0)

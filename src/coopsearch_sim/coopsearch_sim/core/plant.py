@@ -21,6 +21,7 @@ second-order (midpoint, RK2) step, as ros2_controllers ``Odometry::integrateExac
 back to ``integrateRungeKutta2`` for a heading increment below 1e-6 rad.  Headings are
 returned wrapped to (-pi, pi].
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -32,6 +33,7 @@ SMALL_TURN_RAD = 1e-6
 
 
 # ----------------------------------------------------------------------------- validation
+
 
 def _check_dt(dt_s) -> float:
     dt = float(dt_s)
@@ -48,6 +50,7 @@ def _check_finite(arr, name: str) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- public API
+
 
 def wrap_angle(theta) -> np.ndarray:
     """Wrap angles [rad] to (-pi, pi]."""
@@ -106,18 +109,21 @@ def unicycle_step(x, y, theta, v, w, dt_s) -> tuple:
         Broadcast shape of the inputs; ``theta_next`` in (-pi, pi].
     """
     dt = _check_dt(dt_s)
-    arrays = [_check_finite(a, name) for a, name in
-              ((x, 'x'), (y, 'y'), (theta, 'theta'), (v, 'v'), (w, 'w'))]
+    arrays = [
+        _check_finite(a, name)
+        for a, name in ((x, 'x'), (y, 'y'), (theta, 'theta'), (v, 'v'), (w, 'w'))
+    ]
     try:
         x, y, th, v, w = np.broadcast_arrays(*arrays)
     except ValueError:
-        raise ValueError('x, y, theta, v and w must broadcast together, got shapes '
-                         f'{[a.shape for a in arrays]}') from None
+        raise ValueError(
+            f'x, y, theta, v and w must broadcast together, got shapes {[a.shape for a in arrays]}'
+        ) from None
     turn = w * dt
     half = 0.5 * turn
     small = np.abs(turn) < SMALL_TURN_RAD
     safe = np.where(small, 1.0, half)
-    chord = np.where(small, 1.0, np.sin(safe) / safe)       # sinc(a/2); 1 on the RK2 branch
+    chord = np.where(small, 1.0, np.sin(safe) / safe)  # sinc(a/2); 1 on the RK2 branch
     dist = v * dt * chord
     mid = th + half
     return x + dist * np.cos(mid), y + dist * np.sin(mid), wrap_angle(th + turn)

@@ -22,8 +22,9 @@ controller outputs ``(v_j, w_j) = (xi_j, w(u, th_j, xi_j))``, then advances
 The plant must hold ``(v_j, w_j)`` over substep ``j`` and integrate the unicycle exactly
 along its arc (``coopsearch_sim.core.plant.unicycle_step``), which makes the prediction of
 ``th`` exact; the remaining error is that of the Euler step of ``xi``, first order in ``h``
-(open loop 0.36 m / 0.036 m / 0.0036 m after 20 s at 1 / 10 / 100 substeps per 0.1 s; in
-closed loop under (4-17) it does not accumulate).  A node that instead re-reads the measured
+(open loop over 20 s at 1 / 10 / 100 substeps per 0.1 s: 0.098 / 0.0098 / 0.00098 m with the
+test input of ``test_dfl.py``, 0.36 / 0.036 / 0.0036 m with the spec's; in closed loop under
+(4-17) it does not accumulate).  A node that instead re-reads the measured
 yaw every substep uses ``substeps=1`` and calls :meth:`DflController.step` once per substep.
 
 Saturation: ``w`` is clipped to ``[-w_max, w_max]``; ``xi`` itself is clipped to
@@ -35,6 +36,7 @@ Commands older than ``cmd_timeout_s`` brake: the step returns zeros and ``xi`` i
 ``xi0`` (the robot is then at rest and restarts from the non-zero seed).  Non-finite input
 raises ``ValueError`` before any state changes (the node drops it with a warning).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -46,13 +48,14 @@ MAX_SUBSTEPS = 1000
 
 # ----------------------------------------------------------------------------- validation
 
+
 def _check_real(value, name: str, allowed: str, ok) -> float:
     """``float(value)`` if ``ok`` accepts it, else a ValueError naming ``allowed``."""
     try:
         out = float(value)
     except (TypeError, ValueError):
         out = float('nan')
-    if not ok(out):                                 # NaN fails every comparison in ``ok``
+    if not ok(out):  # NaN fails every comparison in ``ok``
         raise ValueError(f'{name} must be in {allowed}, got {value!r}')
     return out
 
@@ -83,9 +86,10 @@ def _check_theta(theta) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- maths
 
+
 def _safe_xi(xi, xi_min: float):
     """Sign-preserving floor ``sign(xi) max(|xi|, xi_min)``, ``sign(0) := +1``."""
-    return np.where(xi > 0.0, 1.0, -1.0) * np.maximum(np.abs(xi), xi_min)
+    return np.where(xi >= 0.0, 1.0, -1.0) * np.maximum(np.abs(xi), xi_min)
 
 
 def _rates(ux, uy, theta, xi, xi_min: float) -> tuple:
@@ -125,6 +129,7 @@ def dfl_rates(u, theta, xi, xi_min) -> tuple:
 
 # ----------------------------------------------------------------------------- controller
 
+
 class DflController:
     """The (4-16)* compensator of one wheeled robot, holding ``xi``.
 
@@ -144,18 +149,24 @@ class DflController:
         Euler substeps of ``xi`` per command period, in [1, MAX_SUBSTEPS] (O4-10: 10).
     """
 
-    def __init__(self, xi0=0.05, xi_min=0.02, v_max=0.5, w_max=3.0, cmd_timeout_s=0.3,
-                 substeps=10):
+    def __init__(
+        self, xi0=0.05, xi_min=0.02, v_max=0.5, w_max=3.0, cmd_timeout_s=0.3, substeps=10
+    ):
         self._v_max = _check_real(v_max, 'v_max', '(0, inf]', _positive)
-        self._xi0 = _check_real(xi0, 'xi0', f'(0, v_max = {self._v_max:g}]',
-                                lambda x: 0.0 < x <= self._v_max)
+        self._xi0 = _check_real(
+            xi0, 'xi0', f'(0, v_max = {self._v_max:g}]', lambda x: 0.0 < x <= self._v_max
+        )
         self._xi_min = _check_real(xi_min, 'xi_min', '(0, inf)', _positive_finite)
         self._w_max = _check_real(w_max, 'w_max', '(0, inf]', _positive)
         self._timeout = _check_real(cmd_timeout_s, 'cmd_timeout_s', '(0, inf]', _positive)
-        if isinstance(substeps, (bool, np.bool_)) or not isinstance(substeps, (int, np.integer)) \
-                or not 1 <= substeps <= MAX_SUBSTEPS:
-            raise ValueError(f'substeps must be an integer in [1, {MAX_SUBSTEPS}], '
-                             f'got {substeps!r}')
+        if (
+            isinstance(substeps, (bool, np.bool_))
+            or not isinstance(substeps, (int, np.integer))
+            or not 1 <= substeps <= MAX_SUBSTEPS
+        ):
+            raise ValueError(
+                f'substeps must be an integer in [1, {MAX_SUBSTEPS}], got {substeps!r}'
+            )
         self._substeps = int(substeps)
         self._xi = self._xi0
 

@@ -25,12 +25,13 @@ with ONE common ``k1`` (the cells couple neighbours' H) and a density fixed in t
 form the law is not the gradient of one fixed function and this argument does not apply
 (in practice it still converges).
 """
+
 from __future__ import annotations
 
 import numpy as np
 
-
 # ----------------------------------------------------------------------------- validation
+
 
 def _check_gain(value, name: str) -> float:
     out = float(value)
@@ -51,8 +52,10 @@ def _check_xy(arr, name: str, n=None) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- public API
 
-def coverage_accel(points, velocities, centroids, masses=None, k1=1.0, k2=5.0,
-                   normalised=True) -> np.ndarray:
+
+def coverage_accel(
+    points, velocities, centroids, masses=None, k1=1.0, k2=5.0, normalised=True
+) -> np.ndarray:
     """The control law (4-10) for every agent.
 
     Parameters

@@ -30,6 +30,7 @@ is (4-8) with the printed kernel.
 The exact density (spec 1.3 step 6, L1647) is ``phi_exact(q) = sum_i kern(q, T_i)`` over the
 real target positions ``T_i`` only (no virtual target, O4-2).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -39,6 +40,7 @@ _INV_SQRT_2PI = 1.0 / np.sqrt(2.0 * np.pi)
 
 
 # ----------------------------------------------------------------------------- validation
+
 
 def _check_positive(value, name: str, unit: str) -> float:
     out = float(value)
@@ -52,8 +54,9 @@ def _check_maps(maps) -> np.ndarray:
     if arr.ndim == 2:
         arr = arr[None]
     if arr.ndim != 3 or arr.shape[1] < 1 or arr.shape[2] < 1:
-        raise ValueError(f'maps must be (rows, cols) or (n_maps, rows, cols), '
-                         f'got shape {np.shape(maps)}')
+        raise ValueError(
+            f'maps must be (rows, cols) or (n_maps, rows, cols), got shape {np.shape(maps)}'
+        )
     if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
         raise ValueError('maps must be finite and >= 0')
     return arr
@@ -63,11 +66,11 @@ def _check_shape(shape) -> tuple:
     try:
         rows, cols = (int(v) for v in shape)
     except (TypeError, ValueError):
-        raise ValueError(f'shape must be a pair (rows, cols) of positive integers, '
-                         f'got {shape!r}') from None
+        raise ValueError(
+            f'shape must be a pair (rows, cols) of positive integers, got {shape!r}'
+        ) from None
     if rows < 1 or cols < 1:
-        raise ValueError(f'shape must be a pair (rows, cols) of positive integers, '
-                         f'got {shape!r}')
+        raise ValueError(f'shape must be a pair (rows, cols) of positive integers, got {shape!r}')
     return rows, cols
 
 
@@ -81,6 +84,7 @@ def _check_xy(arr, name: str) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- public API
+
 
 def gauss_kernel_1d_norm(dist_m, sigma_m) -> np.ndarray:
     """The kernel (4-15b) as printed, with the 1-D normalisation (E20).
@@ -151,7 +155,7 @@ def density(maps, h_m, sigma_m) -> np.ndarray:
     h = _check_positive(h_m, 'h_m', 'm')
     sigma = _check_positive(sigma_m, 'sigma_m', 'm')
     _, rows, cols = arr.shape
-    total = arr.sum(axis=0)                          # (4-8) is linear in the maps
+    total = arr.sum(axis=0)  # (4-8) is linear in the maps
     if not np.any(total):
         return np.zeros((rows, cols))
     dy = np.arange(-(rows - 1), rows) * h

@@ -30,6 +30,7 @@ Communication (O4-6): agents ``i`` and ``j`` hear each other when
 the thesis's "no limit".  An agent computes its LOCAL cell from itself and the agents it hears
 (spec 1.3 step 4), with the same tie rule on the agents' ids: :func:`local_cell`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -44,6 +45,7 @@ TIE_RTOL = 1e-12
 
 
 # ----------------------------------------------------------------------------- results
+
 
 @dataclass(frozen=True, eq=False)
 class Partition:
@@ -94,11 +96,13 @@ def _readonly(a) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- validation
 
+
 def _check_xy(arr, name: str, min_rows: int) -> np.ndarray:
     out = np.asarray(arr, dtype=float)
     if out.ndim != 2 or out.shape[1] != 2 or out.shape[0] < min_rows:
-        raise ValueError(f'{name} must be an (n, 2) array with n >= {min_rows}, '
-                         f'got shape {np.shape(arr)}')
+        raise ValueError(
+            f'{name} must be an (n, 2) array with n >= {min_rows}, got shape {np.shape(arr)}'
+        )
     if not np.all(np.isfinite(out)):
         raise ValueError(f'{name} must be finite')
     return out
@@ -116,8 +120,9 @@ def _check_weights(phi, n_cells: int, cell_area) -> np.ndarray:
     """``phi * A_c`` as a (C,) array, after checking both factors."""
     phi = np.asarray(phi, dtype=float)
     if phi.shape != (n_cells,):
-        raise ValueError(f'phi must have shape ({n_cells},) (one value per centre), '
-                         f'got {phi.shape}')
+        raise ValueError(
+            f'phi must have shape ({n_cells},) (one value per centre), got {phi.shape}'
+        )
     if not np.all(np.isfinite(phi)) or np.any(phi < 0.0):
         raise ValueError('phi must be finite and >= 0')
     area = float(cell_area)
@@ -131,8 +136,9 @@ def _check_ranges(range_m, n: int) -> np.ndarray:
     if r.ndim == 0:
         r = np.full(n, float(r))
     if r.shape != (n,):
-        raise ValueError(f'range_m must be a scalar or have shape ({n},) (one per agent), '
-                         f'got {r.shape}')
+        raise ValueError(
+            f'range_m must be a scalar or have shape ({n},) (one per agent), got {r.shape}'
+        )
     if np.any(np.isnan(r)) or np.any(r < 0.0):
         raise ValueError(f'range_m must be >= 0 [m] (inf for no limit), got {r.tolist()}')
     return r
@@ -141,8 +147,10 @@ def _check_ranges(range_m, n: int) -> np.ndarray:
 def _check_ids(ids, n: int) -> np.ndarray:
     arr = np.asarray(ids)
     if arr.shape != (n,) or (n and arr.dtype.kind not in 'iu'):
-        raise ValueError(f'ids must be ({n},) integers (one per point), got shape {arr.shape} '
-                         f'and dtype {arr.dtype}')
+        raise ValueError(
+            f'ids must be ({n},) integers (one per point), got shape {arr.shape} '
+            f'and dtype {arr.dtype}'
+        )
     arr = arr.astype(np.int64)
     if len(np.unique(arr)) != n:
         raise ValueError(f'ids must be distinct, got {arr.tolist()}')
@@ -150,6 +158,7 @@ def _check_ids(ids, n: int) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- maths
+
 
 def _pair_d2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise squared distances of two ``(K, 2)`` arrays, as ``dx*dx + dy*dy``."""
@@ -187,8 +196,9 @@ def _partition(points: np.ndarray, centres: np.ndarray, weights: np.ndarray) -> 
     n = len(points)
     owner = _owners(points, centres)
     mass = np.bincount(owner, weights, minlength=n)
-    first = np.stack([np.bincount(owner, weights * centres[:, d], minlength=n)
-                      for d in (0, 1)], axis=1)
+    first = np.stack(
+        [np.bincount(owner, weights * centres[:, d], minlength=n) for d in (0, 1)], axis=1
+    )
     # Empty cell (zero mass): centroid := own position, so (4-10) exerts no pull.
     safe = np.where(mass > 0.0, mass, 1.0)
     centroid = np.where((mass > 0.0)[:, None], first / safe[:, None], points)
@@ -197,6 +207,7 @@ def _partition(points: np.ndarray, centres: np.ndarray, weights: np.ndarray) -> 
 
 
 # ----------------------------------------------------------------------------- public API
+
 
 def owners(points, centres) -> np.ndarray:
     """Owner of every cell: the nearest agent, ties to the lowest index.
@@ -301,8 +312,11 @@ def local_cell(agent_id, ids, points, centres, phi, cell_area) -> LocalCell:
         raise ValueError(f'agent_id must be one of ids {ids.tolist()}, got {agent_id!r}')
     centres = _check_centres(centres)
     weights = _check_weights(phi, len(centres), cell_area)
-    order = np.argsort(ids, kind='stable')          # lowest index == lowest id
+    order = np.argsort(ids, kind='stable')  # lowest index == lowest id
     part = _partition(points[order], centres, weights)
     k = int(np.flatnonzero(order == hits[0])[0])
-    return LocalCell(_readonly(np.flatnonzero(part.owner == k)), float(part.mass[k]),
-                     _readonly(part.centroid[k]))
+    return LocalCell(
+        _readonly(np.flatnonzero(part.owner == k)),
+        float(part.mass[k]),
+        _readonly(part.centroid[k]),
+    )
