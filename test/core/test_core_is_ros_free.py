@@ -1,4 +1,4 @@
-"""Cores import numpy and scipy only: checked statically and by importing them without ROS."""
+"""Cores import numpy, scipy (and pydantic for the mission schema) only: checked statically and by importing them without ROS."""
 
 import ast
 import pathlib
@@ -12,6 +12,7 @@ CORE_FILES = sorted(ROOT.glob('src/*/*/core/**/*.py'))
 ALLOWED = {
     'numpy',
     'scipy',
+    'pydantic',  # the mission schema's models (pure Python, no ROS)
     'coopsearch_agent',
     'coopsearch_sim',
     'coopsearch_tools',

@@ -1,136 +1,347 @@
-"""The mission file's schema: validation of a plain dict into frozen dataclasses.
+"""The mission file's schema: a plain dict validated into frozen pydantic models.
 
 Keys use the thesis's names where it has them (``gamma``, ``epsilon``, ``T``,
-``K``, ``alpha``, ``beta``, ``mu``, ``phi_deg``).  Every error names the key
-path and the allowed range.  This module is ROS-free and YAML-free: the tools
-load YAML and hand the dict over.
+``K``, ``alpha``, ``beta``, ``mu``, ``phi_deg``).  Every error is one
+:class:`MissionError` that names the key path and the allowed range,
+``sensor.gamma: must be in [0.5, 1], got 0.2``; pydantic's own messages never
+reach the user.  This module is ROS-free and YAML-free: the tools load YAML and
+hand the dict over.
+
+One model per section of the file, each frozen and refusing unknown keys.  A
+section's ranges are ``Field`` bounds (``gt``/``ge``/``lt``/``le``) and its
+choices ``Literal`` types, so the error text is derived from the model itself.
+A new section (say ``coverage`` for chapter 4) is one :class:`Section`
+subclass with its fields and one field on :class:`Mission`; checks that span
+sections go into :func:`_check_consistency`.
+
+The scalar types below keep the file strict the way YAML users expect: an
+integer key takes ``3`` or ``3.0`` but not ``3.5``, ``true`` or ``'3'``; a
+number key takes any finite int or float but not a bool; grid cells
+(``targets.regions``, ``targets.positions``) are integers, never floats.
+
+Copy a mission with changes through :func:`replace`, which validates the result
+like :func:`parse_mission` (``model_copy(update=...)`` would skip validation).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass, field
+import typing
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    model_validator,
+)
 
 from coopsearch_agent.core.belief.base import CATEGORICAL, KNOWN_NUMBER, SINGLE_CELL
+from coopsearch_agent.core.region import Region
 
 
 class MissionError(ValueError):
     """A mission file is invalid; the message names the key and the allowed values."""
 
 
-@dataclass(frozen=True)
-class GridConfig:
-    width: int = 40  # [cells]
-    height: int = 40  # [cells]
-    resolution_m: float = 1.0  # [m/cell] for poses published in the `map` frame
+#: Tolerance on a confusion-matrix row summing to 1 (rows typed as decimals in YAML).
+ROW_SUM_ATOL = 1e-9
 
 
-@dataclass(frozen=True)
-class TargetsConfig:
-    count: int = 3  # number of real targets
-    region_size: int = 10  # side of each random square uncertainty region [cells]
-    # explicit regions ((col, row, n_cols, n_rows), ...); drawn from seed if empty
-    regions: tuple = ()
-    # explicit true cells ((col, row), ...); drawn uniformly in the regions if empty
-    positions: tuple = ()
+class _Invalid(ValueError):
+    """What this module's validators raise inside pydantic: the text after the key path, and
+    ``at``, a suffix of the path (``[2]`` for a row of a matrix checked as a whole)."""
+
+    def __init__(self, message: str, at: str = ''):
+        super().__init__(message)
+        self.at = at
+
+
+def _fail(message: str, got: str, at: str = '') -> _Invalid:
+    return _Invalid(f'{message}, got {got}', at)
+
+
+# ---- scalars: the type check of each key, before pydantic's range and choice checks ----
+
+
+def _integer(value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        raise _fail('expected an integer', repr(value))
+    return int(value)
+
+
+def _number(value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+        raise _fail('expected a number', repr(value))
+    value = float(value)
+    if not math.isfinite(value):
+        raise _fail('expected a finite number', repr(value))
+    return value
+
+
+def _boolean(value) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise _fail('expected true or false', repr(value))
+    return bool(value)
+
+
+def _string(value) -> str:
+    if not isinstance(value, str):
+        raise _fail('expected a string', repr(value))
+    return value
+
+
+Int = Annotated[int, BeforeValidator(_integer)]
+Float = Annotated[float, BeforeValidator(_number)]
+Bool = Annotated[bool, BeforeValidator(_boolean)]
+Str = Annotated[str, BeforeValidator(_string)]
+
+
+def _choice(*options) -> object:
+    """A ``Literal`` of ``options`` behind the scalar type check of their type."""
+    check = _integer if isinstance(options[0], int) else _string
+    return Annotated[Literal[options], BeforeValidator(check)]
+
+
+# ---- lists: cells, poses, target types, the confusion matrix ----
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_finite(v) -> bool:
+    return (
+        isinstance(v, (int, float, np.number))
+        and not isinstance(v, (bool, np.bool_))
+        and math.isfinite(v)
+    )
+
+
+def _rows(names: tuple[str, ...]):
+    """The check of a whole list of rows: a list (or tuple), possibly empty."""
+    layout = f'[{", ".join(names)}]'
+
+    def check(value):
+        if not isinstance(value, (list, tuple)):
+            raise _fail(f'expected a list of {layout} entries', repr(value))
+        return tuple(value)
+
+    return check
+
+
+def _cell_row(names: tuple[str, ...]):
+    """The check of one row of integer cells, e.g. a region ``[col0, row0, n_cols, n_rows]``."""
+    layout = f'[{", ".join(names)}]'
+
+    def check(row):
+        if not isinstance(row, (list, tuple)) or len(row) != len(names):
+            raise _fail(f'expected a list of {len(names)} integers {layout}', repr(row))
+        if not all(_is_int(v) for v in row):
+            # a float would be truncated to some other cell than the one the file meant
+            raise _fail(f'cells must be integers {layout}', repr(row))
+        return tuple(int(v) for v in row)
+
+    return check
+
+
+_POSE = ('x', 'y', 'heading_index')
+
+
+def _pose(row) -> tuple[float, float, int]:
+    """``[x, y, heading_index]`` [cells]: finite position, integer heading (``2.0`` is 2)."""
+    if not isinstance(row, (list, tuple)) or len(row) != 3:
+        raise _fail('expected a list of 3 numbers [x, y, heading_index]', repr(row))
+    if not all(_is_finite(v) for v in row):
+        raise _fail('expected finite numbers [x, y, heading_index]', repr(row))
+    x, y, h = row
+    if h != int(h):
+        raise _fail('heading index must be an integer', repr(h))
+    return float(x), float(y), int(h)
+
+
+def _int_list(value) -> tuple[int, ...]:
+    if not isinstance(value, (list, tuple)) or not all(_is_int(v) for v in value):
+        raise _fail('expected a list of integers', repr(value))
+    return tuple(int(v) for v in value)
+
+
+def _matrix(value) -> tuple[tuple[float, ...], ...]:
+    if isinstance(value, (list, tuple)) and not value:
+        return ()  # not given: the sensor is not categorical
+    if not isinstance(value, (list, tuple)):
+        raise _fail('expected a square list of lists of probabilities', repr(value))
+    rows = []
+    for i, row in enumerate(value):
+        if (
+            not isinstance(row, (list, tuple))
+            or len(row) != len(value)
+            or not all(_is_finite(v) and 0 <= v <= 1 for v in row)
+        ):
+            raise _fail(f'expected {len(value)} probabilities in [0, 1]', repr(row), f'[{i}]')
+        if abs(sum(row) - 1.0) > ROW_SUM_ATOL:
+            raise _fail('a row of the confusion matrix must sum to 1', f'{sum(row):.6g}', f'[{i}]')
+        rows.append(tuple(float(v) for v in row))
+    return tuple(rows)
+
+
+_REGION = ('col0', 'row0', 'n_cols', 'n_rows')
+_CELL = ('col', 'row')
+Regions = Annotated[
+    tuple[Annotated[Region, BeforeValidator(_cell_row(_REGION))], ...],
+    BeforeValidator(_rows(_REGION)),
+]
+Cells = Annotated[
+    tuple[Annotated[tuple[int, int], BeforeValidator(_cell_row(_CELL))], ...],
+    BeforeValidator(_rows(_CELL)),
+]
+Poses = Annotated[
+    tuple[Annotated[tuple[float, float, int], BeforeValidator(_pose)], ...],
+    BeforeValidator(_rows(_POSE)),
+]
+IntList = Annotated[tuple[int, ...], BeforeValidator(_int_list)]
+Matrix = Annotated[tuple[tuple[float, ...], ...], BeforeValidator(_matrix)]
+
+
+# ---- the sections ----
+
+_FROZEN = ConfigDict(frozen=True, extra='forbid')
+
+
+class Section(BaseModel):
+    """One section of the mission file: frozen, unknown keys refused, ``null`` = all defaults."""
+
+    model_config = _FROZEN
+
+    @model_validator(mode='before')
+    @classmethod
+    def _mapping(cls, data):
+        if data is None:
+            return {}
+        if not isinstance(data, (dict, BaseModel)):
+            raise _fail('expected a mapping', type(data).__name__)
+        return data
+
+
+class GridConfig(Section):
+    width: Int = Field(40, ge=1, le=100000)  # [cells]
+    height: Int = Field(40, ge=1, le=100000)  # [cells]
+    resolution_m: Float = Field(1.0, gt=0)  # [m/cell] for poses published in the `map` frame
+
+
+class TargetsConfig(Section):
+    count: Int = Field(3, ge=0, le=64)  # number of real targets
+    region_size: Int = Field(10, ge=1, le=100000)  # side of each random square region [cells]
+    # explicit regions ([col0, row0, n_cols, n_rows], ...); drawn from the seed if empty
+    regions: Regions = ()
+    # explicit true cells ([col, row], ...); drawn uniformly in the regions if empty
+    positions: Cells = ()
     # target type (1..m) of each target, for categorical sensors; default 1, 2, ...
-    types: tuple = ()
-    prior_mass: float = 1.0  # total prior probability that each target exists, (0, 1]
-    virtual: bool = True  # add the thesis's virtual target over the whole terrain
-    virtual_mass: float = 1.0  # its prior mass, (0, 1]
+    types: IntList = ()
+    prior_mass: Float = Field(1.0, gt=0, le=1)  # prior probability that each target exists
+    virtual: Bool = True  # add the thesis's virtual target over the whole terrain
+    virtual_mass: Float = Field(1.0, gt=0, le=1)  # its prior mass
 
 
-@dataclass(frozen=True)
-class AgentsConfig:
-    count: int = 3
-    start: tuple = ()  # ((x, y, heading_index), ...) [cells]; spread along the south edge if empty
-    speed: float = 3.0  # [cells/step]
-    phi_deg: float = 45.0  # turn per action [deg]; a multiple of 360 / n_headings
-    n_headings: int = 8
+class AgentsConfig(Section):
+    count: Int = Field(3, ge=1, le=64)
+    # ([x, y, heading_index], ...) [cells]; spread along the south edge if empty
+    start: Poses = ()
+    speed: Float = Field(3.0, gt=0)  # [cells/step]
+    phi_deg: Float = Field(45.0, gt=0, lt=180)  # turn per action [deg]; k * 360 / n_headings
+    n_headings: Int = Field(8, ge=3, le=360)
 
 
-@dataclass(frozen=True)
-class SensorConfig:
-    model: str = 'bernoulli'  # 'bernoulli', 'range' (2-3, 2-4) or 'categorical' (2-12, 2-13)
-    gamma: float = 0.9  # true-positive rate, [0.5, 1] (peak value for 'range')
-    epsilon: float = 0.05  # false-positive rate, [0, 0.5] (bottom value for 'range')
-    range_m: float = 0.0  # sensing range [m] of 'range' and 'categorical' (0: constant rates)
+class SensorConfig(Section):
+    # 'bernoulli', 'range' (2-3, 2-4) or 'categorical' (2-12, 2-13)
+    model: _choice('bernoulli', 'range', 'categorical') = 'bernoulli'
+    gamma: Float = Field(0.9, ge=0.5, le=1)  # true-positive rate (peak value for 'range')
+    epsilon: Float = Field(0.05, ge=0, le=0.5)  # false-positive rate (bottom value for 'range')
+    range_m: Float = Field(0.0, ge=0)  # sensing range [m] of 'range', 'categorical' (0: constant)
     # 'categorical': (m+1)x(m+1) P(reported class | true class), class 0 = none
-    confusion: tuple = ()
-    footprint: int = 2  # side of the square footprint [cells]
+    confusion: Matrix = ()
+    footprint: Int = Field(2, ge=1, le=64)  # side of the square footprint [cells]
 
 
-@dataclass(frozen=True)
-class BeliefConfig:
-    scenario: int = 7  # thesis chapter 2 scenario number
-    form: str = 'relative'  # 'relative' (2-25/2-26) or 'full' (2-24)
-    threshold: float = 0.9  # a target is found when its map passes this, (0.5, 1)
-    objective: str = (
-        'targets'  # 'targets' (locate them, 3.3.2) or 'uncertainty' (reduce it, 3.3.1)
-    )
-    mu: float = 0.1  # uncertainty reduction rate per look (3-7), (0, 1)
-    zeta_region: float = 0.1  # initial uncertainty inside the targets' regions, [0, 1]
-    zeta_outside: float = 0.01  # initial uncertainty elsewhere, [0, 1]
+class BeliefConfig(Section):
+    scenario: _choice(*range(1, 11)) = 7  # thesis chapter 2 scenario number
+    form: _choice('relative', 'full') = 'relative'  # 'relative' (2-25/2-26) or 'full' (2-24)
+    threshold: Float = Field(0.9, gt=0.5, lt=1)  # a target is found when its map passes this
+    # 'targets' (locate them, 3.3.2) or 'uncertainty' (reduce it, 3.3.1)
+    objective: _choice('targets', 'uncertainty') = 'targets'
+    mu: Float = Field(0.1, gt=0, lt=1)  # uncertainty reduction rate per look (3-7)
+    zeta_region: Float = Field(0.1, ge=0, le=1)  # initial uncertainty inside the regions
+    zeta_outside: Float = Field(0.01, ge=0, le=1)  # initial uncertainty elsewhere
 
 
-@dataclass(frozen=True)
-class PlannerConfig:
-    kind: str = 'dp'  # 'greedy' (one step) or 'dp' (rolling-horizon dynamic programming)
-    T: int = 1  # horizon [steps], 1..10
-    cooperation: str = 'none'  # 'none', 'geometric', 'probabilistic', 'full', 'intent'
-    lam: float = 1.0  # time discount lambda, (0, 1]
-    K: float = 0.25  # geometric discount gain, >= 0
-    alpha: float = 0.0  # arc-angle growth (3-13), >= 0
-    beta: float = 0.5  # beta_tau (3-15), > 0
-    K_intent: float = 1.0  # discount per planned look of a teammate (intent sharing), >= 0
-    kernel_samples: int = 2000  # Monte Carlo samples per heading for the probabilistic kernel
-    kernel_file: str = (
-        ''  # a kernel learned offline (coopsearch kernel); '' = learn it from the seed
-    )
-    delay_compensation: str = 'none'  # 'none', 'known', 'estimated'
+class PlannerConfig(Section):
+    # 'greedy' (one step) or 'dp' (rolling-horizon dynamic programming)
+    kind: _choice('greedy', 'dp') = 'dp'
+    T: Int = Field(1, ge=1, le=10)  # horizon [steps]
+    cooperation: _choice('none', 'geometric', 'probabilistic', 'full', 'intent') = 'none'
+    # time discount; the file says `lambda` (the thesis's name, a Python keyword)
+    lam: Float = Field(1.0, alias='lambda', gt=0, le=1)
+    K: Float = Field(0.25, ge=0)  # geometric discount gain
+    alpha: Float = Field(0.0, ge=0)  # arc-angle growth (3-13)
+    beta: Float = Field(0.5, gt=0)  # beta_tau (3-15)
+    K_intent: Float = Field(1.0, ge=0)  # discount per planned look of a teammate (intent)
+    # Monte Carlo samples per heading for the probabilistic kernel
+    kernel_samples: Int = Field(2000, ge=1, le=10**7)
+    kernel_file: Str = ''  # a kernel learned offline (coopsearch kernel); '' = learn it
+    delay_compensation: _choice('none', 'known', 'estimated') = 'none'
 
 
-@dataclass(frozen=True)
-class CommsConfig:
-    delay: int = 0  # d [steps]: a message sent at step k is delivered at step k + 1 + d
-    drop: float = 0.0  # probability that a message to one teammate is lost, [0, 1)
-    range_m: float = 0.0  # communication range [m]; 0 = unlimited
+class CommsConfig(Section):
+    # d [steps]: a message sent at step k is delivered at step k + 1 + d
+    delay: Int = Field(0, ge=0, le=1000)
+    drop: Float = Field(0.0, ge=0, lt=1)  # probability that a message to one teammate is lost
+    range_m: Float = Field(0.0, ge=0)  # communication range [m]; 0 = unlimited
 
 
-@dataclass(frozen=True)
-class RecordConfig:
-    belief_every: int = 5  # publish a BeliefMap snapshot every this many steps (0 = never)
+class RecordConfig(Section):
+    # publish a BeliefMap snapshot every this many steps (0 = never)
+    belief_every: Int = Field(5, ge=0, le=100000)
 
 
-@dataclass(frozen=True)
-class TimingConfig:
-    mode: str = 'lockstep'  # 'lockstep' (deterministic) or 'realtime'
-    rate_hz: float = 5.0  # step rate in realtime mode
-    dt_s: float = 1.0  # simulated seconds per step (/clock)
-    agent_timeout_s: float = 30.0  # an agent silent this long in lockstep is declared failed
-    start_timeout_s: float = 120.0  # give up if the team has not come up by then
+class TimingConfig(Section):
+    mode: _choice('lockstep', 'realtime') = 'lockstep'  # 'lockstep' is deterministic
+    rate_hz: Float = Field(5.0, gt=0, le=1000)  # step rate in realtime mode
+    dt_s: Float = Field(1.0, gt=0)  # simulated seconds per step (/clock)
+    agent_timeout_s: Float = Field(30.0, gt=0)  # an agent silent this long in lockstep fails
+    start_timeout_s: Float = Field(120.0, gt=0)  # give up if the team has not come up by then
 
 
-@dataclass(frozen=True)
-class Mission:
-    name: str = 'mission'
-    seed: int = 0
-    steps: int = 100  # step limit
-    grid: GridConfig = field(default_factory=GridConfig)
-    targets: TargetsConfig = field(default_factory=TargetsConfig)
-    agents: AgentsConfig = field(default_factory=AgentsConfig)
-    sensor: SensorConfig = field(default_factory=SensorConfig)
-    belief: BeliefConfig = field(default_factory=BeliefConfig)
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
-    comms: CommsConfig = field(default_factory=CommsConfig)
-    record: RecordConfig = field(default_factory=RecordConfig)
-    timing: TimingConfig = field(default_factory=TimingConfig)
+class Mission(BaseModel):
+    """A whole, consistent mission; build it with :func:`parse_mission` or :func:`replace`."""
+
+    model_config = _FROZEN
+
+    name: Str = 'mission'
+    seed: Int = Field(0, ge=0, le=2**32 - 1)
+    steps: Int = Field(100, ge=1, le=100000)  # step limit
+    grid: GridConfig = Field(default_factory=GridConfig)
+    targets: TargetsConfig = Field(default_factory=TargetsConfig)
+    agents: AgentsConfig = Field(default_factory=AgentsConfig)
+    sensor: SensorConfig = Field(default_factory=SensorConfig)
+    belief: BeliefConfig = Field(default_factory=BeliefConfig)
+    planner: PlannerConfig = Field(default_factory=PlannerConfig)
+    comms: CommsConfig = Field(default_factory=CommsConfig)
+    record: RecordConfig = Field(default_factory=RecordConfig)
+    timing: TimingConfig = Field(default_factory=TimingConfig)
+
+    @model_validator(mode='after')
+    def _consistent(self) -> Mission:
+        _check_consistency(self)
+        return self
 
     @property
     def turn_steps(self) -> int:
+        """Heading steps per turn action (``phi_deg`` in units of ``360 / n_headings``)."""
         return int(round(self.agents.phi_deg * self.agents.n_headings / 360.0))
 
     @property
@@ -138,192 +349,7 @@ class Mission:
         return self.targets.count + (1 if self.targets.virtual else 0)
 
 
-_SECTIONS = {
-    'grid': GridConfig,
-    'targets': TargetsConfig,
-    'agents': AgentsConfig,
-    'sensor': SensorConfig,
-    'belief': BeliefConfig,
-    'planner': PlannerConfig,
-    'comms': CommsConfig,
-    'record': RecordConfig,
-    'timing': TimingConfig,
-}
-# YAML key -> dataclass field where they differ (the thesis's lambda is a Python keyword)
-_ALIASES = {('planner', 'lambda'): 'lam'}
-_CHOICES = {
-    ('sensor', 'model'): ('bernoulli', 'range', 'categorical'),
-    ('belief', 'scenario'): tuple(range(1, 11)),
-    ('belief', 'form'): ('relative', 'full'),
-    ('belief', 'objective'): ('targets', 'uncertainty'),
-    ('planner', 'kind'): ('greedy', 'dp'),
-    ('planner', 'cooperation'): ('none', 'geometric', 'probabilistic', 'full', 'intent'),
-    ('planner', 'delay_compensation'): ('none', 'known', 'estimated'),
-    ('timing', 'mode'): ('lockstep', 'realtime'),
-}
-# (low, high, low_inclusive, high_inclusive) for numbers
-_RANGES = {
-    ('', 'seed'): (0, 2**32 - 1, True, True),
-    ('', 'steps'): (1, 100000, True, True),
-    ('grid', 'width'): (1, 100000, True, True),
-    ('grid', 'height'): (1, 100000, True, True),
-    ('grid', 'resolution_m'): (0, math.inf, False, False),
-    ('targets', 'count'): (0, 64, True, True),
-    ('targets', 'region_size'): (1, 100000, True, True),
-    ('targets', 'prior_mass'): (0, 1, False, True),
-    ('targets', 'virtual_mass'): (0, 1, False, True),
-    ('agents', 'count'): (1, 64, True, True),
-    ('agents', 'speed'): (0, math.inf, False, False),
-    ('agents', 'phi_deg'): (0, 180, False, False),
-    ('agents', 'n_headings'): (3, 360, True, True),
-    ('sensor', 'gamma'): (0.5, 1, True, True),
-    ('sensor', 'epsilon'): (0, 0.5, True, True),
-    ('sensor', 'footprint'): (1, 64, True, True),
-    ('sensor', 'range_m'): (0, math.inf, True, False),
-    ('belief', 'threshold'): (0.5, 1, False, False),
-    ('belief', 'mu'): (0, 1, False, False),
-    ('belief', 'zeta_region'): (0, 1, True, True),
-    ('belief', 'zeta_outside'): (0, 1, True, True),
-    ('planner', 'T'): (1, 10, True, True),
-    ('planner', 'lam'): (0, 1, False, True),
-    ('planner', 'K'): (0, math.inf, True, False),
-    ('planner', 'alpha'): (0, math.inf, True, False),
-    ('planner', 'beta'): (0, math.inf, False, False),
-    ('planner', 'K_intent'): (0, math.inf, True, False),
-    ('planner', 'kernel_samples'): (1, 10**7, True, True),
-    ('comms', 'delay'): (0, 1000, True, True),
-    ('comms', 'drop'): (0, 1, True, False),
-    ('comms', 'range_m'): (0, math.inf, True, False),
-    ('record', 'belief_every'): (0, 100000, True, True),
-    ('timing', 'rate_hz'): (0, 1000, False, True),
-    ('timing', 'dt_s'): (0, math.inf, False, False),
-    ('timing', 'agent_timeout_s'): (0, math.inf, False, False),
-    ('timing', 'start_timeout_s'): (0, math.inf, False, False),
-}
-
-
-def _fmt_range(lo, hi, lo_in, hi_in):
-    return f'{"[" if lo_in else "("}{lo}, {hi}{"]" if hi_in else ")"}'
-
-
-def _coerce(path: str, key: tuple, default, value):
-    """Coerce one scalar to the type of its default and check its range/choices."""
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise MissionError(f'{path}: expected true or false, got {value!r}')
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-            if isinstance(value, float) and value.is_integer():
-                value = int(value)
-            else:
-                raise MissionError(f'{path}: expected an integer, got {value!r}')
-        value = int(value)
-    elif isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-            raise MissionError(f'{path}: expected a number, got {value!r}')
-        value = float(value)
-        if not math.isfinite(value):
-            raise MissionError(f'{path}: expected a finite number, got {value!r}')
-    elif isinstance(default, str):
-        if not isinstance(value, str):
-            raise MissionError(f'{path}: expected a string, got {value!r}')
-    if key in _CHOICES and value not in _CHOICES[key]:
-        raise MissionError(f'{path}: must be one of {list(_CHOICES[key])}, got {value!r}')
-    if key in _RANGES:
-        lo, hi, lo_in, hi_in = _RANGES[key]
-        ok = (value >= lo if lo_in else value > lo) and (value <= hi if hi_in else value < hi)
-        if not ok:
-            raise MissionError(
-                f'{path}: must be in {_fmt_range(lo, hi, lo_in, hi_in)}, got {value!r}'
-            )
-    return value
-
-
-def _int_rows(path: str, value, width: int) -> tuple:
-    if not isinstance(value, (list, tuple)):
-        raise MissionError(
-            f'{path}: expected a list of [{", ".join(["n"] * width)}] entries, got {value!r}'
-        )
-    rows = []
-    for i, row in enumerate(value):
-        if not isinstance(row, (list, tuple)) or len(row) != width:
-            raise MissionError(f'{path}[{i}]: expected a list of {width} numbers, got {row!r}')
-        for v in row:
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise MissionError(f'{path}[{i}]: expected finite numbers, got {row!r}')
-        rows.append(tuple(row))
-    return tuple(rows)
-
-
-def _int_list(path: str, value) -> tuple:
-    if not isinstance(value, (list, tuple)) or not all(
-        isinstance(v, int) and not isinstance(v, bool) for v in value
-    ):
-        raise MissionError(f'{path}: expected a list of integers, got {value!r}')
-    return tuple(value)
-
-
-def _matrix(path: str, value) -> tuple:
-    if isinstance(value, (list, tuple)) and not value:
-        return ()  # not given: the sensor is not categorical
-    if not isinstance(value, (list, tuple)):
-        raise MissionError(
-            f'{path}: expected a square list of lists of probabilities, got {value!r}'
-        )
-    rows = []
-    for i, row in enumerate(value):
-        if (
-            not isinstance(row, (list, tuple))
-            or len(row) != len(value)
-            or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and 0 <= v <= 1
-                for v in row
-            )
-        ):
-            raise MissionError(
-                f'{path}[{i}]: expected {len(value)} probabilities in [0, 1], got {row!r}'
-            )
-        if abs(sum(row) - 1.0) > 1e-9:
-            raise MissionError(
-                f'{path}[{i}]: a row of the confusion matrix must sum to 1, got {sum(row):.6g}'
-            )
-        rows.append(tuple(float(v) for v in row))
-    return tuple(rows)
-
-
-def _section(name: str, cls, raw) -> object:
-    if raw is None:
-        raw = {}
-    if not isinstance(raw, dict):
-        raise MissionError(f'{name}: expected a mapping, got {type(raw).__name__}')
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    values = {}
-    for key, value in raw.items():
-        attr = _ALIASES.get((name, key), key)
-        if (
-            attr not in fields
-            or (attr != key and key in fields)
-            or attr in _ALIASES.values()
-            and attr == key
-        ):
-            allowed = sorted(
-                {k for (s, k) in _ALIASES if s == name} | (set(fields) - set(_ALIASES.values()))
-            )
-            raise MissionError(f'{name}.{key}: unknown key; allowed keys are {allowed}')
-        default = fields[attr].default
-        path = f'{name}.{key}'
-        if isinstance(default, tuple):
-            if attr == 'types':
-                values[attr] = _int_list(path, value)
-            elif attr == 'confusion':
-                values[attr] = _matrix(path, value)
-            else:
-                width = {'regions': 4, 'positions': 2, 'start': 3}[attr]
-                values[attr] = _int_rows(path, value, width)
-        else:
-            values[attr] = _coerce(path, (name, attr), default, value)
-    return cls(**values)
+# ---- entry points ----
 
 
 def parse_mission(raw: dict) -> Mission:
@@ -338,18 +364,115 @@ def parse_mission(raw: dict) -> Mission:
         raise MissionError(
             f'mission: expected a mapping at the top level, got {type(raw).__name__}'
         )
-    top = {f.name: f for f in dataclasses.fields(Mission)}
-    values = {}
-    for key, value in raw.items():
-        if key not in top:
-            raise MissionError(f'{key}: unknown key; allowed keys are {sorted(top)}')
-        if key in _SECTIONS:
-            values[key] = _section(key, _SECTIONS[key], value)
-        else:
-            values[key] = _coerce(key, ('', key), top[key].default, value)
-    mission = Mission(**values)
-    _check_consistency(mission)
-    return mission
+    return _validate(raw, by_name=False)
+
+
+def replace(m: Mission, /, **changes) -> Mission:
+    """A copy of ``m`` with ``changes``, validated like :func:`parse_mission`.
+
+    A top-level key takes its new value (``seed=4``); a section takes a section model or a dict
+    of the fields to change, by Python name (``planner={'T': 3, 'lam': 0.9}``).
+
+    Raises
+    ------
+    MissionError
+        When the copy would be invalid, naming the key as :func:`parse_mission` does.
+    """
+    data = dict(m)
+    for key, change in changes.items():
+        if key not in Mission.model_fields:
+            raise MissionError(f'{key}: unknown key; allowed keys are {_keys(Mission)}')
+        current = data[key]
+        if isinstance(current, Section) and isinstance(change, dict):
+            # the file's name for a key (`lambda`) is accepted too, as its Python name
+            names = {f.alias: n for n, f in type(current).model_fields.items() if f.alias}
+            change = {**dict(current), **{names.get(k, k): v for k, v in change.items()}}
+        data[key] = change
+    return _validate(data, by_name=True)
+
+
+def to_dict(m: Mission) -> dict:
+    """The mission as plain YAML-ready data (the inverse of :func:`parse_mission`)."""
+    return m.model_dump(mode='json', by_alias=True)
+
+
+def _validate(data: dict, by_name: bool) -> Mission:
+    try:
+        return Mission.model_validate(data, by_alias=True, by_name=by_name)
+    except ValidationError as exc:
+        # pydantic lists every error in its own words; the user gets the first one in ours
+        raise _mission_error(exc.errors(include_url=False)[0]) from None
+
+
+# ---- pydantic's errors in the house format ----
+
+
+def _keys(model: type[BaseModel]) -> list[str]:
+    """The keys the file may use in ``model``: aliases where they are set."""
+    return sorted(f.alias or name for name, f in model.model_fields.items())
+
+
+def _field(loc: tuple) -> tuple[type[BaseModel], object]:
+    """The model that holds the key at ``loc`` and that key's ``FieldInfo`` (None if unknown)."""
+    model, info = Mission, None
+    for part in loc:
+        if not isinstance(part, str):
+            break  # an index into a list: the field is the list's
+        fields = model.model_fields
+        info = next((f for n, f in fields.items() if part in (n, f.alias)), None)
+        if info is None:
+            break
+        if isinstance(info.annotation, type) and issubclass(info.annotation, BaseModel):
+            model = info.annotation
+    return model, info
+
+
+def _path(loc: tuple) -> str:
+    return ''.join(f'[{p}]' if isinstance(p, int) else f'.{p}' for p in loc).lstrip('.')
+
+
+def _interval(info) -> str:
+    """``[lo, hi)`` from a field's ``Field(ge=, gt=, le=, lt=)`` bounds (``annotated_types``
+    objects in its metadata, each with one attribute named for its bound)."""
+    lo, hi = '(-inf', 'inf)'
+    for c in info.metadata:
+        if hasattr(c, 'ge'):
+            lo = f'[{c.ge}'
+        if hasattr(c, 'gt'):
+            lo = f'({c.gt}'
+        if hasattr(c, 'le'):
+            hi = f'{c.le}]'
+        if hasattr(c, 'lt'):
+            hi = f'{c.lt})'
+    return f'{lo}, {hi}'
+
+
+_BOUND_ERRORS = ('greater_than', 'greater_than_equal', 'less_than', 'less_than_equal')
+
+
+def _mission_error(err: dict) -> MissionError:
+    kind, loc, ctx, got = err['type'], err['loc'], err.get('ctx') or {}, err['input']
+    cause = ctx.get('error') if kind == 'value_error' else None
+    if isinstance(cause, MissionError):
+        return cause  # a consistency check: its message already names the keys
+    path = _path(loc)
+    if isinstance(cause, _Invalid):
+        return MissionError(f'{path}{cause.at}: {cause}')
+    if kind in ('extra_forbidden', 'invalid_key'):  # a key not in the model, or not a string
+        model, _ = _field(loc[:-1])
+        key = '.'.join(p for p in (_path(loc[:-1]), str(loc[-1])) if p)
+        return MissionError(f'{key}: unknown key; allowed keys are {_keys(model)}')
+    _, info = _field(loc)
+    if kind in _BOUND_ERRORS and info is not None:
+        return MissionError(f'{path}: must be in {_interval(info)}, got {got!r}')
+    if kind == 'literal_error' and info is not None:
+        choices = list(typing.get_args(info.annotation))
+        return MissionError(f'{path}: must be one of {choices}, got {got!r}')
+    # a check this module does not phrase itself; still name the key, not pydantic's words
+    return MissionError(f'{path or "mission"}: invalid value, got {got!r}')
+
+
+# ---- checks across keys and sections ----
 
 
 def _check_consistency(m: Mission) -> None:
@@ -373,27 +496,17 @@ def _check_consistency(m: Mission) -> None:
             f'targets.region_size: must be in [1, {min(g.width, g.height)}] '
             f'(the grid side), got {t.region_size}'
         )
-    for i, (c0, r0, nc, nr) in enumerate(t.regions):
-        if not (
-            0 <= c0
-            and 0 <= r0
-            and nc >= 1
-            and nr >= 1
-            and c0 + nc <= g.width
-            and r0 + nr <= g.height
-        ):
+    for i, region in enumerate(t.regions):
+        if not region.fits(g.width, g.height):
             raise MissionError(
-                f'targets.regions[{i}]: region {[c0, r0, nc, nr]} must lie inside the '
+                f'targets.regions[{i}]: region {list(region)} must lie inside the '
                 f'{g.width}x{g.height} grid (col in [0, {g.width}), row in [0, {g.height}))'
             )
     for i, (c, r) in enumerate(t.positions):
-        if t.regions:
-            c0, r0, nc, nr = t.regions[i]
-            if not (c0 <= c < c0 + nc and r0 <= r < r0 + nr):
-                raise MissionError(
-                    f'targets.positions[{i}]: {[c, r]} lies outside its region '
-                    f'{list(t.regions[i])}'
-                )
+        if t.regions and not t.regions[i].contains(c, r):
+            raise MissionError(
+                f'targets.positions[{i}]: {[c, r]} lies outside its region {list(t.regions[i])}'
+            )
     if a.start and len(a.start) != a.count:
         raise MissionError(
             f'agents.start: {len(a.start)} start poses given for agents.count = {a.count}'
@@ -401,10 +514,10 @@ def _check_consistency(m: Mission) -> None:
     for i, (x, y, h) in enumerate(a.start):
         if not (0 <= x < g.width and 0 <= y < g.height):
             raise MissionError(
-                f'agents.start[{i}]: position {[x, y]} must lie in x in [0, {g.width}), '
+                f'agents.start[{i}]: position [{x:g}, {y:g}] must lie in x in [0, {g.width}), '
                 f'y in [0, {g.height})'
             )
-        if h != int(h) or not 0 <= h < a.n_headings:
+        if not 0 <= h < a.n_headings:
             raise MissionError(
                 f'agents.start[{i}]: heading index must be an integer in [0, {a.n_headings - 1}], '
                 f'got {h!r}'
@@ -480,25 +593,3 @@ def _check_scenario(m: Mission) -> None:
         )
     if s.model == 'range' and s.range_m <= 0:
         raise MissionError("sensor.range_m: a 'range' sensor needs a range in (0, inf) [m]")
-
-
-def to_dict(m: Mission) -> dict:
-    """The mission as plain YAML-ready data (the inverse of :func:`parse_mission`)."""
-    out = {}
-    for f in dataclasses.fields(m):
-        value = getattr(m, f.name)
-        if dataclasses.is_dataclass(value):
-            sec = {}
-            for sf in dataclasses.fields(value):
-                key = next(
-                    (k for (s, k), attr in _ALIASES.items() if s == f.name and attr == sf.name),
-                    sf.name,
-                )
-                v = getattr(value, sf.name)
-                if isinstance(v, tuple):
-                    v = [list(r) if isinstance(r, tuple) else r for r in v]
-                sec[key] = v
-            out[f.name] = sec
-        else:
-            out[f.name] = value
-    return out

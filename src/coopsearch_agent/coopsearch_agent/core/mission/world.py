@@ -3,11 +3,9 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from coopsearch_agent.core.mission.schema import Mission, MissionError
+from coopsearch_agent.core.mission.schema import Mission, MissionError, replace
 from coopsearch_agent.core.region import Region
 
 #: Attempts at placing one more random region before giving up.
@@ -40,7 +38,8 @@ def _disjoint_regions(
 def resolve(m: Mission) -> Mission:
     """Fill in what the mission draws from its seed: regions and start poses.
 
-    Target positions are ground truth and stay with the simulator.
+    Target positions are ground truth and stay with the simulator.  The copy is validated like
+    a parsed mission, so regions come back as :class:`Region` and poses as ``(x, y, heading)``.
     """
     g, t, a = m.grid, m.targets, m.agents
     rng = np.random.default_rng([m.seed, 1])
@@ -52,9 +51,4 @@ def resolve(m: Mission) -> Mission:
         # spread along the south edge, heading north (index n/4)
         xs = (np.arange(a.count) + 0.5) * g.width / a.count
         start = tuple((float(x), 0.5, a.n_headings // 4) for x in xs)
-    start = tuple((float(x), float(y), int(h)) for x, y, h in start)
-    return dataclasses.replace(
-        m,
-        targets=dataclasses.replace(t, regions=tuple(Region(*r) for r in regions)),
-        agents=dataclasses.replace(a, start=start),
-    )
+    return replace(m, targets={'regions': regions}, agents={'start': start})
