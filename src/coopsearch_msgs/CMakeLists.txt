@@ -16,6 +16,9 @@ set(msg_files
   "msg/BeliefMap.msg"
   "msg/AgentAction.msg"
   "msg/MissionStatus.msg"
+  "msg/CoverageTick.msg"
+  "msg/CoverageStatus.msg"
+  "msg/CoverageMetrics.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

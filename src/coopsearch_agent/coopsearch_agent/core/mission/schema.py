@@ -316,6 +316,61 @@ class TimingConfig(Section):
     start_timeout_s: Float = Field(120.0, gt=0)  # give up if the team has not come up by then
 
 
+def _kinds(value) -> tuple[str, ...]:
+    if not isinstance(value, (list, tuple)) or not all(
+        v in ('double_integrator', 'unicycle') for v in value
+    ):
+        raise _fail("expected a list of 'double_integrator' or 'unicycle'", repr(value))
+    return tuple(value)
+
+
+def _points(value) -> tuple[tuple[float, float], ...]:
+    if not isinstance(value, (list, tuple)):
+        raise _fail('expected a list of [x_m, y_m] points', repr(value))
+    out = []
+    for i, row in enumerate(value):
+        if not isinstance(row, (list, tuple)) or len(row) != 2 or not all(map(_is_finite, row)):
+            raise _fail('expected finite [x_m, y_m]', repr(row), f'[{i}]')
+        out.append((float(row[0]), float(row[1])))
+    return tuple(out)
+
+
+Kinds = Annotated[tuple[str, ...], BeforeValidator(_kinds)]
+Points = Annotated[tuple[tuple[float, float], ...], BeforeValidator(_points)]
+
+
+class WmrConfig(Section):
+    """The wheeled robots' DFL compensator (4-16)* (O4-10: QBot limits are not in the thesis)."""
+
+    xi0: Float = Field(0.05, gt=0)  # initial xi (= v) [m/s]; non-zero: (4-16) divides by it
+    xi_min: Float = Field(0.02, gt=0)  # floor on |xi| in the divisor [m/s], sign kept
+    v_max: Float = Field(0.5, gt=0)  # [m/s]
+    w_max: Float = Field(3.0, gt=0)  # [rad/s]
+    cmd_timeout_s: Float = Field(0.3, gt=0)  # no command this long: stop and reset xi
+    substeps: Int = Field(10, ge=1, le=1000)  # xi integration steps per control period
+
+
+class CoverageConfig(Section):
+    """Chapter 4: a service team covering what the search team finds (service_count 0: none)."""
+
+    service_count: Int = Field(0, ge=0, le=256)  # service agents; ids follow the search agents'
+    kinds: Kinds = ()  # per service agent: 'double_integrator' (default) or 'unicycle'
+    bases: Points = ()  # start positions [m]; default evenly spaced on the border (O4-1)
+    k1: Float = Field(1.0, gt=0)  # position gain: k1' = k1 M when normalised (ERRATA 12)
+    k2: Float = Field(5.0, gt=0)  # damping gain [1/s]
+    normalised: Bool = True  # u = k1'(C - p) - k2 p' (thesis); false: u = k1 M (C - p) - k2 p'
+    sigma_m: Float = Field(70.0, gt=0)  # kernel width of (4-15b) [m]
+    range_m: Float = Field(0.0, ge=0)  # service-to-service range [m]; 0 = no limit
+    range_min_m: Float = Field(0.0, ge=0)  # heterogeneous ranges: R_i ~ U[min, max] per run
+    range_max_m: Float = Field(0.0, ge=0)  # (0 = off; O4-6)
+    search_start_s: Float = Field(100.0, ge=0)  # the search team's first decision (O4-3)
+    decision_period_s: Float = Field(5.0, gt=0)  # between search decisions (L1618)
+    dt_s: Float = Field(0.1, gt=0)  # control period (L1606)
+    duration_s: Float = Field(240.0, gt=0)  # mission end
+    metrics_period_s: Float = Field(1.0, gt=0)  # true H and found targets logged this often
+    wmr: WmrConfig = Field(default_factory=WmrConfig)
+
+
 class Mission(BaseModel):
     """A whole, consistent mission; build it with :func:`parse_mission` or :func:`replace`."""
 
@@ -333,6 +388,7 @@ class Mission(BaseModel):
     comms: CommsConfig = Field(default_factory=CommsConfig)
     record: RecordConfig = Field(default_factory=RecordConfig)
     timing: TimingConfig = Field(default_factory=TimingConfig)
+    coverage: CoverageConfig = Field(default_factory=CoverageConfig)
 
     @model_validator(mode='after')
     def _consistent(self) -> Mission:
@@ -392,8 +448,10 @@ def replace(m: Mission, /, **changes) -> Mission:
 
 
 def to_dict(m: Mission) -> dict:
-    """The mission as plain YAML-ready data (the inverse of :func:`parse_mission`)."""
-    return m.model_dump(mode='json', by_alias=True)
+    """The mission as plain YAML-ready data (the inverse of :func:`parse_mission`).  A search
+    mission has no service team: its (default) coverage section is left out."""
+    exclude = {'coverage'} if m.coverage.service_count == 0 else None
+    return m.model_dump(mode='json', by_alias=True, exclude=exclude)
 
 
 def _validate(data: dict, by_name: bool) -> Mission:
@@ -540,6 +598,7 @@ def _check_consistency(m: Mission) -> None:
                 f'agents.count * T must be <= 14, got {m.agents.count} * {horizon}'
             )
     _check_scenario(m)
+    _check_coverage(m)
     if m.sensor.gamma == 1.0 and m.sensor.epsilon == 0.0:
         raise MissionError(
             'sensor.gamma/sensor.epsilon: a perfect sensor (1, 0) is not supported; use gamma < 1 '
@@ -593,3 +652,72 @@ def _check_scenario(m: Mission) -> None:
         )
     if s.model == 'range' and s.range_m <= 0:
         raise MissionError("sensor.range_m: a 'range' sensor needs a range in (0, inf) [m]")
+
+
+def _ticks(value_s: float, dt_s: float) -> bool:
+    """True when ``value_s`` is a whole number of control periods (to 1e-9 of one)."""
+    k = value_s / dt_s
+    return abs(k - round(k)) <= 1e-9
+
+
+def _check_coverage(m: Mission) -> None:
+    c = m.coverage
+    if c.service_count == 0:
+        return
+    if m.belief.scenario not in KNOWN_NUMBER:
+        raise MissionError(
+            f'belief.scenario: a coverage mission knows its number of targets (L1532); must be '
+            f'one of {sorted(KNOWN_NUMBER)}, got {m.belief.scenario}'
+        )
+    for key, n in (('kinds', len(c.kinds)), ('bases', len(c.bases))):
+        if n and n != c.service_count:
+            raise MissionError(
+                f'coverage.{key}: {n} given for coverage.service_count = {c.service_count}'
+            )
+    w, h = m.grid.width * m.grid.resolution_m, m.grid.height * m.grid.resolution_m
+    for i, (x, y) in enumerate(c.bases):
+        if not (0 <= x <= w and 0 <= y <= h):
+            raise MissionError(
+                f'coverage.bases[{i}]: {[x, y]} must lie in the terrain, x in [0, {w:g}], '
+                f'y in [0, {h:g}] [m]'
+            )
+    if c.range_max_m > 0 and not 0 < c.range_min_m <= c.range_max_m:
+        raise MissionError(
+            f'coverage.range_min_m: heterogeneous ranges need 0 < range_min_m <= range_max_m = '
+            f'{c.range_max_m:g}, got {c.range_min_m!r}'
+        )
+    if c.range_max_m > 0 and c.range_m > 0:
+        raise MissionError(
+            'coverage.range_m: give one common range or heterogeneous ranges '
+            '(range_min_m, range_max_m), not both'
+        )
+    for key in ('search_start_s', 'decision_period_s', 'duration_s', 'metrics_period_s'):
+        value = getattr(c, key)
+        if not _ticks(value, c.dt_s):
+            raise MissionError(
+                f'coverage.{key}: must be a whole number of coverage.dt_s = {c.dt_s:g} s, '
+                f'got {value!r}'
+            )
+    if c.search_start_s > c.duration_s:
+        raise MissionError(
+            f'coverage.search_start_s: must be in [0, coverage.duration_s = {c.duration_s:g}], '
+            f'got {c.search_start_s!r}'
+        )
+    if c.wmr.xi0 > c.wmr.v_max:
+        raise MissionError(
+            f'coverage.wmr.xi0: must be in (0, coverage.wmr.v_max = {c.wmr.v_max:g}], '
+            f'got {c.wmr.xi0!r}'
+        )
+    decisions = coverage_decisions(m)
+    if m.steps < decisions:
+        raise MissionError(
+            f'steps: the search team decides {decisions} times between coverage.search_start_s '
+            f'and coverage.duration_s; steps must be >= {decisions}, got {m.steps}'
+        )
+
+
+def coverage_decisions(m: Mission) -> int:
+    """Search decisions of a coverage mission: at ``search_start_s + k decision_period_s``
+    up to (and including) ``duration_s``."""
+    c = m.coverage
+    return int(math.floor((c.duration_s - c.search_start_s) / c.decision_period_s + 1e-9)) + 1

@@ -1,0 +1,33 @@
+"""Planar poses in the ``map`` frame and their quaternions (REP 103: x east, y north, yaw
+counter-clockwise from x).
+
+Messages carry a heading as a quaternion; every consumer reads it back with
+:func:`yaw_from_quaternion`, and the in-process runner passes headings through the same round
+trip (:func:`yaw_round_trip`), so the two drivers see the same bits.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def quaternion_from_yaw(yaw: float) -> tuple[float, float, float, float]:
+    """``(x, y, z, w)`` of a rotation by ``yaw`` [rad] about z."""
+    half = 0.5 * float(yaw)
+    return 0.0, 0.0, math.sin(half), math.cos(half)
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Yaw [rad] in (-pi, pi] of a quaternion (any roll and pitch are ignored)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def yaw_round_trip(yaw: float) -> float:
+    """What a reader of a published heading gets back."""
+    return yaw_from_quaternion(*quaternion_from_yaw(yaw))
+
+
+def body_to_map(vx: float, vy: float, yaw: float) -> tuple[float, float]:
+    """A body-frame velocity (e.g. an Odometry twist) in the map frame."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * vx - s * vy, s * vx + c * vy

@@ -1,0 +1,124 @@
+"""``coopsearch run`` of a chapter 4 mission: the search team and the service team in one
+process, with the same cores and in the same order as the distributed nodes.
+
+Per tick (spec 1.3): a search step when one is due (every search agent decides with
+:class:`AgentCore`, the search world moves them), then the snapshot of the lowest-id live
+search agent goes to every service agent (as published: float32), then every service agent
+computes its command (:class:`ServiceCore`), the wheeled robots' commands go through the DFL
+compensator (:class:`DflController`), and the world integrates.  Headings are read back
+through the quaternion round trip the nodes' messages impose, so the bits agree with a
+distributed run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from coopsearch_agent.core import frames
+from coopsearch_agent.core.belief.scenario import layer_names
+from coopsearch_agent.core.control.dfl import DflController
+from coopsearch_agent.core.coverage.service import (
+    ServiceCore,
+    prior_maps,
+    real_target_layers,
+    service_params,
+)
+from coopsearch_agent.core.mission.schema import Mission
+from coopsearch_agent.core.search.agent import AgentCore
+from coopsearch_sim.core.coverage_world import UNICYCLE, CoverageWorld
+
+
+@dataclasses.dataclass
+class CoverageResult:
+    mission: Mission
+    records: list  # CoverageRecord at every metrics tick
+    search_records: list  # StepRecord of every search step
+    found: list
+    truth: list
+    ranges_m: list
+    wall_time_s: float
+
+
+def wmr_controller(mission: Mission) -> DflController:
+    w = mission.coverage.wmr
+    return DflController(
+        xi0=w.xi0,
+        xi_min=w.xi_min,
+        v_max=w.v_max,
+        w_max=w.w_max,
+        cmd_timeout_s=w.cmd_timeout_s,
+        substeps=w.substeps,
+    )
+
+
+def odometry_view(world: CoverageWorld, agent_id: int) -> tuple:
+    """``(position, map-frame velocity, yaw)`` as a node reads them from the Odometry message."""
+    x, y, yaw, vx, vy = world.odometry(agent_id)
+    yaw = frames.yaw_round_trip(yaw)
+    return np.array([x, y]), np.array(frames.body_to_map(vx, vy, yaw)), yaw
+
+
+def run_coverage(mission: Mission, progress=None) -> CoverageResult:
+    """Run one chapter 4 mission to its end; ``progress(world)`` is called after every tick."""
+    t0 = time.perf_counter()
+    world = CoverageWorld(mission)
+    m = world.mission
+    search = world.search
+    searchers = {i: AgentCore(m, i) for i in search.ids}
+    names = layer_names(m)
+    params = service_params(m)
+    prior = prior_maps(m)
+    services = {j: ServiceCore(params, j, prior) for j in world.ids}
+    wmrs = {j: wmr_controller(m) for j, kind in zip(world.ids, world.kinds) if kind == UNICYCLE}
+    records, search_records = [], [search.record()]
+    while True:
+        if world.search_due:
+            turns, shares, found = {}, {}, []
+            source = search.live_ids()[0] if search.live_ids() else None
+            step = search.step
+            for i in search.live_ids():
+                d = searchers[i].decide(
+                    step,
+                    search.x[i],
+                    search.y[i],
+                    search.h[i],
+                    [search.readings[i]],
+                    search.inbox.get(i, []),
+                )
+                turns[i], shares[i] = d.turn, d.share
+                found.extend(d.newly_found)
+            if source is not None:
+                layers = searchers[source].maps.probabilities().astype(np.float32)
+                snapshot = real_target_layers(layers, names)
+                for core in services.values():
+                    core.set_maps(step, snapshot)
+            search.advance(turns, shares, found)
+            search_records.append(search.record())
+        if world.metrics_due:
+            records.append(world.record())
+        if world.done:
+            break
+        accels, twists = {}, {}
+        for j in world.ids:
+            p, v, yaw = odometry_view(world, j)
+            heard_ids, heard_pos = world.heard(j)
+            cmd = services[j].command(p, v, heard_ids, heard_pos)
+            if j in wmrs:
+                twists[j] = wmrs[j].step(cmd.accel, yaw, world.dt_s)
+            else:
+                accels[j] = cmd.accel
+        world.advance(accels, twists)
+        if progress:
+            progress(world)
+    return CoverageResult(
+        mission=m,
+        records=records,
+        search_records=search_records,
+        found=search.score.as_list(),
+        truth=[int(q) for q in search.truth],
+        ranges_m=[float(r) for r in world.ranges],
+        wall_time_s=time.perf_counter() - t0,
+    )
