@@ -10,7 +10,7 @@ from coopsearch_agent.core.mission.schema import (
     to_dict,
 )
 
-BASE = {'coverage': {'service_count': 2}, 'belief': {'scenario': 7}}
+BASE = {'coverage': {'service_count': 2}, 'belief': {'scenario': 7}, 'record': {'belief_every': 1}}
 
 
 def _with(**coverage) -> dict:

@@ -669,6 +669,11 @@ def _check_coverage(m: Mission) -> None:
             f'belief.scenario: a coverage mission knows its number of targets (L1532); must be '
             f'one of {sorted(KNOWN_NUMBER)}, got {m.belief.scenario}'
         )
+    if m.record.belief_every != 1:
+        raise MissionError(
+            'record.belief_every: the service team gets the search team\'s maps at every '
+            f'decision (L1719); must be 1 in a coverage mission, got {m.record.belief_every}'
+        )
     for key, n in (('kinds', len(c.kinds)), ('bases', len(c.bases))):
         if n and n != c.service_count:
             raise MissionError(
