@@ -1,4 +1,7 @@
-"""Helpers shared by the tests (importable because test/ is on sys.path)."""
+"""Helpers shared by the tests (importable because test/ is on sys.path).
+
+Importing this module needs no ROS: :class:`Ros` imports rclpy when it is created.
+"""
 
 import itertools
 import os
@@ -25,4 +28,49 @@ _DOMAINS = itertools.count((os.getpid() * 7) % 101)
 
 
 def next_domain() -> int:
+    """The DDS domain for the next test (the one allocator: fixtures and system tests use it)."""
     return 1 + next(_DOMAINS) % 101
+
+
+class Ros:
+    """In-process rclpy for one test: a context of its own in ``domain``, its own executor.
+
+    Nodes created with :meth:`node` or handed to :meth:`add` are spun by :meth:`spin` and
+    destroyed by :meth:`close` (or at the end of a ``with`` block), so a test leaves nothing
+    behind in the default context.
+    """
+
+    def __init__(self, domain: int):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes = []
+
+    def add(self, node):
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def node(self, name: str, namespace: str = ''):
+        return self.add(self._rclpy.create_node(name, namespace=namespace, context=self.context))
+
+    def spin(self):
+        self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self):
+        for n in self.nodes:
+            self.executor.remove_node(n)
+            n.destroy_node()
+        self.nodes.clear()
+        self.executor.shutdown()
+        self._rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -4,42 +4,15 @@ import pathlib
 
 import pytest
 import yaml
+from testing_utils import Ros
 
-rclpy = pytest.importorskip('rclpy')
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-
-
-class Ros:
-    def __init__(self, domain: int):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.nodes = []
-
-    def add(self, node):
-        self.nodes.append(node)
-        self.executor.add_node(node)
-        return node
-
-    def node(self, name, namespace=''):
-        return self.add(rclpy.create_node(name, namespace=namespace, context=self.context))
-
-    def spin(self):
-        self.executor.spin_once(timeout_sec=0.02)
-
-    def close(self):
-        for n in self.nodes:
-            self.executor.remove_node(n)
-            n.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
+pytest.importorskip('rclpy')
 
 
 @pytest.fixture
 def ros(ros_domain):
-    r = Ros(ros_domain)
-    yield r
-    r.close()
+    with Ros(ros_domain) as r:
+        yield r
 
 
 @pytest.fixture

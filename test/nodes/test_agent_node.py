@@ -1,22 +1,26 @@
 """The agent node with real rclpy, driven by a fake simulator in the same process."""
 
 import math
+import re
 
 import numpy as np
 import pytest
+from nav_msgs.msg import OccupancyGrid
 from rclpy.parameter import Parameter
 from testing_utils import wait_for
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos
-from coopsearch_agent.agent_node import AgentNode
+from coopsearch_agent.agent_node import AgentNode, with_planner_overrides
+from coopsearch_agent.core.mission.schema import MissionError, parse_mission
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.search.agent import AgentCore
-from coopsearch_agent.core.types import Reading
+from coopsearch_agent.core.types import Reading, Share
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_msgs.msg import (
     AgentAction,
     AgentState,
+    BeliefMap,
     MissionStatus,
     SensorReading,
     TeamInbox,
@@ -27,9 +31,12 @@ pytestmark = pytest.mark.node
 
 
 class FakeSim:
-    """Publishes one agent's inputs and collects its outputs."""
+    """Publishes one agent's inputs, input by input, and collects its outputs."""
 
-    def __init__(self, ros, agent_id=1):
+    def __init__(self, ros, mission, agent_id=1):
+        self.mission, self.agent_id = mission, agent_id
+        self.res, self.dt = mission.grid.resolution_m, mission.timing.dt_s
+        self.nh = mission.agents.n_headings
         self.node = ros.node('fake_sim', namespace=f'/agent_{agent_id}')
         n = self.node
         self.state = n.create_publisher(AgentState, 'sim/state', qos.STEP)
@@ -41,157 +48,340 @@ class FakeSim:
         n.create_subscription(TeamShare, 'comms/outbox', self.shares.append, qos.STEP)
         n.create_subscription(AgentState, 'state', self.states.append, qos.STEP)
 
-    def send_step(self, mission, agent_id, step, x, y, h, cells, outcomes, seq, inbox=()):
-        res, dt, nh = mission.grid.resolution_m, mission.timing.dt_s, mission.agents.n_headings
-        self.state.publish(
-            conv.state_msg(agent_id, step, x, y, h, nh, 3.0, AgentState.MODE_SEARCHING, res, dt)
-        )
-        r = Reading(
-            agent_id,
+    # one message per input; each returns what the agent's core will see after conversion
+    def send_state(self, step, x, y, h):
+        msg = conv.state_msg(
+            self.agent_id,
             step,
-            seq,
             x,
             y,
             h,
-            np.asarray(cells, np.int64),
-            np.asarray(outcomes, np.int64),
+            self.nh,
+            3.0,
+            AgentState.MODE_SEARCHING,
+            self.res,
+            self.dt,
         )
-        self.reading.publish(conv.reading_msg(r, res, dt, nh))
-        self.inbox.publish(conv.inbox_msg(agent_id, step, list(inbox), dt))
-        return r
+        self.state.publish(msg)
+        return conv.state_from_msg(msg, self.res)[2:]
+
+    def send_reading(self, reading: Reading):
+        msg = conv.reading_msg(reading, self.res, self.dt, self.nh)
+        self.reading.publish(msg)
+        return conv.reading_from_msg(msg, self.res, self.nh)
+
+    def send_inbox(self, step, shares=()):
+        msgs = [conv.share_msg(s, self.res, self.dt, self.nh, 3.0, 2) for s in shares]
+        self.inbox.publish(conv.inbox_msg(self.agent_id, step, msgs, self.dt))
+        return [conv.share_from_msg(m, self.res, self.nh) for m in msgs]
 
 
-def make_agent(ros, mission_file, agent_id=1):
+def make_agent(ros, mission_file, agent_id=1, **params):
+    overrides = [
+        Parameter('agent_id', value=agent_id),
+        Parameter('mission_file', value=str(mission_file)),
+    ] + [Parameter(k, value=v) for k, v in params.items()]
     return ros.add(
         AgentNode(
-            context=ros.context,
-            namespace=f'/agent_{agent_id}',
-            parameter_overrides=[
-                Parameter('agent_id', value=agent_id),
-                Parameter('mission_file', value=str(mission_file)),
-            ],
+            context=ros.context, namespace=f'/agent_{agent_id}', parameter_overrides=overrides
         )
     )
 
 
-def test_agent_becomes_ready_then_decides_like_its_core(ros, small_mission):
-    sim = FakeSim(ros)
-    agent = make_agent(ros, small_mission)
+def ready_pair(ros, mission_file, **params):
+    mission = resolve(load_mission(mission_file))
+    sim = FakeSim(ros, mission)
+    agent = make_agent(ros, mission_file, **params)
     wait_for(
         lambda: any(s.mode == AgentState.MODE_READY for s in sim.states),
         10,
         ros.spin,
         'READY heartbeat',
     )
-    mission = resolve(load_mission(small_mission))
-    core = AgentCore(mission, 1)
-    x, y, h = mission.agents.start[0]
-    r = sim.send_step(mission, 1, 0, x, y, h, [3, 4, 19, 20], [0, 1, 0, 0], seq=1)
-    wait_for(lambda: sim.actions and sim.shares, 10, ros.spin, 'the first action')
-    want = core.decide(0, x, y, h, [r], [])
-    got = sim.actions[0]
-    assert (got.step, got.turn, list(got.plan)) == (0, want.turn, list(want.plan))
-    assert got.expected_gain == pytest.approx(want.expected_gain, rel=1e-12)
-    np.testing.assert_allclose(
-        agent.core.maps.probabilities(), core.maps.probabilities(), rtol=0, atol=0
+    return sim, agent
+
+
+def _reading(step, seq, x, y, h, cells, outcomes):
+    return Reading(
+        1, step, seq, x, y, h, np.asarray(cells, np.int64), np.asarray(outcomes, np.int64)
     )
+
+
+def _key(a: AgentAction):
+    return (a.step, a.turn, list(a.plan), a.expected_gain, [(p.x, p.y) for p in a.plan_positions])
+
+
+def _decision_key(d):
+    return (d.step, d.turn, list(d.plan), d.expected_gain, [(x, y) for x, y in d.plan_positions])
+
+
+def test_agent_becomes_ready_then_decides_like_its_core(ros, small_mission):
+    sim, agent = ready_pair(ros, small_mission)
+    core = AgentCore(agent.mission, 1)
+    x, y, h = agent.mission.agents.start[0]
+    state = sim.send_state(0, x, y, h)
+    r = sim.send_reading(_reading(0, 1, x, y, h, [3, 4, 19, 20], [0, 1, 0, 0]))
+    sim.send_inbox(0)
+    wait_for(lambda: sim.actions and sim.shares, 10, ros.spin, 'the first action')
+    want = core.decide(0, *state, [r], [])
+    assert _key(sim.actions[0]) == _decision_key(want)
+    np.testing.assert_array_equal(agent.core.maps.probabilities(), core.maps.probabilities())
     share = sim.shares[0]
     assert share.agent_id == 1 and list(share.readings[0].cells) == [3, 4, 19, 20]
+
+
+# ----------------------------------------------------------------------------- step assembly
+
+#: Three steps of input: own pose, own reading (positives at distinct cells, so the maps and the
+#: decisions depend on which reading is fused when) and a teammate's share in the inbox of 1.
+STEPS = [
+    dict(pose=(3.0, 0.5, 2), cells=[3, 4, 19, 20], outcomes=[0, 1, 0, 0]),
+    dict(pose=(3.0, 2.0, 2), cells=[35, 36, 51, 52], outcomes=[1, 0, 0, 0]),
+    dict(pose=(3.5, 3.0, 3), cells=[67, 68, 83, 84], outcomes=[0, 0, 1, 1]),
+]
+TEAMMATE = Share(
+    2,
+    0,
+    12.0,
+    0.5,
+    2,
+    readings=(Reading(2, 0, 1, 12.0, 0.5, 2, np.array([76, 77, 92, 93]), np.array([1, 1, 0, 0])),),
+)
+
+
+def _step_inputs(sim, k):
+    s = STEPS[k]
+    return dict(
+        state=lambda: sim.send_state(k, *s['pose']),
+        reading=lambda: sim.send_reading(
+            _reading(k, k + 1, *s['pose'], s['cells'], s['outcomes'])
+        ),
+        inbox=lambda: sim.send_inbox(k, [TEAMMATE] if k == 1 else []),
+    )
+
+
+def _in_order_decisions(mission, seen, order=(0, 1, 2)):
+    core = AgentCore(mission, 1)
+    return [
+        core.decide(k, *seen[k]['state'], [seen[j]['reading']], seen[k]['inbox'])
+        for k, j in zip((0, 1, 2), order)
+    ]
+
+
+# Each order sends the nine inputs so that a later step's input precedes an earlier one's on
+# the same topic, and step 0 completes last.
+OUT_OF_ORDER = [
+    pytest.param(
+        [(1, 'reading'), (0, 'state'), (1, 'state'), (0, 'inbox'), (1, 'inbox'), (0, 'reading')]
+        + [(2, 'state'), (2, 'reading'), (2, 'inbox')],
+        id='reading-k+1-before-state-k',
+    ),
+    pytest.param(
+        [(2, 'reading'), (1, 'inbox'), (2, 'state'), (1, 'reading'), (2, 'inbox'), (1, 'state')]
+        + [(0, 'inbox'), (0, 'reading'), (0, 'state')],
+        id='all-of-1-and-2-before-0',
+    ),
+]
+
+
+@pytest.mark.parametrize('order', OUT_OF_ORDER)
+def test_out_of_order_inputs_give_the_in_order_decisions(ros, small_mission, order):
+    sim, agent = ready_pair(ros, small_mission)
+    # DDS keeps the order within a topic, not across topics: send the next input only when
+    # the node has taken the last one, and record the order it took them in
+    arrived = []
+    add = agent._add
+    agent._add = lambda kind, step, value: (arrived.append((step, kind)), add(kind, step, value))
+    senders = [_step_inputs(sim, k) for k in range(3)]
+    seen = [{} for _ in range(3)]
+    for n, (k, kind) in enumerate(order):
+        seen[k][kind] = senders[k][kind]()
+        wait_for(lambda: len(arrived) > n, 10, ros.spin, f'{kind} of step {k}')
+    assert arrived == order
+    wait_for(lambda: len(sim.actions) == 3, 10, ros.spin, 'three actions')
+    want = _in_order_decisions(agent.mission, seen)
+    assert [_key(a) for a in sim.actions] == [_decision_key(d) for d in want]
+    # the scenario can tell orders apart: fusing the readings in another order decides otherwise
+    wrong = _in_order_decisions(agent.mission, seen, order=(2, 1, 0))
+    assert [_decision_key(d) for d in wrong] != [_decision_key(d) for d in want]
+    assert agent.drop_count == 0 and agent.steps.next_step == 3
+
+
+def test_stale_far_future_and_duplicate_inputs_are_dropped_by_name(ros, small_mission):
+    sim, agent = ready_pair(ros, small_mission)
+    s0 = _step_inputs(sim, 0)
+    for kind in ('state', 'reading', 'inbox'):
+        s0[kind]()
+    wait_for(lambda: sim.actions, 10, ros.spin, 'step 0')
+    s1 = _step_inputs(sim, 1)
+    s1['reading']()
+    sim.send_state(0, 5.0, 5.0, 0)  # step 0 is over
+    sim.send_inbox(5000)  # far beyond step 1
+    sim.send_reading(_reading(1, 2, 9.0, 9.0, 0, [0, 1], [1, 1]))  # a second reading for step 1
+    wait_for(lambda: agent.drop_count >= 3, 10, ros.spin, 'three drops')
+    assert dict(agent.core.dropped) == {
+        'sim/state: state for step 0 is stale (expecting step 1)': 1,
+        'comms/inbox: inbox for step 5000 is too far ahead (expecting step 1)': 1,
+        'sim/reading: reading for step 1 is a duplicate (expecting step 1)': 1,
+    }
+    assert agent.steps.pending_steps == (1,) and len(sim.actions) == 1
+    # the first reading of step 1 is the one that is fused
+    s1['state']()
+    s1['inbox']()
+    wait_for(lambda: len(sim.shares) == 2, 10, ros.spin, 'step 1')
+    assert list(sim.shares[1].readings[0].cells) == STEPS[1]['cells']
 
 
 @pytest.mark.parametrize(
     'corrupt,why',
     [
-        pytest.param(lambda m: setattr(m.sensor_pose, 'x', math.nan), 'not finite', id='nan-pose'),
         pytest.param(
-            lambda m: setattr(m, 'cells', [0, 999]), 'outside the grid', id='cell-outside-grid'
+            lambda m: setattr(m.sensor_pose, 'x', math.nan),
+            r'sim/reading: sensor_pose is not finite \(nan\)',
+            id='nan-pose',
         ),
-        pytest.param(lambda m: setattr(m, 'agent_id', 2), 'from agent 2', id='other-agent'),
         pytest.param(
-            lambda m: setattr(m, 'outcomes', [1]), 'differ in length', id='length-mismatch'
+            lambda m: setattr(m, 'cells', [0, 999]),
+            r'sim/reading: cells outside the grid or bad outcomes \(.*999.*\)',
+            id='cell-outside-grid',
         ),
-        pytest.param(lambda m: setattr(m, 'outcomes', [7, 7]), 'bad outcomes', id='bad-outcome'),
-        pytest.param(lambda m: setattr(m, 'seq', 0), 'stale', id='stale-seq'),
+        pytest.param(
+            lambda m: setattr(m, 'agent_id', 2), r'sim/reading from agent 2', id='other-agent'
+        ),
+        pytest.param(
+            lambda m: setattr(m, 'outcomes', [1]),
+            r'sim/reading: cells \(2\) and outcomes \(1\) differ in length',
+            id='length-mismatch',
+        ),
+        pytest.param(
+            lambda m: setattr(m, 'outcomes', [7, 7]),
+            r'sim/reading: cells outside the grid or bad outcomes \(.+\)',
+            id='bad-outcome',
+        ),
+        pytest.param(
+            lambda m: setattr(m, 'seq', 0),
+            r'sim/reading: duplicate or stale sequence number',
+            id='stale-seq',
+        ),
+        pytest.param(
+            lambda m: setattr(m, 'kind', 9),
+            r'sim/reading: kind must be KIND_PER_CELL \(0\) or KIND_WHOLE_FOOTPRINT \(1\), got 9',
+            id='unknown-kind',
+        ),
     ],
 )
 def test_malformed_readings_are_dropped_not_applied(ros, small_mission, corrupt, why):
-    sim = FakeSim(ros)
-    agent = make_agent(ros, small_mission)
-    wait_for(lambda: agent.mode == AgentState.MODE_READY, 10, ros.spin, 'READY')
-    mission = agent.mission
+    sim, agent = ready_pair(ros, small_mission)
     agent.core.last_seq[1] = 0  # as if reading 0 had been applied: seq 0 is now stale
     before = agent.core.maps.probabilities().copy()
-    bad = conv.reading_msg(
-        Reading(1, 0, 5, 3.0, 0.5, 2, np.array([0, 1]), np.array([1, 1])),
-        mission.grid.resolution_m,
-        1.0,
-        mission.agents.n_headings,
-    )
+    bad = conv.reading_msg(_reading(0, 5, 3.0, 0.5, 2, [0, 1], [1, 1]), sim.res, sim.dt, sim.nh)
     corrupt(bad)
     sim.reading.publish(bad)
     wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
-    assert any(why in reason for reason in agent.core.dropped), dict(agent.core.dropped)
+    (reason,) = agent.core.dropped  # exactly one input dropped, and it is the reading
+    assert re.fullmatch(why, reason), reason
     np.testing.assert_array_equal(agent.core.maps.probabilities(), before)
-    assert not sim.actions  # no step taken on bad input
+    # step 0 still waits for its reading: a good one now decides as if the bad one never came
+    state = sim.send_state(0, 3.0, 0.5, 2)
+    sim.send_inbox(0)
+    good = sim.send_reading(_reading(0, 6, 3.0, 0.5, 2, [16, 17], [1, 0]))
+    wait_for(lambda: sim.actions, 10, ros.spin, 'step 0')
+    want = AgentCore(agent.mission, 1).decide(0, *state, [good], [])
+    assert _key(sim.actions[0]) == _decision_key(want) and agent.drop_count == 1
 
 
-def test_stale_and_far_future_steps_are_dropped(ros, small_mission):
-    sim = FakeSim(ros)
-    agent = make_agent(ros, small_mission)
-    wait_for(lambda: agent.mode == AgentState.MODE_READY, 10, ros.spin, 'READY')
-    agent.next_step = 3
-    m = agent.mission
-    sim.state.publish(conv.state_msg(1, 1, 3.0, 0.5, 2, 8, 3.0, 2, 1.0, 1.0))
-    sim.inbox.publish(conv.inbox_msg(1, 5000, [], 1.0))
-    wait_for(lambda: agent.drop_count >= 2, 10, ros.spin, 'two drops')
-    assert not agent.pending and m.name == 'node-test'
+def test_a_status_with_an_unknown_state_is_dropped_and_the_agent_goes_on(ros, small_mission):
+    sim, agent = ready_pair(ros, small_mission)
+    sim.status.publish(MissionStatus(step=2, state=9))
+    wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
+    assert dict(agent.core.dropped) == {
+        '/mission/status: state must be WAITING (0), RUNNING (1), FINISHED (2) or '
+        'TIMED_OUT (3), got 9': 1
+    }
+    assert agent.mode == AgentState.MODE_READY and not agent.done.done()
 
 
 def test_mission_over_publishes_final_belief_and_exits(ros, small_mission):
-    from coopsearch_msgs.msg import BeliefMap
-
-    sim = FakeSim(ros)
-    agent = make_agent(ros, small_mission)
-    from nav_msgs.msg import OccupancyGrid
-
+    sim, agent = ready_pair(ros, small_mission)
     beliefs, grids = [], []
     sim.node.create_subscription(BeliefMap, 'belief', beliefs.append, qos.LATCHED)
     sim.node.create_subscription(OccupancyGrid, 'belief_grid', grids.append, qos.LATCHED)
-    wait_for(lambda: agent.mode == AgentState.MODE_READY, 10, ros.spin, 'READY')
-    msg = MissionStatus(step=4, state=MissionStatus.STATE_FINISHED)
-    sim.status.publish(msg)
+    sim.status.publish(MissionStatus(step=4, state=MissionStatus.STATE_FINISHED))
     wait_for(lambda: agent.done.done(), 10, ros.spin, 'the node to finish')
-    assert beliefs and beliefs[-1].step == 4
+    assert agent.mode == AgentState.MODE_DONE
+    wait_for(lambda: beliefs and grids, 10, ros.spin, 'the final belief')
+    assert beliefs[-1].step == 4
     layers = conv.belief_layers(beliefs[-1])
     assert layers.shape == (2, 16, 16) and list(beliefs[-1].layer_names) == ['target_1', 'virtual']
     np.testing.assert_allclose(layers.sum(axis=(1, 2)), [1.0, 1.0], rtol=1e-5)
-    wait_for(lambda: grids, 10, ros.spin, 'the occupancy grid')
     grid = np.asarray(grids[-1].data).reshape(16, 16)
     assert grid.max() == 100 and grid.min() >= 0  # the most valuable cell is 100
     assert (grids[-1].info.width, grids[-1].info.height) == (16, 16)
 
 
-def test_planner_parameters_override_the_mission(ros, small_mission):
-    node = ros.add(
-        AgentNode(
-            context=ros.context,
-            namespace='/agent_2',
-            parameter_overrides=[
-                Parameter('agent_id', value=2),
-                Parameter('mission_file', value=str(small_mission)),
-                Parameter('cooperation', value='intent'),
-                Parameter('horizon', value=3),
-            ],
+# ----------------------------------------------------------------------------- full -> none
+
+
+def _team_mission(cooperation, n=3):
+    return resolve(
+        parse_mission(
+            {
+                'name': 'fallback',
+                'seed': 5,
+                'steps': 8,
+                'grid': {'width': 16, 'height': 16},
+                'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
+                'agents': {'count': n, 'start': [[3.0, 0.5, 2], [3.0, 0.5, 2], [12.0, 0.5, 2]]},
+                'planner': {'cooperation': cooperation, 'T': 2},
+            }
         )
     )
+
+
+def test_core_full_plans_as_none_while_a_teammate_is_silent():
+    """A core test kept here for now (see the report): 'full' with agent 3 never heard from
+    is exactly the 'none' plan, counted; with every teammate heard from it plans jointly."""
+    both = [Share(2, 0, 3.0, 0.5, 2), Share(3, 0, 12.0, 0.5, 2)]
+    alone = AgentCore(_team_mission('none'), 1).decide(1, 3.0, 1.5, 2, [], both[:1])
+    full = AgentCore(_team_mission('full'), 1)
+    got = full.decide(1, 3.0, 1.5, 2, [], both[:1])
+    assert _decision_key(got) == _decision_key(alone)
+    assert full.fallbacks == 1 and full.silent_teammates == (3,)
+    joint = full.decide(2, 3.0, 1.5, 2, [], both[1:])  # agent 3's state arrives
+    assert full.fallbacks == 1 and full.silent_teammates == ()
+    # with agent 2 on the same pose, the joint plan is not the plan alone (the mode reaches it)
+    alone2 = AgentCore(_team_mission('none'), 1).decide(2, 3.0, 1.5, 2, [], both)
+    assert (joint.turn, joint.plan) != (alone2.turn, alone2.plan)
+
+
+def test_node_warns_when_full_falls_back_naming_the_silent_teammate(ros, small_mission, capfd):
+    sim, agent = ready_pair(ros, small_mission, cooperation='full')
+    none_core = AgentCore(with_planner_overrides(agent.mission, {'cooperation': 'none'}), 1)
+    for k in (0, 1):  # agent 2 never shares
+        s = STEPS[k]
+        state = sim.send_state(k, *s['pose'])
+        r = sim.send_reading(_reading(k, k + 1, *s['pose'], s['cells'], s['outcomes']))
+        sim.send_inbox(k)
+        wait_for(lambda: len(sim.actions) == k + 1, 10, ros.spin, f'step {k}')
+        assert _key(sim.actions[k]) == _decision_key(none_core.decide(k, *state, [r], []))
+    assert agent.core.fallbacks == 2 and agent.core.silent_teammates == (2,)
+    err = capfd.readouterr().err
+    # step 0 is expected to plan alone (no share can have arrived); step 1 is not
+    assert "step 1: no state from teammate(s) [2], cooperation 'full' fell back to 'none' " in err
+    assert '(2 times so far)' in err and 'step 0: no state' not in err
+
+
+# ----------------------------------------------------------------------------- parameters
+
+
+def test_planner_parameters_override_the_mission(ros, small_mission):
+    node = make_agent(ros, small_mission, agent_id=2, cooperation='intent', horizon=3)
     assert node.core.coop.mode == 'intent' and node.core.horizon == 3
     assert node.mission.planner.delay_compensation == 'none'  # not overridden
 
 
 def test_a_bad_planner_parameter_is_refused_with_its_range(ros, small_mission):
-    from coopsearch_agent.core.mission.schema import MissionError
-
-    with pytest.raises(MissionError, match=r"planner\.cooperation: must be one of"):
+    with pytest.raises(MissionError, match=r'planner\.cooperation: must be one of'):
         AgentNode(
             context=ros.context,
             namespace='/agent_1',

@@ -1,7 +1,12 @@
-"""The simulator node with real rclpy, driven by fake agents in the same process."""
+"""The simulator node with real rclpy, driven by fake agents in the same process.
+
+The node's timeouts run on a fake monotonic clock that the tests move by hand, so a loaded
+machine cannot make an agent look silent and nothing here waits for a timeout to pass.
+"""
 
 import numpy as np
 import pytest
+import yaml
 from rclpy.parameter import Parameter
 from testing_utils import wait_for
 
@@ -20,6 +25,22 @@ from coopsearch_sim.core.world import MissionSim
 from coopsearch_sim.sim_node import SimNode
 
 pytestmark = pytest.mark.node
+
+
+class FakeClock:
+    """Monotonic seconds that move only when a test says so; counts the node's reads."""
+
+    def __init__(self, t=0.0):
+        self.t, self.reads = t, 0
+
+    def __call__(self):
+        self.reads += 1
+        return self.t
+
+    def ticks(self, ros, n=3):
+        """Spin until the node has read the clock ``n`` more times (its timer ran)."""
+        until = self.reads + n
+        wait_for(lambda: self.reads >= until, 10, ros.spin, f'{n} timer ticks')
 
 
 class FakeAgent:
@@ -43,35 +64,48 @@ class FakeAgent:
         self.action.publish(AgentAction(agent_id=self.i, step=step, turn=turn, plan=[turn]))
 
 
-def start(ros, mission_file):
+def make_sim(ros, mission_file, clock):
     sim = ros.add(
         SimNode(
             context=ros.context,
+            monotonic=clock,
             parameter_overrides=[Parameter('mission_file', value=str(mission_file))],
         )
     )
     agents = [FakeAgent(ros, i) for i in (1, 2)]
     wait_for(
-        lambda: (
-            (ros.spin() or True) and all(a.node.count_publishers('sim/reading') for a in agents)
-        ),
+        lambda: all(a.node.count_publishers('sim/reading') for a in agents),
         10,
-        None,
+        ros.spin,
         'discovery',
     )
-    for a in agents:
-        a.ready()
-    wait_for(lambda: all(a.readings for a in agents), 10, ros.spin, 'step 0')
     return sim, agents
 
 
+def start(ros, mission_file, clock=None):
+    clock = FakeClock() if clock is None else clock
+    sim, agents = make_sim(ros, mission_file, clock)
+    for a in agents:
+        a.ready()
+    wait_for(lambda: all(a.readings for a in agents), 10, ros.spin, 'step 0')
+    return sim, agents, clock
+
+
+def with_timing(tmp_path, small_mission, **timing):
+    raw = yaml.safe_load(small_mission.read_text())
+    raw['timing'] = timing
+    path = tmp_path / 'timing.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
 def test_lockstep_steps_match_the_core(ros, small_mission):
-    sim, agents = start(ros, small_mission)
+    sim, agents, _ = start(ros, small_mission)
     core = MissionSim(resolve(load_mission(small_mission)))
     turns = [(1, -1), (0, 0), (-1, 1)]
     for k, (t1, t2) in enumerate(turns):
+        agents[1].act(k, t2)  # the order of the agents does not matter
         agents[0].act(k, t1)
-        agents[1].act(k, t2)
         wait_for(
             lambda: all(len(a.readings) >= k + 2 for a in agents), 10, ros.spin, f'step {k + 1}'
         )
@@ -86,30 +120,78 @@ def test_lockstep_steps_match_the_core(ros, small_mission):
     # the channel relays each share to the teammate one step later (delay 0)
     assert [m.agent_id for m in agents[0].inboxes[1].messages] == [2]
     assert agents[0].inboxes[0].messages == []
+    assert sim.drop_count == 0
 
 
-def test_bad_actions_are_dropped_and_the_step_waits(ros, small_mission):
-    sim, agents = start(ros, small_mission)
+def test_the_mission_starts_only_when_every_agent_is_ready(ros, small_mission):
+    clock = FakeClock()
+    sim, agents = make_sim(ros, small_mission, clock)
+    agents[0].ready()
+    wait_for(lambda: sim.gate.ready_ids == (1,), 10, ros.spin, 'agent 1 READY')
+    clock.ticks(ros)
+    assert not sim.started and not agents[0].readings  # agent 2 is not ready
+    agents[1].ready()
+    wait_for(lambda: all(a.readings for a in agents), 10, ros.spin, 'step 0')
+    assert sim.started and agents[0].readings[0].step == 0
+
+
+def test_the_start_times_out_when_an_agent_never_comes_up(ros, small_mission, tmp_path):
+    path = with_timing(tmp_path, small_mission, start_timeout_s=30.0)
+    clock = FakeClock()
+    sim, agents = make_sim(ros, path, clock)
+    agents[0].ready()
+    clock.t = 30.0  # exactly the timeout: still waiting
+    clock.ticks(ros)
+    assert not sim.done.done()
+    clock.t = 30.001
+    wait_for(lambda: sim.done.done(), 10, ros.spin, 'the start timeout')
+    assert sim.done.result() is False and not sim.started and not agents[0].readings
+
+
+def test_bad_actions_are_dropped_by_name_and_the_step_waits(ros, small_mission):
+    sim, agents, _ = start(ros, small_mission)
     agents[0].action.publish(AgentAction(agent_id=1, step=0, turn=5))  # invalid turn
     agents[0].action.publish(AgentAction(agent_id=2, step=0, turn=0))  # wrong id on /agent_1
-    agents[1].act(7, 0)  # wrong step
-    wait_for(lambda: sim.drop_count >= 4, 10, ros.spin, 'the drops')
+    agents[1].act(7, 0)  # a step the simulator is not at
+    agents[0].act(0, 1)
+    agents[0].act(0, -1)  # a second answer for step 0
+    wait_for(lambda: sim.drop_count >= 6, 10, ros.spin, 'the drops')
+    assert dict(sim.dropped) == {
+        'action on /agent_1: turn must be -1, 0 or +1, got 5': 1,
+        'action on /agent_1 claims agent 2': 1,
+        'share from agent 2 for step 7 is too far ahead (expecting step 0)': 1,
+        'action from agent 2 for step 7 is too far ahead (expecting step 0)': 1,
+        'share from agent 1 for step 0 is a duplicate (expecting step 0)': 1,
+        'action from agent 1 for step 0 is a duplicate (expecting step 0)': 1,
+    }
     assert sim.sim.step == 0
-    agents[0].act(0, 0)
     agents[1].act(0, 0)
     wait_for(lambda: sim.sim.step == 1, 10, ros.spin, 'step 1')
+    core = MissionSim(resolve(load_mission(small_mission)))
+    core.advance({1: 1, 2: 0}, {}, [])  # agent 1's first answer (turn +1) is the one applied
+    assert (sim.sim.x[1], sim.sim.y[1], sim.sim.h[1]) == (core.x[1], core.y[1], core.h[1])
 
 
-def test_silent_agent_is_declared_failed(ros, small_mission, tmp_path):
-    import yaml
-
-    raw = yaml.safe_load(small_mission.read_text())
-    raw['timing'] = {'agent_timeout_s': 0.5}
-    path = tmp_path / 'timeout.yaml'
-    path.write_text(yaml.safe_dump(raw))
-    sim, agents = start(ros, path)
+def test_a_silent_agent_is_declared_failed_after_the_timeout(ros, small_mission, tmp_path):
+    path = with_timing(tmp_path, small_mission, agent_timeout_s=5.0)
+    sim, agents, clock = start(ros, path, FakeClock(t=100.0))
     agents[0].act(0, 0)
+    wait_for(lambda: sim.barrier.silent(1e9) == (2,), 10, ros.spin, "agent 1's answer")
+    clock.t = 105.0  # exactly the timeout after step 0 began: not yet
+    clock.ticks(ros)
+    assert sim.sim.step == 0 and sim.sim.live_ids() == (1, 2)
+    clock.t = 105.001
     wait_for(lambda: sim.sim.step == 1, 10, ros.spin, 'step 1 without agent 2')
     assert sim.sim.live_ids() == (1,)
     wait_for(lambda: any(s.step == 1 for s in agents[0].status), 10, ros.spin, 'status of step 1')
     assert [s.live_agents for s in agents[0].status if s.step == 1] == [1]
+    assert not any(r.step == 1 for r in agents[1].readings)  # no input for a failed agent
+    agents[1].act(0, 0)  # too late
+    wait_for(lambda: sim.drop_count >= 2, 10, ros.spin, 'the late answer dropped')
+    assert dict(sim.dropped) == {
+        f'{kind} from agent 2 for step 0 comes from an agent declared failed (expecting step 1)': 1
+        for kind in ('action', 'share')
+    }
+    # agent 1 alone now drives the lockstep
+    agents[0].act(1, 0)
+    wait_for(lambda: sim.sim.step == 2, 10, ros.spin, 'step 2')

@@ -5,6 +5,8 @@ its drivers) and its teammates' shares, fuses them into its maps, plans its next
 action and publishes it, all through :class:`AgentCore`.  Start-up is a state
 machine driven by a timer: STARTING until every topic it needs is matched, then
 READY (heartbeat on ``state``) until the first step arrives, then SEARCHING.
+The step inputs are assembled by :class:`StepAssembler` (``core/lockstep.py``);
+this node only converts, checks and publishes.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from rclpy.task import Future
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos, topics
+from coopsearch_agent.core.lockstep import StepAssembler, StepInputs
 from coopsearch_agent.core.mission.schema import Mission, parse_mission, to_dict
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.search.agent import AgentCore
@@ -33,8 +36,10 @@ from coopsearch_msgs.msg import (
     TeamShare,
 )
 
-#: Seconds between throttled warnings about dropped input.
+#: Seconds between throttled warnings (dropped input, cooperation fallback).
 WARN_PERIOD_S = 5.0
+#: Where each step input comes from, for the drop warnings.
+TOPIC_OF = {'state': topics.SIM_STATE, 'reading': topics.SIM_READING, 'inbox': topics.INBOX}
 #: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
 
@@ -132,12 +137,10 @@ class AgentNode(Node):
         self.dt = self.mission.timing.dt_s
         self.nh = self.mission.agents.n_headings
         self.mode = AgentState.MODE_STARTING
-        self.next_step = 0
-        self.pending: dict[int, dict] = {}
+        self.steps = StepAssembler()
         self.last_state = None
         self.done = Future()
         self.drop_count = 0
-        self._last_warn = None
 
         self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
         self.pub_share = self.create_publisher(TeamShare, topics.OUTBOX, qos.STEP)
@@ -167,19 +170,16 @@ class AgentNode(Node):
     def _drop(self, why: str) -> None:
         self.drop_count += 1
         self.core.dropped[why] += 1
-        now = self.get_clock().now().nanoseconds * 1e-9
-        if self._last_warn is None or now - self._last_warn > WARN_PERIOD_S:
-            self._last_warn = now
-            self.get_logger().warning(f'dropped input: {why} ({self.drop_count} dropped so far)')
+        self.get_logger().warning(
+            f'dropped input: {why} ({self.drop_count} dropped so far)',
+            throttle_duration_sec=WARN_PERIOD_S,
+        )
 
-    def _slot(self, step: int) -> dict | None:
-        if step < self.next_step:
-            self._drop(f'stale step {step} (expecting {self.next_step})')
-            return None
-        if step > self.next_step + 1000:
-            self._drop(f'step {step} too far ahead of {self.next_step}')
-            return None
-        return self.pending.setdefault(step, {})
+    def _add(self, kind: str, step: int, value) -> None:
+        drop = self.steps.add(kind, step, value)
+        if drop is not None:
+            return self._drop(f'{TOPIC_OF[kind]}: {drop}')
+        self._try_step()
 
     def _on_state(self, msg: AgentState) -> None:
         try:
@@ -188,10 +188,7 @@ class AgentNode(Node):
             return self._drop(f'sim/state: {exc}')
         if agent_id != self.agent_id or not 0 <= h < self.nh:
             return self._drop(f'sim/state for agent {agent_id} heading {h}')
-        slot = self._slot(step)
-        if slot is not None:
-            slot['state'] = (x, y, h)
-            self._try_step()
+        self._add('state', step, (x, y, h))
 
     def _on_reading(self, msg: SensorReading) -> None:
         try:
@@ -203,10 +200,7 @@ class AgentNode(Node):
         reason = self.core.check_reading(reading)
         if reason is not None:
             return self._drop(f'sim/reading: {reason}')
-        slot = self._slot(reading.step)
-        if slot is not None:
-            slot.setdefault('readings', []).append(reading)
-            self._try_step()
+        self._add('reading', reading.step, reading)
 
     def _on_inbox(self, msg: TeamInbox) -> None:
         if msg.agent_id != self.agent_id:
@@ -217,16 +211,14 @@ class AgentNode(Node):
                 shares.append(conv.share_from_msg(m, self.res, self.nh))
             except conv.ConversionError as exc:
                 self._drop(f'comms/inbox share from agent {m.agent_id}: {exc}')
-        slot = self._slot(msg.step)
-        if slot is not None:
-            slot['inbox'] = shares
-            self._try_step()
+        self._add('inbox', msg.step, tuple(shares))
 
     def _on_status(self, msg: MissionStatus) -> None:
-        if (
-            msg.state in (MissionStatus.STATE_FINISHED, MissionStatus.STATE_TIMED_OUT)
-            and self.mode != AgentState.MODE_DONE
-        ):
+        try:
+            over = conv.mission_over(msg)
+        except conv.ConversionError as exc:
+            return self._drop(f'{topics.STATUS}: {exc}')
+        if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self._publish_belief(msg.step)
             if self.last_state is not None:
@@ -288,16 +280,23 @@ class AgentNode(Node):
 
     # ---- one step ------------------------------------------------------------------------
     def _try_step(self) -> None:
-        slot = self.pending.get(self.next_step)
-        if not slot or 'state' not in slot or 'readings' not in slot or 'inbox' not in slot:
-            return
         if self.mode == AgentState.MODE_DONE:
             return
-        del self.pending[self.next_step]
-        step = self.next_step
+        for inputs in self.steps.pop_complete():
+            self._step(inputs)
+
+    def _step(self, inputs: StepInputs) -> None:
+        step = inputs.step
         self.mode = AgentState.MODE_SEARCHING
-        x, y, h = slot['state']
-        decision = self.core.decide(step, x, y, h, slot['readings'], slot['inbox'])
+        x, y, h = inputs.state
+        decision = self.core.decide(step, x, y, h, [inputs.reading], list(inputs.inbox))
+        if self.core.silent_teammates and step > self.mission.comms.delay:
+            # before step 1 + delay no share can have arrived: planning alone is expected then
+            self.get_logger().warning(
+                f'step {step}: no state from teammate(s) {list(self.core.silent_teammates)}, '
+                f"cooperation 'full' fell back to 'none' ({self.core.fallbacks} times so far)",
+                throttle_duration_sec=WARN_PERIOD_S,
+            )
         self.last_state = (x, y, h)
         speed = self.mission.agents.speed
         self.pub_share.publish(
@@ -313,8 +312,6 @@ class AgentNode(Node):
         every = self.mission.record.belief_every
         if every and step % every == 0:
             self._publish_belief(step)
-        self.next_step = step + 1
-        self._try_step()
 
     def _publish_belief(self, step: int) -> None:
         names = list(self.core.maps.names)

@@ -22,6 +22,7 @@ from coopsearch_msgs.msg import (
     AgentState,
     BeliefMap,
     FoundTarget,
+    MissionStatus,
     SensorReading,
     TeamInbox,
     TeamShare,
@@ -209,6 +210,39 @@ def action_msg(agent_id: int, d: Decision, res: float, dt_s: float) -> AgentActi
     ]
     msg.newly_found = [found_msg(f) for f in d.newly_found]
     return msg
+
+
+def action_from_msg(msg: AgentAction) -> tuple:
+    """``(agent_id, step, turn, newly_found)`` of an action: what the simulator applies.
+
+    ``turn`` must be -1, 0 or +1; ``newly_found`` is a tuple of :class:`Found`.
+    """
+    if msg.turn not in (-1, 0, 1):
+        raise ConversionError(f'turn must be -1, 0 or +1, got {msg.turn}')
+    return (
+        int(msg.agent_id),
+        int(msg.step),
+        int(msg.turn),
+        tuple(found_from_msg(f) for f in msg.newly_found),
+    )
+
+
+#: MissionStatus states after which nothing more happens.
+_OVER = (MissionStatus.STATE_FINISHED, MissionStatus.STATE_TIMED_OUT)
+_UNDERWAY = (MissionStatus.STATE_WAITING, MissionStatus.STATE_RUNNING)
+
+
+def mission_over(msg: MissionStatus) -> bool:
+    """True when the status says the mission has ended (FINISHED or TIMED_OUT), False while it
+    is WAITING or RUNNING; a state this code does not know is a :class:`ConversionError`, so a
+    newer simulator's state is refused, not taken for either."""
+    if msg.state in _OVER:
+        return True
+    if msg.state in _UNDERWAY:
+        return False
+    raise ConversionError(
+        f'state must be WAITING (0), RUNNING (1), FINISHED (2) or TIMED_OUT (3), got {msg.state}'
+    )
 
 
 def plan_path(d: Decision, x: float, y: float, res: float, dt_s: float) -> Path:

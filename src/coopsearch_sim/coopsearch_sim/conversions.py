@@ -1,10 +1,16 @@
-"""MissionStatus <-> StepRecord, and the ground-truth PoseArray."""
+"""MissionStatus <-> StepRecord, and the ground-truth PoseArray <-> cells.
+
+The ``*_from_msg`` functions read attributes only, so they work for rclpy messages and for
+rosbags-deserialised ones alike, and raise :class:`ConversionError` on what they cannot map.
+"""
 
 from __future__ import annotations
 
+import math
+
 from geometry_msgs.msg import Pose, PoseArray
 
-from coopsearch_agent.conversions import FRAME, stamp
+from coopsearch_agent.conversions import FRAME, ConversionError, stamp
 from coopsearch_msgs.msg import MissionStatus
 from coopsearch_sim.core.world import MissionState, StepRecord
 
@@ -30,10 +36,16 @@ def status_msg(rec: StepRecord, dt_s: float) -> MissionStatus:
 
 
 def status_from_msg(msg) -> StepRecord:
-    """Works for rclpy messages and for rosbags-deserialised ones alike."""
+    """The step record of a MissionStatus; a state not in :class:`MissionState` (a newer
+    simulator's) is a ConversionError naming the known ones."""
+    try:
+        state = MissionState(int(msg.state))
+    except ValueError:
+        known = ', '.join(f'{s.name} ({s.value})' for s in MissionState)
+        raise ConversionError(f'state must be one of {known}, got {msg.state}') from None
     return StepRecord(
         step=int(msg.step),
-        state=MissionState(int(msg.state)),
+        state=state,
         n_targets=int(msg.n_targets),
         found_true=int(msg.found_true),
         found_false=int(msg.found_false),
@@ -58,3 +70,17 @@ def targets_msg(truth_cells, width: int, res: float) -> PoseArray:
         p.orientation.w = 1.0
         msg.poses.append(p)
     return msg
+
+
+def targets_from_msg(msg, width: int, res: float) -> list:
+    """The flat cell indices of the true targets in a :func:`targets_msg` PoseArray."""
+    cells = []
+    for p in msg.poses:
+        x, y = p.position.x, p.position.y
+        if not (math.isfinite(x) and math.isfinite(y) and 0 <= x < width * res and y >= 0):
+            raise ConversionError(
+                f'target position must be finite, in [0, {width * res}) x [0, inf) m, '
+                f'got ({x}, {y})'
+            )
+        cells.append(int(y / res) * width + int(x / res))
+    return cells

@@ -3,12 +3,15 @@
 Lockstep mode (default): step k+1 starts when every live agent has sent its
 action and its share for step k, so a run is deterministic for a given seed.
 Realtime mode: a timer advances the world at a fixed rate with whatever
-arrived.  All world logic lives in :class:`MissionSim`.
+arrived.  All world logic lives in :class:`MissionSim`; the start gate, the
+step barrier and the silent-agent watchdog in ``core/lockstep.py``, which this
+node feeds with its monotonic clock (injectable, so tests need not wait).
 """
 
 from __future__ import annotations
 
 import time
+from collections import Counter
 
 import rclpy
 from geometry_msgs.msg import PoseArray
@@ -20,6 +23,7 @@ from rosgraph_msgs.msg import Clock
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos, topics
+from coopsearch_agent.core.lockstep import Start, StartGate, StepBarrier
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_msgs.msg import (
     AgentAction,
@@ -32,12 +36,17 @@ from coopsearch_msgs.msg import (
 from coopsearch_sim.conversions import status_msg, targets_msg
 from coopsearch_sim.core.world import MissionSim
 
+#: Seconds between throttled warnings about dropped input.
 WARN_PERIOD_S = 5.0
+#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
 
 
 class SimNode(Node):
-    def __init__(self, **kwargs):
+    """``monotonic``: the clock of the start and agent timeouts, in seconds (tests pass a fake
+    one); the ROS clock would not do, since this node is the source of /clock."""
+
+    def __init__(self, *, monotonic=time.monotonic, **kwargs):
         super().__init__('sim', **kwargs)
         self.declare_parameter(
             'mission_file', '', ParameterDescriptor(description='mission YAML', read_only=True)
@@ -68,14 +77,12 @@ class SimNode(Node):
         self.res, self.dt, self.nh = m.grid.resolution_m, m.timing.dt_s, m.agents.n_headings
         self.lockstep = m.timing.mode == 'lockstep'
         self.done = Future()
-        self.started = False
-        self.ready: set[int] = set()
-        self.actions: dict[int, AgentAction] = {}
-        self.shares: dict[int, TeamShare] = {}
-        self.step_started = time.monotonic()
-        self.t_created = time.monotonic()
+        self.monotonic = monotonic
+        self.gate = StartGate(self.sim.ids, m.timing.start_timeout_s, now_s=monotonic())
+        self.barrier = StepBarrier(m.timing.agent_timeout_s)
         self.drop_count = 0
-        self._last_warn = None
+        #: Every refused input's reason -> how often (the warnings are throttled).
+        self.dropped: Counter = Counter()
 
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
@@ -115,45 +122,50 @@ class SimNode(Node):
             f'{m.targets.count} targets, {m.timing.mode}, delay {m.comms.delay}'
         )
 
+    @property
+    def started(self) -> bool:
+        return self.gate.state is Start.OPEN
+
     def _drop(self, why: str) -> None:
         self.drop_count += 1
-        now = time.monotonic()
-        if self._last_warn is None or now - self._last_warn > WARN_PERIOD_S:
-            self._last_warn = now
-            self.get_logger().warning(f'dropped input: {why} ({self.drop_count} dropped so far)')
+        self.dropped[why] += 1
+        self.get_logger().warning(
+            f'dropped input: {why} ({self.drop_count} dropped so far)',
+            throttle_duration_sec=WARN_PERIOD_S,
+        )
 
     # ---- input ---------------------------------------------------------------------------
     def _on_agent_state(self, i: int, msg: AgentState) -> None:
         if msg.agent_id != i:
             return self._drop(f'state on /agent_{i} claims agent {msg.agent_id}')
-        if msg.mode == AgentState.MODE_READY and i not in self.ready:
-            self.ready.add(i)
-            self.get_logger().info(f'agent {i} ready ({len(self.ready)}/{len(self.sim.ids)})')
+        if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
+            n_ready, n = len(self.gate.ready_ids), len(self.sim.ids)
+            self.get_logger().info(f'agent {i} ready ({n_ready}/{n})')
 
     def _on_action(self, i: int, msg: AgentAction) -> None:
-        if msg.agent_id != i or msg.turn not in (-1, 0, 1):
-            return self._drop(f'action on /agent_{i}: agent {msg.agent_id} turn {msg.turn}')
-        if not self.started or msg.step != self.sim.step or self.sim.done:
-            return self._drop(f'action from agent {i} for step {msg.step} at step {self.sim.step}')
         try:
-            [conv.found_from_msg(f) for f in msg.newly_found]
+            agent_id, step, turn, found = conv.action_from_msg(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'action from agent {i}: {exc}')
-        self.actions[i] = msg
-        self._try_advance()
+            return self._drop(f'action on /agent_{i}: {exc}')
+        if agent_id != i:
+            return self._drop(f'action on /agent_{i} claims agent {agent_id}')
+        self._add('action', i, step, (turn, found))
 
     def _on_share(self, i: int, msg: TeamShare) -> None:
         if msg.agent_id != i:
             return self._drop(f'share on /agent_{i} claims agent {msg.agent_id}')
-        if not self.started or msg.step != self.sim.step or self.sim.done:
-            return self._drop(f'share from agent {i} for step {msg.step} at step {self.sim.step}')
-        self.shares[i] = msg
+        # the channel relays the message itself; the receiving agents convert it
+        self._add('share', i, msg.step, msg)
+
+    def _add(self, kind: str, i: int, step: int, value) -> None:
+        drop = self.barrier.add(kind, i, step, value)
+        if drop is not None:
+            return self._drop(str(drop))
         self._try_advance()
 
     # ---- start gate and clock ------------------------------------------------------------
-    def _gate_open(self) -> bool:
-        if self.ready != set(self.sim.ids):
-            return False
+    def _matched(self) -> bool:
+        """Every publisher has its subscribers (the agents, plus the extra ones)."""
         per_agent = all(
             p.get_subscription_count() >= 1 + self.extra
             for pubs in self.pub.values()
@@ -166,56 +178,51 @@ class SimNode(Node):
 
     def _on_timer(self) -> None:
         m = self.sim.mission
-        if self.sim.done:
+        if self.sim.done or self.gate.state is Start.TIMED_OUT:
             return
+        now = self.monotonic()
         if not self.started:
-            if self._gate_open():
-                self.started = True
+            # matching is only asked once everyone is ready: the counts are DDS queries
+            start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
+            if start is Start.OPEN:
                 self.get_logger().info('all agents ready: mission starts')
                 self._publish_step()
-            elif time.monotonic() - self.t_created > m.timing.start_timeout_s:
+            elif start is Start.TIMED_OUT:
                 self.get_logger().error(
                     f'the team did not come up within {m.timing.start_timeout_s} s '
-                    f'(ready: {sorted(self.ready)})'
+                    f'(ready: {list(self.gate.ready_ids)})'
                 )
                 self.done.set_result(False)
             return
         if not self.lockstep:
             self._advance()
-        elif time.monotonic() - self.step_started > m.timing.agent_timeout_s:
-            for i in self.sim.live_ids():
-                if i not in self.actions or i not in self.shares:
-                    self.get_logger().error(
-                        f'agent {i} silent for {m.timing.agent_timeout_s} s at step '
-                        f'{self.sim.step}: declared failed'
-                    )
-                    self.sim.fail_agent(i)
-            self._try_advance()
+            return
+        for i in self.barrier.silent(now):
+            self.get_logger().error(
+                f'agent {i} silent for {m.timing.agent_timeout_s} s at step '
+                f'{self.sim.step}: declared failed'
+            )
+            self.sim.fail_agent(i)
+            self.barrier.retire(i)
+        self._try_advance()
 
     def _try_advance(self) -> None:
-        if (
-            self.lockstep
-            and self.started
-            and not self.sim.done
-            and all(i in self.actions and i in self.shares for i in self.sim.live_ids())
-        ):
+        if self.lockstep and self.barrier.complete:
             self._advance()
 
     def _advance(self) -> None:
-        turns = {i: a.turn for i, a in self.actions.items()}
-        found = [
-            conv.found_from_msg(f)
-            for i in sorted(self.actions)
-            for f in self.actions[i].newly_found
-        ]
-        self.sim.advance(turns, dict(self.shares), found)
-        self.actions.clear()
-        self.shares.clear()
+        actions, shares = self.barrier.take()
+        turns = {i: turn for i, (turn, _) in actions.items()}
+        found = [f for _, fs in actions.values() for f in fs]  # ascending agent id
+        self.sim.advance(turns, shares, found)
         self._publish_step()
 
     def _publish_step(self) -> None:
         sim, m = self.sim, self.sim.mission
-        self.step_started = time.monotonic()
+        if sim.done:
+            self.barrier.end()
+        else:
+            self.barrier.begin(sim.step, sim.live_ids(), self.monotonic())
         clock = Clock()
         clock.clock = conv.stamp(sim.step, self.dt)
         self.pub_clock.publish(clock)

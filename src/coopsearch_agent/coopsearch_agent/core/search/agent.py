@@ -74,6 +74,10 @@ class AgentCore:
             mission_kernel(mission, self.motion) if p.cooperation == 'probabilistic' else None
         )
         self.delay_estimates: dict[int, DelayEstimate] = {}
+        #: Plans made with cooperation 'none' because 'full' lacked a teammate's state.
+        self.fallbacks = 0
+        #: The teammates whose state the last plan lacked ('full' only; () when none was).
+        self.silent_teammates: tuple = ()
 
     # ---- input ---------------------------------------------------------------------------
     def check_reading(self, r: Reading) -> str | None:
@@ -216,10 +220,17 @@ class AgentCore:
         maps = self.value_layers()
         ids, states, ages, starts, plans = self._teammate_inputs(step)
         mode = self.coop.mode
+        self.silent_teammates = ()
         if mode == 'full':
-            # the joint tree needs every teammate's current state, in team order
-            if len(ids) != self.mission.agents.count - 1:
+            # The joint tree needs every teammate's state, in team order.  Until a share from
+            # each has arrived (at step 1 on the ideal channel 'full' requires; never from a
+            # teammate that failed before its first share), plan alone: 'none', counted.
+            team = range(1, self.mission.agents.count + 1)
+            silent = tuple(j for j in team if j != self.agent_id and j not in self.teammates)
+            if silent:
                 mode = 'none'
+                self.fallbacks += 1
+                self.silent_teammates = silent
         params = self.coop if mode == self.coop.mode else CoopParams(mode='none')
         if mode == 'intent':
             states_for_mode, delays = (
