@@ -24,6 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_node = coopsearch_sim.sim_node:main',
+            'coverage_sim_node = coopsearch_sim.coverage_sim_node:main',
         ],
     },
 )

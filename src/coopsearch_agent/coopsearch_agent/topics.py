@@ -13,6 +13,14 @@ BELIEF = 'belief'  # coopsearch_msgs/BeliefMap      agent -> tools (latched)
 BELIEF_GRID = 'belief_grid'  # nav_msgs/OccupancyGrid         agent -> RViz / Foxglove (latched)
 PLAN = 'plan'  # nav_msgs/Path                  agent -> tools (the chosen plan)
 
+# chapter 4: the service team (and the wheeled robots' DFL node)
+ODOM = 'odom'  # nav_msgs/Odometry              sim (or a robot base) -> service agent, WMR
+COVERAGE_TICK = 'coverage/tick'  # coopsearch_msgs/CoverageTick   sim -> service agent
+ACCEL_CMD = 'accel_cmd'  # geometry_msgs/AccelStamped     service agent -> sim or WMR node
+CMD_VEL = 'cmd_vel'  # geometry_msgs/TwistStamped     WMR node -> sim or robot base
+COVERAGE_STATUS = 'coverage_status'  # coopsearch_msgs/CoverageStatus service agent -> tools
+METRICS_COVERAGE = '/metrics/coverage'  # coopsearch_msgs/CoverageMetrics sim (ground truth)
+
 CLOCK = '/clock'  # rosgraph_msgs/Clock            sim
 STATUS = '/mission/status'  # coopsearch_msgs/MissionStatus  sim
 TARGETS = '/mission/targets'  # geometry_msgs/PoseArray        sim (ground truth, latched)
@@ -29,6 +37,14 @@ AGENT_TOPICS = {
     BELIEF_GRID: ('nav_msgs/msg/OccupancyGrid', 'latched'),
     PLAN: ('nav_msgs/msg/Path', 'step'),
 }
+SERVICE_TOPICS = {
+    ODOM: ('nav_msgs/msg/Odometry', 'step'),
+    COVERAGE_TICK: ('coopsearch_msgs/msg/CoverageTick', 'step'),
+    ACCEL_CMD: ('geometry_msgs/msg/AccelStamped', 'step'),
+    STATE: ('coopsearch_msgs/msg/AgentState', 'step'),
+    COVERAGE_STATUS: ('coopsearch_msgs/msg/CoverageStatus', 'step'),
+}
+WMR_TOPICS = {CMD_VEL: ('geometry_msgs/msg/TwistStamped', 'command')}
 GLOBAL_TOPICS = {
     CLOCK: ('rosgraph_msgs/msg/Clock', 'clock'),
     STATUS: ('coopsearch_msgs/msg/MissionStatus', 'step'),
@@ -46,4 +62,21 @@ def mission_topics(n_agents: int) -> dict:
     for i in range(1, n_agents + 1):
         for rel, spec in AGENT_TOPICS.items():
             out[f'{agent_ns(i)}/{rel}'] = spec
+    return out
+
+
+def coverage_topics(mission) -> dict:
+    """Every topic of a chapter 4 mission: the search team's, the service team's (and the
+    wheeled robots' cmd_vel) and the coverage metrics."""
+    out = mission_topics(mission.agents.count)
+    c = mission.coverage
+    kinds = c.kinds or ('double_integrator',) * c.service_count
+    for k, kind in enumerate(kinds):
+        ns = agent_ns(mission.agents.count + 1 + k)
+        for rel, spec in SERVICE_TOPICS.items():
+            out[f'{ns}/{rel}'] = spec
+        if kind == 'unicycle':
+            for rel, spec in WMR_TOPICS.items():
+                out[f'{ns}/{rel}'] = spec
+    out[METRICS_COVERAGE] = ('coopsearch_msgs/msg/CoverageMetrics', 'step')
     return out

@@ -139,7 +139,7 @@ class SimNode(Node):
         if msg.agent_id != i:
             return self._drop(f'state on /agent_{i} claims agent {msg.agent_id}')
         if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
-            n_ready, n = len(self.gate.ready_ids), len(self.sim.ids)
+            n_ready, n = len(self.gate.ready_ids), len(self.gate.ids)
             self.get_logger().info(f'agent {i} ready ({n_ready}/{n})')
 
     def _on_action(self, i: int, msg: AgentAction) -> None:
@@ -237,6 +237,11 @@ class SimNode(Node):
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
             return
+        self._publish_search_inputs()
+
+    def _publish_search_inputs(self) -> None:
+        """Every live agent's state, reading and inbox of the current step."""
+        sim, m = self.sim, self.sim.mission
         for i in sim.live_ids():
             pub_state, pub_reading, pub_inbox = self.pub[i]
             pub_state.publish(

@@ -100,6 +100,9 @@ def run_coverage(mission: Mission, progress=None) -> CoverageResult:
         if world.metrics_due:
             records.append(world.record())
         if world.done:
+            if not search.done:  # the search ends with the mission's time
+                world.finish()
+                search_records.append(search.record())
             break
         accels, twists = {}, {}
         for j in world.ids:

@@ -18,8 +18,13 @@ def quaternion_from_yaw(yaw: float) -> tuple[float, float, float, float]:
 
 
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
-    """Yaw [rad] in (-pi, pi] of a quaternion (any roll and pitch are ignored)."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    """Yaw [rad] in (-pi, pi] of the rotation ``(x, y, z, w)`` (the z-y'-x'' Euler angle about
+    z), which need not be normalised: ``atan2(2 (w z + x y), w^2 + x^2 - y^2 - z^2)``.
+
+    Raises ValueError for the zero quaternion (no direction)."""
+    if not x * x + y * y + z * z + w * w > 0.0:
+        raise ValueError(f'orientation {(x, y, z, w)} has no direction')
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
 
 
 def yaw_round_trip(yaw: float) -> float:

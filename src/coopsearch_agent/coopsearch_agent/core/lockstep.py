@@ -314,3 +314,88 @@ class StepBarrier:
         for got in self._got.values():
             got.clear()
         return out
+
+
+class CommandBarrier:
+    """Simulator side of a chapter 4 control step: every live service agent's commands.
+
+    A control step ``tick`` covers the stamps ``[t_k, t_k + dt)`` [ns].  A double integrator
+    sends one ``accel_cmd`` stamped ``t_k``; a wheeled robot's WMR node sends ``n`` ``cmd_vel``
+    substeps stamped ``t_k + j dt / n``.  The step is complete when every live agent has sent
+    exactly its expected number of distinct stamps.
+
+    Parameters
+    ----------
+    agent_timeout_s : float
+        A live agent still missing commands this long after :meth:`begin` is :meth:`silent`.
+    """
+
+    def __init__(self, agent_timeout_s: float):
+        if not agent_timeout_s > 0:
+            raise ValueError(f'agent_timeout_s must be > 0, got {agent_timeout_s!r}')
+        self.agent_timeout_s = float(agent_timeout_s)
+        self.tick: int | None = None
+        self._expected: dict[int, int] = {}
+        self._got: dict[int, dict] = {}
+        self._failed: set[int] = set()
+        self._window = (0, 0)
+        self._t0 = 0.0
+        self._over = False
+
+    def begin(self, tick: int, start_ns: int, dt_ns: int, expected: dict, now_s: float) -> None:
+        """Collect ``tick`` (stamps in ``[start_ns, start_ns + dt_ns)``) with ``expected``:
+        ``{agent_id: number of messages}`` of the live agents."""
+        _check_step(tick)
+        if dt_ns <= 0 or any(n < 1 for n in expected.values()):
+            raise ValueError(f'dt_ns must be > 0 and every count >= 1, got {dt_ns}, {expected}')
+        self.tick = tick
+        self._window = (int(start_ns), int(start_ns) + int(dt_ns))
+        self._expected = {int(i): int(n) for i, n in expected.items() if i not in self._failed}
+        self._got = {i: {} for i in self._expected}
+        self._t0 = float(now_s)
+
+    def end(self) -> None:
+        self._over = True
+
+    def add(self, agent_id: int, stamp_ns: int, value) -> Drop | None:
+        what = f'command from agent {agent_id}'
+        lo, hi = self._window
+        if self._over:
+            return Drop(what, self.tick or 0, Why.OVER)
+        if self.tick is None:
+            return Drop(what, 0, Why.NOT_STARTED)
+        if agent_id in self._failed:
+            return Drop(what, self.tick, Why.FAILED, self.tick)
+        if stamp_ns < lo:
+            return Drop(what, self.tick, Why.STALE, self.tick)
+        if stamp_ns >= hi:
+            return Drop(what, self.tick, Why.AHEAD, self.tick)
+        got = self._got.get(agent_id)
+        if got is None:
+            raise ValueError(f'agent_id must be one of {sorted(self._got)}, got {agent_id!r}')
+        if stamp_ns in got or len(got) >= self._expected[agent_id]:
+            return Drop(what, self.tick, Why.DUPLICATE, self.tick)
+        got[int(stamp_ns)] = value
+        return None
+
+    @property
+    def complete(self) -> bool:
+        return (
+            self.tick is not None
+            and not self._over
+            and all(len(self._got[i]) == n for i, n in self._expected.items())
+        )
+
+    def silent(self, now_s: float) -> tuple:
+        if self.tick is None or self._over or not now_s - self._t0 > self.agent_timeout_s:
+            return ()
+        return tuple(i for i, n in sorted(self._expected.items()) if len(self._got[i]) < n)
+
+    def retire(self, agent_id: int) -> None:
+        self._failed.add(agent_id)
+        self._expected.pop(agent_id, None)
+        self._got.pop(agent_id, None)
+
+    def take(self) -> dict:
+        """``{agent_id: [value, ...]}`` in stamp order, ascending by id."""
+        return {i: [got[s] for s in sorted(got)] for i, got in sorted(self._got.items())}

@@ -29,7 +29,7 @@ from coopsearch_agent.core.coverage import density, voronoi
 from coopsearch_agent.core.mission.schema import Mission
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_sim.core import plant
-from coopsearch_sim.core.world import MissionSim
+from coopsearch_sim.core.world import MissionSim, MissionState
 
 #: SeedSequence key of the stream that draws the heterogeneous communication ranges.
 _STREAM_RANGES = 6
@@ -204,6 +204,11 @@ class CoverageWorld:
                 )
                 self.pos[i], self.vel[i] = p[0], v[0]
         self.tick += 1
+
+    def finish(self) -> None:
+        """The mission's time is up: a search still running ends with it (timed out)."""
+        if not self.search.done:
+            self.search.state = MissionState.TIMED_OUT
 
     def cost_exact(self) -> float:
         """H (4-3) of the true Voronoi partition of every service agent, exact density."""

@@ -1,0 +1,173 @@
+"""Chapter 4 messages <-> plain values: a service agent's odometry, its per-step tick, its
+coverage status and the simulator's coverage metrics.
+
+Stamps are integer nanoseconds (``tick * dt_ns``), so pairing an odometry message with its
+tick is exact.  Headings travel as quaternions and are read back with
+:mod:`coopsearch_agent.core.frames`, as the in-process runner does.  Odometry follows REP 105:
+the pose in ``map``, the twist in the body frame (a double integrator has yaw 0, so its body
+frame is the map frame and the twist is its map-frame velocity).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import AccelStamped, Point, Quaternion
+from nav_msgs.msg import Odometry
+
+from coopsearch_agent.conversions import FRAME, ConversionError
+from coopsearch_agent.core import frames
+from coopsearch_msgs.msg import CoverageMetrics, CoverageStatus, CoverageTick
+
+NS_PER_S = 1_000_000_000
+#: Frame of a service agent's body (the twist of its odometry).
+BASE_FRAME = 'base_link'
+
+
+def dt_ns(dt_s: float) -> int:
+    """The control period in whole nanoseconds (the schema keeps it a sensible number)."""
+    return int(round(float(dt_s) * NS_PER_S))
+
+
+def ns_to_time(ns: int) -> Time:
+    return Time(sec=int(ns) // NS_PER_S, nanosec=int(ns) % NS_PER_S)
+
+
+def time_to_ns(t: Time) -> int:
+    return int(t.sec) * NS_PER_S + int(t.nanosec)
+
+
+def _finite(what: str, *values: float) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise ConversionError(f'{what} is not finite: {values}')
+
+
+@dataclass(frozen=True, eq=False)
+class OdomView:
+    """What a service agent reads from its odometry."""
+
+    stamp_ns: int
+    position: np.ndarray  # (2,) [m], frame map
+    velocity: np.ndarray  # (2,) [m/s], frame map
+    yaw: float  # [rad]
+
+
+def odom_msg(stamp_ns: int, x: float, y: float, yaw: float, vx: float, vy: float) -> Odometry:
+    """Pose ``(x, y, yaw)`` in ``map`` and body-frame velocity ``(vx, vy)``."""
+    msg = Odometry()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = FRAME
+    msg.child_frame_id = BASE_FRAME
+    msg.pose.pose.position.x = float(x)
+    msg.pose.pose.position.y = float(y)
+    qx, qy, qz, qw = frames.quaternion_from_yaw(yaw)
+    msg.pose.pose.orientation = Quaternion(x=qx, y=qy, z=qz, w=qw)
+    msg.twist.twist.linear.x = float(vx)
+    msg.twist.twist.linear.y = float(vy)
+    return msg
+
+
+def odom_view(msg: Odometry) -> OdomView:
+    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
+    _finite('odom pose', p.x, p.y, q.x, q.y, q.z, q.w)
+    _finite('odom twist', t.x, t.y)
+    try:
+        yaw = frames.yaw_from_quaternion(q.x, q.y, q.z, q.w)
+    except ValueError as exc:
+        raise ConversionError(f'odom: {exc}') from None
+    vx, vy = frames.body_to_map(float(t.x), float(t.y), yaw)
+    return OdomView(
+        time_to_ns(msg.header.stamp), np.array([p.x, p.y], dtype=float), np.array([vx, vy]), yaw
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class TickView:
+    stamp_ns: int
+    tick: int
+    map_step: int
+    map_source: int
+    heard_ids: tuple
+    heard_positions: np.ndarray  # (K, 2) [m]
+
+
+def tick_msg(
+    stamp_ns: int, tick: int, map_step: int, map_source: int, heard_ids, heard_positions
+) -> CoverageTick:
+    msg = CoverageTick(tick=int(tick), map_step=int(map_step), map_source=int(map_source))
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = FRAME
+    msg.heard_ids = [int(j) for j in heard_ids]
+    msg.heard_positions = [
+        Point(x=float(x), y=float(y))
+        for x, y in np.asarray(heard_positions, dtype=float).reshape(-1, 2)
+    ]
+    return msg
+
+
+def tick_from_msg(msg: CoverageTick) -> TickView:
+    ids = tuple(int(j) for j in msg.heard_ids)
+    if len(ids) != len(msg.heard_positions):
+        raise ConversionError(
+            f'coverage tick: {len(ids)} heard ids but {len(msg.heard_positions)} positions'
+        )
+    pos = np.array([[p.x, p.y] for p in msg.heard_positions], dtype=float).reshape(-1, 2)
+    _finite('coverage tick heard positions', *pos.ravel())
+    return TickView(
+        time_to_ns(msg.header.stamp),
+        int(msg.tick),
+        int(msg.map_step),
+        int(msg.map_source),
+        ids,
+        pos,
+    )
+
+
+def accel_msg(stamp_ns: int, accel) -> AccelStamped:
+    msg = AccelStamped()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = FRAME
+    msg.accel.linear.x = float(accel[0])
+    msg.accel.linear.y = float(accel[1])
+    return msg
+
+
+def accel_from_msg(msg: AccelStamped) -> tuple[int, np.ndarray]:
+    a = msg.accel.linear
+    _finite('accel_cmd', a.x, a.y)
+    return time_to_ns(msg.header.stamp), np.array([a.x, a.y], dtype=float)
+
+
+def status_msg(stamp_ns: int, agent_id: int, tick: int, cmd) -> CoverageStatus:
+    msg = CoverageStatus(
+        agent_id=int(agent_id),
+        tick=int(tick),
+        mass=float(cmd.mass),
+        n_cells=int(cmd.n_cells),
+        cost=float(cmd.cost),
+        map_step=int(cmd.map_step),
+    )
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = FRAME
+    msg.centroid = Point(x=float(cmd.centroid[0]), y=float(cmd.centroid[1]))
+    msg.neighbour_ids = [int(j) for j in cmd.neighbours]
+    return msg
+
+
+def metrics_msg(stamp_ns: int, record, ids) -> CoverageMetrics:
+    msg = CoverageMetrics(
+        tick=int(record.tick),
+        search_step=int(record.search_step),
+        cost_exact=float(record.cost_exact),
+        found_true=int(record.found_true),
+        found_false=int(record.found_false),
+    )
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = FRAME
+    msg.agent_ids = [int(j) for j in ids]
+    msg.x_m = [float(x) for x in record.x_m]
+    msg.y_m = [float(y) for y in record.y_m]
+    return msg

@@ -1,0 +1,285 @@
+"""The service agent node of thesis chapter 4: one per service robot, in /agent_<id>.
+
+Each control step it holds its odometry (``odom``), the simulator's tick (``coverage/tick``:
+which snapshot of the search team's maps to use and which service agents it hears) and, when
+the tick names a new snapshot, that search agent's ``belief``; it then computes its command
+with :class:`ServiceCore` and publishes it on ``accel_cmd`` (``geometry_msgs/AccelStamped``:
+the double integrator's input, or the WMR node's) with its ``coverage_status``.  Inputs are
+buffered by step and stamp, so the order in which they arrive does not matter; start-up is a
+state machine on a timer (STARTING until matched, READY heartbeat on ``state``, then
+SEARCHING), as for the search agents.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import rclpy
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+
+from coopsearch_agent import conversions as conv
+from coopsearch_agent import coverage_conversions as cconv
+from coopsearch_agent import qos, topics
+from coopsearch_agent.core.belief.scenario import layer_names
+from coopsearch_agent.core.coverage.service import (
+    ServiceCore,
+    prior_maps,
+    real_target_layers,
+    service_params,
+)
+from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.mission_io import load_mission
+from coopsearch_msgs.msg import (
+    AgentState,
+    BeliefMap,
+    CoverageStatus,
+    CoverageTick,
+    MissionStatus,
+)
+
+#: Seconds between throttled warnings.
+WARN_PERIOD_S = 5.0
+#: Ticks ahead of the next expected one that are still buffered (older ones are stale).
+MAX_AHEAD = 1000
+#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
+LINGER_S = 1.0
+
+
+class ServiceNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('service_agent', **kwargs)
+        self.declare_parameter(
+            'agent_id',
+            4,
+            ParameterDescriptor(
+                description='id of this service agent (after the search agents\' ids); its '
+                'namespace should be /agent_<id>',
+                integer_range=[IntegerRange(from_value=1, to_value=320, step=1)],
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'mission_file',
+            '',
+            ParameterDescriptor(
+                description='mission YAML with a coverage section (the simulator\'s file)',
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'extra_subscribers',
+            0,
+            ParameterDescriptor(
+                description='subscribers of accel_cmd besides the simulator or WMR node (e.g. '
+                'a recorder) to wait for before READY',
+                integer_range=[IntegerRange(from_value=0, to_value=16, step=1)],
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'odom_reliability',
+            'reliable',
+            ParameterDescriptor(
+                description="'reliable' (the simulator: a lost odometry stalls the step) or "
+                "'best_effort' (a robot base that publishes best effort)",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            'exit_on_done',
+            True,
+            ParameterDescriptor(description='shut the node down when the mission ends'),
+        )
+        self.agent_id = self.get_parameter('agent_id').value
+        mission_file = self.get_parameter('mission_file').value
+        if not mission_file:
+            raise ValueError('parameter mission_file is required (-p mission_file:=...)')
+        self.mission = m = resolve(load_mission(mission_file))
+        c = m.coverage
+        first = m.agents.count + 1
+        if not first <= self.agent_id < first + c.service_count:
+            raise ValueError(
+                f'agent_id must be a service agent id in [{first}, '
+                f'{first + c.service_count - 1}] for this mission, got {self.agent_id}'
+            )
+        reliability = self.get_parameter('odom_reliability').value
+        if reliability not in ('reliable', 'best_effort'):
+            raise ValueError(
+                f"odom_reliability must be 'reliable' or 'best_effort', got {reliability!r}"
+            )
+        self.extra = self.get_parameter('extra_subscribers').value
+        self.core = ServiceCore(service_params(m), self.agent_id, prior_maps(m))
+        self.names = layer_names(m)
+        self.dt_ns = cconv.dt_ns(c.dt_s)
+        self.mode = AgentState.MODE_STARTING
+        self.next_tick = 0
+        self.odoms: dict[int, cconv.OdomView] = {}
+        self.ticks: dict[int, cconv.TickView] = {}
+        self.snapshots: dict[tuple, object] = {}
+        self.dropped: Counter = Counter()
+        self.done = Future()
+
+        odom_qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=qos.STEP_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE
+            if reliability == 'reliable'
+            else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        self.pub_accel = self.create_publisher(AccelStamped, topics.ACCEL_CMD, qos.STEP)
+        self.pub_status = self.create_publisher(CoverageStatus, topics.COVERAGE_STATUS, qos.STEP)
+        self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
+        self.sub_odom = self.create_subscription(Odometry, topics.ODOM, self._on_odom, odom_qos)
+        self.sub_tick = self.create_subscription(
+            CoverageTick, topics.COVERAGE_TICK, self._on_tick, qos.STEP
+        )
+        self.sub_beliefs = [
+            self.create_subscription(
+                BeliefMap,
+                f'{topics.agent_ns(i)}/{topics.BELIEF}',
+                self._on_belief,
+                qos.LATCHED,
+            )
+            for i in range(1, m.agents.count + 1)
+        ]
+        self.sub_status = self.create_subscription(
+            MissionStatus, topics.STATUS, self._on_status, qos.STEP
+        )
+        self.heartbeat = self.create_timer(0.1, self._on_heartbeat)
+        self.get_logger().info(
+            f'service agent {self.agent_id} up: mission "{m.name}", sigma {c.sigma_m:g} m, '
+            f'k1 {c.k1:g}, k2 {c.k2:g}'
+        )
+
+    # ---- defensive input handling ---------------------------------------------------------
+    def _drop(self, why: str) -> None:
+        self.dropped[why] += 1
+        self.get_logger().warning(
+            f'dropped input: {why} ({sum(self.dropped.values())} dropped so far)',
+            throttle_duration_sec=WARN_PERIOD_S,
+        )
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            view = cconv.odom_view(msg)
+        except conv.ConversionError as exc:
+            return self._drop(f'{topics.ODOM}: {exc}')
+        if view.stamp_ns % self.dt_ns or view.stamp_ns < self.next_tick * self.dt_ns:
+            return self._drop(f'{topics.ODOM}: stamp {view.stamp_ns} ns is not a pending step')
+        self.odoms[view.stamp_ns] = view
+        self._try_tick()
+
+    def _on_tick(self, msg: CoverageTick) -> None:
+        try:
+            view = cconv.tick_from_msg(msg)
+        except conv.ConversionError as exc:
+            return self._drop(f'{topics.COVERAGE_TICK}: {exc}')
+        if not self.next_tick <= view.tick <= self.next_tick + MAX_AHEAD:
+            return self._drop(
+                f'{topics.COVERAGE_TICK}: tick {view.tick} is stale or too far '
+                f'ahead of {self.next_tick}'
+            )
+        if view.stamp_ns != view.tick * self.dt_ns or self.agent_id in view.heard_ids:
+            return self._drop(f'{topics.COVERAGE_TICK}: inconsistent tick {view.tick}')
+        self.ticks[view.tick] = view
+        self._try_tick()
+
+    def _on_belief(self, msg: BeliefMap) -> None:
+        try:
+            layers = real_target_layers(conv.belief_layers(msg), list(msg.layer_names))
+        except (ValueError, conv.ConversionError) as exc:
+            return self._drop(f'belief of agent {msg.agent_id}: {exc}')
+        if list(msg.layer_names) != self.names or layers.shape[1:] != self.core.params.shape:
+            return self._drop(f'belief of agent {msg.agent_id}: not this mission\'s maps')
+        if int(msg.step) > self.core.map_step:
+            self.snapshots[(int(msg.agent_id), int(msg.step))] = layers
+        self._try_tick()
+
+    def _on_status(self, msg: MissionStatus) -> None:
+        try:
+            over = conv.mission_over(msg)
+        except conv.ConversionError as exc:
+            return self._drop(f'{topics.STATUS}: {exc}')
+        if over and self.mode != AgentState.MODE_DONE:
+            self.mode = AgentState.MODE_DONE
+            self.get_logger().info(
+                f'mission over at tick {self.next_tick}; '
+                f'{sum(self.dropped.values())} inputs dropped'
+            )
+            if self.get_parameter('exit_on_done').value:
+                self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+
+    # ---- start-up state machine -----------------------------------------------------------
+    def _matched(self) -> bool:
+        subs_ok = all(s.get_publisher_count() >= 1 for s in (self.sub_odom, self.sub_tick))
+        return (
+            subs_ok
+            and self.pub_accel.get_subscription_count() >= 1 + self.extra
+            and self.pub_state.get_subscription_count() >= 1 + self.extra
+        )
+
+    def _state_msg(self) -> AgentState:
+        msg = AgentState(agent_id=self.agent_id, step=self.next_tick, mode=self.mode)
+        msg.header.stamp = cconv.ns_to_time(self.next_tick * self.dt_ns)
+        msg.header.frame_id = conv.FRAME
+        return msg
+
+    def _on_heartbeat(self) -> None:
+        if self.mode == AgentState.MODE_STARTING and self._matched():
+            self.mode = AgentState.MODE_READY
+            self.get_logger().info('matched with the simulator: READY')
+        if self.mode == AgentState.MODE_READY:
+            self.pub_state.publish(self._state_msg())
+        elif self.mode != AgentState.MODE_STARTING:
+            self.heartbeat.cancel()
+
+    # ---- one control step -----------------------------------------------------------------
+    def _try_tick(self) -> None:
+        while self.mode != AgentState.MODE_DONE and self.next_tick in self.ticks:
+            tick = self.ticks[self.next_tick]
+            odom = self.odoms.get(tick.stamp_ns)
+            if odom is None:
+                return
+            if tick.map_step > self.core.map_step:
+                snapshot = self.snapshots.get((tick.map_source, tick.map_step))
+                if snapshot is None:
+                    return  # the search agent's snapshot is on its way
+                self.core.set_maps(tick.map_step, snapshot)
+                self.snapshots = {k: v for k, v in self.snapshots.items() if k[1] > tick.map_step}
+            self._step(tick, odom)
+
+    def _step(self, tick: cconv.TickView, odom: cconv.OdomView) -> None:
+        self.mode = AgentState.MODE_SEARCHING
+        cmd = self.core.command(odom.position, odom.velocity, tick.heard_ids, tick.heard_positions)
+        self.pub_accel.publish(cconv.accel_msg(tick.stamp_ns, cmd.accel))
+        self.pub_status.publish(cconv.status_msg(tick.stamp_ns, self.agent_id, tick.tick, cmd))
+        del self.ticks[tick.tick]
+        self.odoms = {k: v for k, v in self.odoms.items() if k > tick.stamp_ns}
+        self.next_tick = tick.tick + 1
+        if self.next_tick == 1:
+            self.pub_state.publish(self._state_msg())
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ServiceNode()
+        rclpy.spin_until_future_complete(node, node.done)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,259 @@
+"""The simulator node of a chapter 4 mission: the search team's world (as :class:`SimNode`)
+and the service team's plants on one clock of ``coverage.dt_s`` control steps.
+
+Lockstep, per control step k (the same order as the in-process runner, spec 1.3):
+
+1. when a search decision is due, the search agents get their step inputs and the node waits
+   for every live one's action and share (the chapter 3 protocol), then moves them;
+2. every service agent gets its ``odom`` and its ``coverage/tick`` (the snapshot to use and
+   the service agents it hears);
+3. the node waits for every live service agent's commands of step k (``accel_cmd``, or the
+   WMR node's ``cmd_vel`` substeps for a wheeled robot; :class:`CommandBarrier`), integrates
+   them and publishes ``/metrics/coverage`` every ``coverage.metrics_period_s``.
+
+All world logic is in :class:`CoverageWorld`; a service agent silent for
+``timing.agent_timeout_s`` is declared failed and gets zero commands from then on.
+"""
+
+from __future__ import annotations
+
+import time
+
+import rclpy
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rosgraph_msgs.msg import Clock
+
+from coopsearch_agent import conversions as conv
+from coopsearch_agent import coverage_conversions as cconv
+from coopsearch_agent import qos, topics
+from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
+from coopsearch_msgs.msg import AgentState, CoverageMetrics, CoverageTick
+from coopsearch_sim.conversions import status_msg
+from coopsearch_sim.core.coverage_world import UNICYCLE, CoverageWorld
+from coopsearch_sim.sim_node import LINGER_S, SimNode
+
+
+class CoverageSimNode(SimNode):
+    def __init__(self, *, monotonic=time.monotonic, **kwargs):
+        super().__init__(monotonic=monotonic, **kwargs)
+        m = self.sim.mission
+        if m.coverage.service_count == 0:
+            raise ValueError(
+                'the mission has no service team (coverage.service_count is 0): run sim_node'
+            )
+        if not self.lockstep:
+            raise ValueError('a coverage mission runs in lockstep (timing.mode: lockstep)')
+        self.world = CoverageWorld(m)
+        self.sim = self.world.search
+        self.gate = StartGate(
+            self.sim.ids + self.world.ids, m.timing.start_timeout_s, now_s=monotonic()
+        )
+        self.commands = CommandBarrier(m.timing.agent_timeout_s)
+        self.dt_ns = cconv.dt_ns(m.coverage.dt_s)
+        self.substeps = m.coverage.wmr.substeps
+        self.service_failed: set[int] = set()
+        self.phase = 'starting'
+        self.pub_odom, self.pub_tick = {}, {}
+        for j, kind in zip(self.world.ids, self.world.kinds):
+            ns = topics.agent_ns(j)
+            self.pub_odom[j] = self.create_publisher(Odometry, f'{ns}/{topics.ODOM}', qos.STEP)
+            self.pub_tick[j] = self.create_publisher(
+                CoverageTick, f'{ns}/{topics.COVERAGE_TICK}', qos.STEP
+            )
+            self.create_subscription(
+                AgentState,
+                f'{ns}/{topics.STATE}',
+                lambda msg, j=j: self._on_agent_state(j, msg),
+                qos.STEP,
+            )
+            if kind == UNICYCLE:
+                self.create_subscription(
+                    TwistStamped,
+                    f'{ns}/{topics.CMD_VEL}',
+                    lambda msg, j=j: self._on_cmd_vel(j, msg),
+                    qos.COMMAND,
+                )
+            else:
+                self.create_subscription(
+                    AccelStamped,
+                    f'{ns}/{topics.ACCEL_CMD}',
+                    lambda msg, j=j: self._on_accel(j, msg),
+                    qos.STEP,
+                )
+        self.pub_metrics = self.create_publisher(
+            CoverageMetrics, topics.METRICS_COVERAGE, qos.STEP
+        )
+        self.get_logger().info(
+            f'coverage sim up: {len(self.world.ids)} service agents '
+            f'({sum(k == UNICYCLE for k in self.world.kinds)} wheeled), '
+            f'{m.coverage.duration_s:g} s in steps of {m.coverage.dt_s:g} s'
+        )
+
+    # ---- input ----------------------------------------------------------------------------
+    def _on_accel(self, j: int, msg: AccelStamped) -> None:
+        try:
+            stamp, accel = cconv.accel_from_msg(msg)
+        except conv.ConversionError as exc:
+            return self._drop(f'accel_cmd on /agent_{j}: {exc}')
+        self._add_command(j, stamp, accel)
+
+    def _on_cmd_vel(self, j: int, msg: TwistStamped) -> None:
+        v, w = msg.twist.linear.x, msg.twist.angular.z
+        if not (abs(v) < float('inf') and abs(w) < float('inf')):
+            return self._drop(f'cmd_vel on /agent_{j}: not finite ({v}, {w})')
+        self._add_command(j, cconv.time_to_ns(msg.header.stamp), (float(v), float(w)))
+
+    def _add_command(self, j: int, stamp_ns: int, value) -> None:
+        drop = self.commands.add(j, stamp_ns, value)
+        if drop is not None:
+            return self._drop(str(drop))
+        if self.phase == 'service' and self.commands.complete:
+            self._integrate()
+
+    # ---- start gate -----------------------------------------------------------------------
+    def _matched(self) -> bool:
+        search_ok = all(
+            p.get_subscription_count() >= 1 + self.extra
+            for pubs in self.pub.values()
+            for p in pubs
+        )
+        service_ok = all(
+            self.pub_odom[j].get_subscription_count() >= (2 if k == UNICYCLE else 1) + self.extra
+            and self.pub_tick[j].get_subscription_count() >= 1 + self.extra
+            for j, k in zip(self.world.ids, self.world.kinds)
+        )
+        n = len(self.sim.ids) + len(self.world.ids)
+        return (
+            search_ok and service_ok and self.pub_status.get_subscription_count() >= n + self.extra
+        )
+
+    def _on_timer(self) -> None:
+        m = self.sim.mission
+        if self.phase == 'over' or self.gate.state is Start.TIMED_OUT:
+            return
+        now = self.monotonic()
+        if not self.started:
+            start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
+            if start is Start.OPEN:
+                self.get_logger().info('all agents ready: mission starts')
+                self._begin_tick()
+            elif start is Start.TIMED_OUT:
+                self.get_logger().error(
+                    f'the team did not come up within {m.timing.start_timeout_s} s '
+                    f'(ready: {list(self.gate.ready_ids)})'
+                )
+                self.done.set_result(False)
+            return
+        if self.phase == 'search':
+            for i in self.barrier.silent(now):
+                self.get_logger().error(f'search agent {i} silent: declared failed')
+                self.sim.fail_agent(i)
+                self.barrier.retire(i)
+            self._try_advance()
+        elif self.phase == 'service':
+            for j in self.commands.silent(now):
+                self.get_logger().error(
+                    f'service agent {j} silent for {m.timing.agent_timeout_s} s at step '
+                    f'{self.world.tick}: declared failed'
+                )
+                self.service_failed.add(j)
+                self.commands.retire(j)
+            if self.commands.complete:
+                self._integrate()
+
+    # ---- one control step -----------------------------------------------------------------
+    def _begin_tick(self) -> None:
+        clock = Clock()
+        clock.clock = cconv.ns_to_time(self.world.tick * self.dt_ns)
+        self.pub_clock.publish(clock)
+        if self.world.search_due:
+            self.phase = 'search'
+            self.barrier.begin(self.sim.step, self.sim.live_ids(), self.monotonic())
+            self._publish_search_inputs()
+            return
+        self._service_phase()
+
+    def _advance(self) -> None:
+        """Every live search agent answered: move them, then the service team's step."""
+        if self.phase != 'search':
+            return
+        actions, shares = self.barrier.take()
+        turns = {i: turn for i, (turn, _) in actions.items()}
+        found = [f for _, fs in actions.values() for f in fs]
+        self.sim.advance(turns, shares, found)
+        self.pub_status.publish(status_msg(self.sim.record(), self.dt))
+        self._service_phase()
+
+    def _service_phase(self) -> None:
+        w = self.world
+        if w.metrics_due:
+            rec = w.record()
+            self.pub_metrics.publish(cconv.metrics_msg(w.tick * self.dt_ns, rec, w.ids))
+        if w.done:
+            return self._finish()
+        stamp = w.tick * self.dt_ns
+        source = w.map_source() or 0
+        map_step = self.sim.step - 1 if source else -1
+        for j in w.ids:
+            x, y, yaw, vx, vy = w.odometry(j)
+            self.pub_odom[j].publish(cconv.odom_msg(stamp, x, y, yaw, vx, vy))
+            ids, pos = w.heard(j)
+            self.pub_tick[j].publish(cconv.tick_msg(stamp, w.tick, map_step, source, ids, pos))
+        expected = {
+            j: (self.substeps if k == UNICYCLE else 1)
+            for j, k in zip(w.ids, w.kinds)
+            if j not in self.service_failed
+        }
+        self.phase = 'service'
+        self.commands.begin(w.tick, stamp, self.dt_ns, expected, self.monotonic())
+        if self.commands.complete:  # every service agent failed
+            self._integrate()
+
+    def _integrate(self) -> None:
+        got = self.commands.take()
+        accels, twists = {}, {}
+        for j, k in zip(self.world.ids, self.world.kinds):
+            if j in got and k == UNICYCLE:
+                twists[j] = got[j]
+            elif j in got:
+                accels[j] = got[j][0]
+        self.world.advance(accels, twists)
+        self._begin_tick()
+
+    def _finish(self) -> None:
+        self.phase = 'over'
+        self.commands.end()
+        self.barrier.end()
+        if not self.sim.done:
+            self.world.finish()
+        rec = self.sim.record()
+        self.pub_status.publish(status_msg(rec, self.dt))
+        self.get_logger().info(
+            f'coverage mission over at {self.world.t_s:g} s: {rec.found_true} found, '
+            f'{rec.found_false} falsely found; H = {self.world.cost_exact():.6g}'
+        )
+        if self.get_parameter('exit_on_done').value:
+            self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    ok = True
+    try:
+        node = CoverageSimNode()
+        rclpy.spin_until_future_complete(node, node.done)
+        ok = bool(node.done.result()) if node.done.done() else True
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
