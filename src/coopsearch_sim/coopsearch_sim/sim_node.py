@@ -218,7 +218,7 @@ class SimNode(Node):
         self._publish_step()
 
     def _publish_step(self) -> None:
-        sim, m = self.sim, self.sim.mission
+        sim = self.sim
         if sim.done:
             self.barrier.end()
         else:
