@@ -23,6 +23,8 @@ setup(
     entry_points={
         'console_scripts': [
             'agent_node = coopsearch_agent.agent_node:main',
+            'service_node = coopsearch_agent.service_node:main',
+            'wmr_node = coopsearch_agent.wmr_node:main',
         ],
     },
 )

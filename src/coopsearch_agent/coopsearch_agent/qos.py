@@ -7,6 +7,17 @@
 * ``LATCHED``: map snapshots and the ground truth: the last value matters.
 * ``CLOCK``: /clock as rosgraph_msgs expects it (best effort is the ROS default
   for high-rate clocks, but at our step rates reliable costs nothing).
+* ``ODOM``: a robot base's odometry, as the WMR node reads it.  Best effort and
+  volatile: a best-effort reader matches a best-effort writer (what many bases
+  publish, like sensor data) as well as a reliable one, and a volatile reader
+  matches any durability; a reliable reader would never hear a best-effort base.
+  The node can override reliability and depth (in lockstep under the simulator,
+  where a lost odometry message stalls the step, use reliable).
+* ``COMMAND``: ``accel_cmd`` and ``cmd_vel``.  Reliable, because a lost command
+  stalls the lockstep; volatile, so that a late joiner never acts on an old
+  command (a transient-local writer such as the agents' ``STEP`` still matches),
+  and it matches the ``diff_drive_controller`` cmd_vel subscription (reliable,
+  volatile).  The depth holds a whole lockstep batch of ``cmd_vel`` substeps.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -32,4 +43,26 @@ CLOCK = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-PROFILES = {'step': STEP, 'latched': LATCHED, 'clock': CLOCK}
+ODOM_DEPTH = 10
+ODOM = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=ODOM_DEPTH,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: At least the largest number of cmd_vel substeps the WMR node publishes at once.
+COMMAND_DEPTH = 100
+COMMAND = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=COMMAND_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+PROFILES = {
+    'step': STEP,
+    'latched': LATCHED,
+    'clock': CLOCK,
+    'odom': ODOM,
+    'command': COMMAND,
+}

@@ -10,4 +10,4 @@ uint32 found_true                 # targets declared at their true cell
 uint32 found_false                # declarations at a wrong cell
 uint32[] agent_ids                # service agents, ascending
 float64[] x_m                     # their positions [m], frame map, same order
-float64[] y_m
+float64[] y_m                     # [m], frame map, same order

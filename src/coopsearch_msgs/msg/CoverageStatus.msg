@@ -4,7 +4,7 @@
 # viewers.
 
 std_msgs/Header header            # stamp: simulated time of `tick`; frame_id: "map"
-uint32 agent_id
+uint32 agent_id                   # this service agent (its namespace is /agent_<agent_id>)
 uint32 tick                       # control step k
 float64 mass                      # M_i of its local Voronoi cell (4-4) [density * m^2]
 geometry_msgs/Point centroid      # C_i (4-5) [m], frame map; its own position when mass = 0
