@@ -40,6 +40,7 @@ class CoverageResult:
     truth: list
     ranges_m: list
     wall_time_s: float
+    snapshots: list = dataclasses.field(default_factory=list)
 
 
 def wmr_controller(mission: Mission) -> DflController:
@@ -61,8 +62,31 @@ def odometry_view(world: CoverageWorld, agent_id: int) -> tuple:
     return np.array([x, y]), np.array(frames.body_to_map(vx, vy, yaw)), yaw
 
 
-def run_coverage(mission: Mission, progress=None) -> CoverageResult:
-    """Run one chapter 4 mission to its end; ``progress(world)`` is called after every tick."""
+def team_snapshot(world: CoverageWorld, services: dict, paths: dict) -> dict:
+    """What a figure of the team at this moment needs (Figs 4-2, 4-3, 4-6): the density the
+    lowest-id service agent works with, every service agent's position and path so far, the
+    search agents' paths, the true targets."""
+    rows, cols = world.mission.grid.height, world.mission.grid.width
+    res = world.mission.grid.resolution_m
+    first = services[world.ids[0]]
+    return {
+        't_s': world.t_s,
+        'density': first.phi.reshape(rows, cols).copy(),
+        'map_step': first.map_step,
+        'service_xy': world.pos.copy(),
+        'service_paths': {j: list(p) for j, p in paths.items()},
+        'search_paths': {
+            i: [(x * res, y * res) for x, y in tr] for i, tr in world.search.trajectories.items()
+        },
+        'targets_xy': world.targets_xy.copy(),
+        'kinds': world.kinds,
+        'extent_m': (world.width_m, world.height_m),
+    }
+
+
+def run_coverage(mission: Mission, progress=None, snapshot_times_s=()) -> CoverageResult:
+    """Run one chapter 4 mission to its end; ``progress(world)`` is called after every tick,
+    and :func:`team_snapshot` is taken at each of ``snapshot_times_s`` [s] (metrics times)."""
     t0 = time.perf_counter()
     world = CoverageWorld(mission)
     m = world.mission
@@ -74,6 +98,8 @@ def run_coverage(mission: Mission, progress=None) -> CoverageResult:
     services = {j: ServiceCore(params, j, prior) for j in world.ids}
     wmrs = {j: wmr_controller(m) for j, kind in zip(world.ids, world.kinds) if kind == UNICYCLE}
     records, search_records = [], [search.record()]
+    paths = {j: [tuple(world.pos[k])] for k, j in enumerate(world.ids)}
+    snapshots, wanted = [], sorted(float(s) for s in snapshot_times_s)
     while True:
         if world.search_due:
             turns, shares, found = {}, {}, []
@@ -99,6 +125,9 @@ def run_coverage(mission: Mission, progress=None) -> CoverageResult:
             search_records.append(search.record())
         if world.metrics_due:
             records.append(world.record())
+            if wanted and abs(world.t_s - wanted[0]) < 1e-9:
+                wanted.pop(0)
+                snapshots.append(team_snapshot(world, services, paths))
         if world.done:
             if not search.done:  # the search ends with the mission's time
                 world.finish()
@@ -114,6 +143,8 @@ def run_coverage(mission: Mission, progress=None) -> CoverageResult:
             else:
                 accels[j] = cmd.accel
         world.advance(accels, twists)
+        for k, j in enumerate(world.ids):
+            paths[j].append(tuple(world.pos[k]))
         if progress:
             progress(world)
     return CoverageResult(
@@ -124,4 +155,5 @@ def run_coverage(mission: Mission, progress=None) -> CoverageResult:
         truth=[int(q) for q in search.truth],
         ranges_m=[float(r) for r in world.ranges],
         wall_time_s=time.perf_counter() - t0,
+        snapshots=snapshots,
     )
