@@ -44,6 +44,16 @@ def grid(rows, cols, h=1.0):
     return np.stack([(c + 0.5) * h, (r + 0.5) * h], axis=1)
 
 
+# Row-major grid centres take the exact grid path; the same cells listed in reverse are not a
+# grid and take the general (cKDTree) path.  Both must satisfy every oracle.
+PATHS = [pytest.param(False, id='grid-path'), pytest.param(True, id='general-path')]
+
+
+def listed(reverse, *arrays):
+    """The arrays as given, or with their cells in reverse order."""
+    return [a[::-1] if reverse else a for a in arrays]
+
+
 @st.composite
 def layouts(draw, max_agents=7, snap=True):
     """A grid of centres, agents (optionally snapped to half-cells to create ties), a density."""
@@ -59,6 +69,12 @@ def layouts(draw, max_agents=7, snap=True):
     return pts, grid(rows, cols, h), phi, h * h
 
 
+def test_the_two_listings_take_the_grid_and_the_general_path():
+    centres = grid(3, 4, 0.5)
+    assert V.GridSpec.of(centres) == V.GridSpec(3, 4, 0.5)
+    assert V.GridSpec.of(listed(True, centres)[0]) is None
+
+
 def test_brute_owner_oracle_on_a_hand_example():
     pts = np.array([[0.0, 0.0], [2.0, 0.0]])
     got = brute_owner(pts, np.array([[0.9, 0.0], [1.0, 0.0], [1.1, 0.0], [3.0, 5.0]]))
@@ -68,10 +84,12 @@ def test_brute_owner_oracle_on_a_hand_example():
 # ----------------------------------------------------------------------------- owners
 
 
+@pytest.mark.parametrize('reverse', PATHS)
 @HYP
 @given(layouts(max_agents=9))
-def test_owners_equal_brute_force(layout):
+def test_owners_equal_brute_force(reverse, layout):
     pts, centres, _, _ = layout
+    (centres,) = listed(reverse, centres)
     assert_array_equal(V.owners(pts, centres), brute_owner(pts, centres))
 
 
@@ -111,10 +129,12 @@ def test_a_tie_lost_to_rounding_still_goes_to_the_lowest_index():
     assert V.owners(pts, centre).tolist() == [0]
 
 
+@pytest.mark.parametrize('reverse', PATHS)
 @HYP
 @given(layouts())
-def test_every_cell_has_exactly_one_owner(layout):
+def test_every_cell_has_exactly_one_owner(reverse, layout):
     pts, centres, phi, area = layout
+    centres, phi = listed(reverse, centres, phi)
     owner = V.owners(pts, centres)
     assert owner.shape == (len(centres),) and owner.dtype == np.int64
     assert np.all((owner >= 0) & (owner < len(pts)))
@@ -135,10 +155,12 @@ def test_single_agent_and_empty_grid():
 # ----------------------------------------------------------------------------- moments
 
 
+@pytest.mark.parametrize('reverse', PATHS)
 @HYP
 @given(layouts())
-def test_mass_centroid_and_cost_equal_brute_force_sums(layout):
+def test_mass_centroid_and_cost_equal_brute_force_sums(reverse, layout):
     pts, centres, phi, area = layout
+    centres, phi = listed(reverse, centres, phi)
     part = V.partition(pts, centres, phi, area)
     assert_array_equal(part.owner, brute_owner(pts, centres))
     mass, cent, cost = brute_moments(pts, centres, phi, area, part.owner)
@@ -272,10 +294,12 @@ def test_heterogeneous_links_equal_the_pairwise_min_rule(seed, n):
 # ----------------------------------------------------------------------------- local cell
 
 
+@pytest.mark.parametrize('reverse', PATHS)
 @HYP
 @given(layouts(), st.integers(0, 2**32 - 1))
-def test_local_cell_equals_global_when_everyone_is_heard(layout, seed):
+def test_local_cell_equals_global_when_everyone_is_heard(reverse, layout, seed):
     pts, centres, phi, area = layout
+    centres, phi = listed(reverse, centres, phi)
     rng = np.random.default_rng(seed)
     ids = np.sort(rng.choice(1000, size=len(pts), replace=False))  # non-contiguous ids
     part = V.partition(pts, centres, phi, area)
