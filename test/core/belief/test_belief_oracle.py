@@ -1,91 +1,37 @@
-"""Every scenario against brute-force enumeration of the joint hypotheses (belief_oracle).
+"""Every scenario against brute-force enumeration of the joint hypotheses
+(:mod:`coopsearch_tools.oracle`).
 
-Scenarios 1-8 are exact Bayes rules and must match the oracle to 1e-9, in both forms.
-Scenarios 9 and 10 are the thesis's marginal rules: exact only when the types' supports
-are disjoint (tested), otherwise measured (``marginal_deviation``, numbers in
-docs/models.md).
+Scenarios 1, 2, 4-7 are exact Bayes rules and must match the oracle to 1e-9, in both forms; so
+must scenario 3 for one reading (and for sequences whose detections do not overlap) and
+scenario 8 for one map (and for the first reading with several).  Scenarios 9 and 10 are the
+thesis's marginal rules: exact only when the types' supports are disjoint (tested), otherwise
+measured by ``coopsearch deviations`` (:mod:`coopsearch_tools.model_deviations`, numbers in
+docs/models.md).  The degenerate rates are in test_degenerate_rates.py.
 """
 
 import numpy as np
 import pytest
-from belief_oracle import JointOracle, marginal_deviation
+from belief_strategies import (
+    SHAPES,
+    SMALL_SHAPES,
+    bernoulli_sensors,
+    categorical_sensors,
+    known_priors,
+    probs,
+    rate,
+    readings,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from coopsearch_agent.core import sensors as S
 from coopsearch_agent.core.belief.factory import make_model
+from coopsearch_tools.oracle import JointOracle
 
 TOL = 1e-9
 SETTINGS = settings(max_examples=40, deadline=None)
-SHAPES = [(2, 3), (3, 2), (3, 3), (1, 4)]
-SMALL_SHAPES = [(2, 2), (2, 3), (1, 4)]  # for (m+1)^cells enumerations
 FORMS = ['relative', 'full']
-
-
-def rate(lo, hi):
-    return st.floats(lo, hi, allow_nan=False)
-
-
-@st.composite
-def bernoulli_sensors(draw):
-    if draw(st.booleans()):
-        return S.BernoulliSensor(draw(rate(0.5, 0.99)), draw(rate(0.01, 0.5)))
-    return S.RangeBernoulliSensor(
-        draw(rate(0.5, 0.99)), draw(rate(0.01, 0.5)), draw(rate(0.8, 3.0))
-    )
-
-
-@st.composite
-def categorical_sensors(draw, m):
-    k = m + 1
-    rows = []
-    for j in range(k):
-        diag = draw(rate(0.5, 0.95))
-        rest = np.array([draw(rate(0.05, 1.0)) for _ in range(k - 1)])
-        rest = rest / rest.sum() * (1 - diag)
-        rows.append(np.insert(rest, j, diag))
-    conf = np.array(rows)
-    if draw(st.booleans()):
-        return S.CategoricalSensor(conf)
-    return S.RangeCategoricalSensor(conf, draw(rate(0.8, 3.0)))
-
-
-@st.composite
-def readings(draw, shape, single_cell=False, single_sensor=False, n_classes=2, max_readings=4):
-    h, w = shape
-    n = h * w
-    out = []
-    for _ in range(draw(st.integers(1, max_readings))):
-        size = 1 if single_cell else draw(st.integers(1, min(4, n)))
-        cells = np.array(draw(st.permutations(range(n)))[:size], dtype=np.int64)
-        if single_sensor:
-            outcomes = draw(st.integers(0, 1))
-        else:
-            outcomes = np.array(
-                [draw(st.integers(0, n_classes - 1)) for _ in range(size)], dtype=np.int64
-            )
-        xy = np.array([draw(rate(0.0, w)), draw(rate(0.0, h))])
-        out.append((cells, outcomes, xy))
-    return out
-
-
-def probs(draw, size, lo=0.01, hi=0.99):
-    return np.array([draw(rate(lo, hi)) for _ in range(size)])
-
-
-def known_priors(draw, shape, n_maps, typed=False):
-    """Disjoint supports: each cell belongs to at most one map's region."""
-    n = shape[0] * shape[1]
-    owner = np.array([draw(st.integers(-1, n_maps - 1)) for _ in range(n)])
-    seats = draw(st.permutations(range(n)))[:n_maps]
-    owner[seats] = np.arange(n_maps)  # every map owns at least one cell
-    maps = np.zeros((n_maps, n))
-    for k in range(n_maps):
-        wgt = probs(draw, n, 0.05, 1.0) * (owner == k)
-        mass = 1.0 if draw(st.booleans()) else draw(rate(0.2, 1.0))
-        maps[k] = wgt / wgt.sum() * mass
-    return maps.reshape((n_maps,) + tuple(shape))
 
 
 def run(model, oracle, sensor, reads, single=False):
@@ -108,6 +54,19 @@ def test_oracle_reproduces_bayes_by_hand():
     z = 0.5 * (1 - g) + 0.5 * (1 - e)
     assert_allclose(maps.ravel(), [0.5 * (1 - g) / z, 0.3 * (1 - e) / z], atol=1e-15)
     assert absent[0] == pytest.approx(0.2 * (1 - e) / z, abs=1e-15)
+    # P(reading) of an impossible reading is 0, and updating with it raises, unchanged
+    o = JointOracle.unknown((1, 2), [[0.0, 0.4]])
+    sensor = S.BernoulliSensor(g, 0.0)
+    assert o.probability(sensor, [0], [1]) == 0.0
+    assert o.probability(sensor, [1], [1]) == pytest.approx(0.4 * g, abs=1e-15)
+    with pytest.raises(ValueError, match='impossible'):
+        o.update(sensor, [0], [1])
+    assert_allclose(o.cell_marginals(1).ravel(), [0.0, 0.4], atol=1e-15)
+    # a mass within SURE_MASS_TOL of 1 has no absent hypothesis; a mass below it has one
+    maps, absent = JointOracle.known((1, 2), [[0.7, 0.3 - 1e-12]]).map_marginals()
+    assert absent[0] == 0.0
+    maps, absent = JointOracle.known((1, 2), [[0.7, 0.2]]).map_marginals()
+    assert absent[0] == pytest.approx(0.1, abs=1e-15)
 
 
 # -- unknown number of targets --------------------------------------------------------------
@@ -276,11 +235,19 @@ def test_known_categorical_full_and_relative_forms_agree(data, scenario):
     assert_allclose(rel.absent_probability(), full.absent_probability(), rtol=0, atol=TOL)
 
 
-@pytest.mark.parametrize('scenario', [9, 10])
-def test_marginal_deviation_is_measured_and_finite(scenario):
-    res = marginal_deviation(scenario, np.random.default_rng(0), n_trials=6, n_readings=4)
-    assert res['n'] == 6 * 4 * 2 * 9
-    assert all(np.isfinite(v) for v in res.values())
-    # overlapping supports: the marginal rule is an approximation, but not a wild one
-    assert 1e-6 < res['max'] < 0.5
-    assert res['median'] <= res['p95'] <= res['max']
+@SETTINGS
+@given(data=st.data(), form=st.sampled_from(FORMS), n_maps=st.sampled_from([2, 3]))
+def test_known_single_sensor_with_several_maps_is_exact_for_one_reading(data, form, n_maps):
+    """Disjoint regions are independent a priori: the first reading's marginals are exact
+    even when the footprint meets several regions (after a detection the maps are coupled,
+    measured by ``coopsearch deviations``)."""
+    shape = data.draw(st.sampled_from(SHAPES))
+    maps = known_priors(data.draw, shape, n_maps)
+    sensor = data.draw(bernoulli_sensors())
+    reads = data.draw(readings(shape, single_sensor=True, max_readings=1))
+    model = make_model(8, shape, maps, sensor, form=form)
+    oracle = JointOracle.known(shape, maps)
+    run(model, oracle, sensor, reads, single=True)
+    want, absent = oracle.map_marginals()
+    assert_allclose(model.probabilities(), want, rtol=0, atol=TOL)
+    assert_allclose(model.absent_probability(), absent, rtol=0, atol=TOL)

@@ -267,10 +267,19 @@ def test_perfect_false_alarm_rate_collapses_the_map(form):
     assert model.absent_probability()[0] == 0.0
     model.update([3], [0])  # later readings still work
     assert model.probabilities()[0].flat[3] == pytest.approx(1.0)
-    # a certain hit outside this map's support is some other target's business: unchanged
-    before = model.probabilities()
-    model.update([5], [1])
-    assert np.array_equal(model.probabilities(), before)
+    # the map is the only target and it is surely in cell 3: a certain hit elsewhere is
+    # impossible (with a second map whose region holds cell 5 it would be that map's target)
+    before = state_of(model)
+    with pytest.raises(ValueError, match='zero probability'):
+        model.update([5], [1])
+    assert_same_state(model, before)
+    two = make_model(
+        7, SHAPE, [prior, uniform_prior(SHAPE, Region(1, 1, 1, 1), 1.0)], sensor, form
+    )
+    two.update([3, 4], [1, 0])
+    two.update([5], [1])  # cell 5 = (row 1, col 1): the second map's only cell
+    assert two.probabilities()[0].flat[3] == pytest.approx(1.0)
+    assert two.probabilities()[1].flat[5] == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize('form', B.FORMS)

@@ -1,16 +1,24 @@
 """Every chapter 2 scenario is selectable from a mission and runs end to end with the same
 cores the nodes use; sensors emulated by the simulator fit the agents' models."""
 
+import pathlib
+import re
+
 import numpy as np
 import pytest
+import yaml
 
+from coopsearch_agent.core import sensors
+from coopsearch_agent.core.belief.base import CATEGORICAL, KNOWN_NUMBER
 from coopsearch_agent.core.belief.priors import build_priors
 from coopsearch_agent.core.belief.scenario import Belief
 from coopsearch_agent.core.mission.schema import MissionError, parse_mission
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.types import Found
 from coopsearch_sim.core.truth import Scoreboard
-from coopsearch_sim.core.world import MissionSim
+from coopsearch_sim.core.world import MissionSim, MissionState
+
+REPO = pathlib.Path(__file__).resolve().parents[3]
 
 CONFUSION = [[0.9, 0.05, 0.05], [0.1, 0.85, 0.05], [0.1, 0.05, 0.85]]
 
@@ -35,19 +43,122 @@ def mission(scenario, **over):
     return parse_mission(raw)
 
 
+def check_ending(result, steps):
+    """The mission ended when and why the truth says: the declarations are rescored here from
+    the true cells, and the last step is the one after the declaration that completed the
+    search, or the step limit."""
+    truth, found, last = result.truth, result.found, result.records[-1]
+    true = [d for d in found if d['target_id'] >= 1 and d['cell'] == truth[d['target_id'] - 1]]
+    assert (last.found_true, last.found_false) == (len(true), len(found) - len(true))
+    assert {d['true'] for d in true} <= {True}
+    known = result.mission.belief.scenario in KNOWN_NUMBER
+    needed = [d for d in found if d['target_id'] >= 1] if known else true
+    complete = len(needed) == len(truth)
+    if complete:
+        assert last.state == MissionState.FINISHED
+        assert last.step == 1 + max(d['step'] for d in needed) <= steps
+    else:
+        assert last.state == MissionState.TIMED_OUT and last.step == steps
+    assert all(r.state == MissionState.RUNNING for r in result.records[:-1])
+
+
 @pytest.mark.parametrize('scenario', range(1, 11))
 def test_every_scenario_runs_end_to_end(scenario):
     from coopsearch_tools.runner import run_mission
 
     result = run_mission(mission(scenario))
-    last = result.records[-1]
-    assert last.step <= 30 and last.found_true <= 2
+    check_ending(result, 30)
     agent = result.agents[1]
     p = agent.maps.probabilities()
     assert np.all(np.isfinite(p)) and p.min() >= 0 and p.max() <= 1
     assert agent.applied > 0 and not agent.dropped  # every emulated reading fitted the model
     # readings really change the maps
     assert not np.allclose(p, resolve_priors(scenario))
+
+
+#: (gamma, epsilon) at the corners of the schema's ranges; a categorical sensor gets the
+#: confusion matrix of (2-13) with these detection rates and an exact classification.
+DEGENERATE = [
+    pytest.param(0.9, 0.0, id='epsilon=0'),
+    pytest.param(0.5, 0.0, id='gamma=0.5,epsilon=0'),
+    pytest.param(1.0, 0.2, id='gamma=1'),
+    pytest.param(1.0, 0.5, id='gamma=1,epsilon=0.5'),
+    pytest.param(
+        0.5,
+        0.5,
+        id='gamma=epsilon=0.5',
+        marks=pytest.mark.xfail(
+            raises=ValueError,
+            strict=True,
+            reason='validation must refuse an uninformative sensor (sensor.gamma > '
+            'sensor.epsilon); today it passes and the planner raises',
+        ),
+    ),
+    pytest.param(1.0, 0.0, id='perfect'),
+]
+
+
+def degenerate_mission(scenario, gamma, epsilon):
+    sensor = {'gamma': gamma, 'epsilon': epsilon}
+    if scenario in CATEGORICAL:
+        exact = [[0.5, 0.5], [1.0, 0.0], [0.0, 1.0]]  # false alarms split between the types
+        c = sensors.CategoricalSensor.from_detection(gamma, epsilon, exact).confusion
+        sensor = {'confusion': c.tolist()}
+    raw = {
+        'seed': 11,
+        'steps': 12,
+        'grid': {'width': 10, 'height': 10},
+        'targets': {'count': 2, 'region_size': 4},
+        'agents': {'count': 2, 'speed': 2.0},
+        'sensor': {'footprint': 1 if scenario in (1, 4, 6, 9) else 3, **sensor},
+        'belief': {'scenario': scenario},
+        'planner': {'T': 2},
+    }
+    if scenario in CATEGORICAL:
+        raw['sensor']['model'] = 'categorical'
+    if scenario in (9, 10):
+        raw['targets']['virtual'] = False
+    return raw
+
+
+@pytest.mark.parametrize('gamma, epsilon', DEGENERATE)
+@pytest.mark.parametrize('scenario', range(1, 11))
+def test_degenerate_rates_run_or_are_refused(scenario, gamma, epsilon):
+    """A mission at degenerate rates is refused by validation (naming the sensor key) or runs
+    to its end, every emulated reading accepted by the agents' models."""
+    from coopsearch_tools.runner import run_mission
+
+    raw = degenerate_mission(scenario, gamma, epsilon)
+    try:
+        m = parse_mission(raw)
+    except MissionError as exc:
+        # only what the models cannot use may be refused: the perfect detector, the
+        # uninformative sensor
+        assert gamma == 1.0 and epsilon == 0.0 or gamma <= epsilon, exc
+        assert re.match(r'sensor\.(gamma|epsilon|confusion)', str(exc)), exc
+        return
+    result = run_mission(m)
+    check_ending(result, 12)
+    for agent in result.agents.values():
+        assert agent.applied > 0 and not agent.dropped
+        p = agent.maps.probabilities()
+        assert np.all(np.isfinite(p)) and p.min() >= 0 and p.max() <= 1
+
+
+def test_the_demo_in_scenario_8_without_false_alarms_runs():
+    """Issue 7's reproduction: the demo with belief.scenario 8 and sensor.epsilon 0 used to
+    stop at the first detection (a per-map rule found it impossible for the other maps)."""
+    from coopsearch_tools.runner import run_mission
+
+    raw = yaml.safe_load((REPO / 'missions' / 'demo.yaml').read_text())
+    raw['belief']['scenario'] = 8
+    raw['sensor']['epsilon'] = 0.0
+    m = parse_mission(raw)
+    result = run_mission(m)
+    check_ending(result, m.steps)
+    assert sum(r.positives for r in result.records) > 0  # detections happened
+    for agent in result.agents.values():
+        assert not agent.dropped
 
 
 def resolve_priors(scenario):

@@ -14,7 +14,8 @@ map (:func:`coopsearch_agent.core.belief.priors.virtual_target_prior`).  Two for
   of a map's mass (cancellation guard, :data:`RESYNC_DROP`).
 
 Both forms give the same numbers.  Scenarios 9 and 10 update each type's marginal map and
-approximate the joint posterior (ERRATA 4); docs/models.md measures by how much.
+approximate the joint posterior (ERRATA 4); ``coopsearch deviations``
+(:mod:`coopsearch_tools.model_deviations`) measures by how much, docs/models.md quotes it.
 """
 
 from __future__ import annotations
@@ -240,16 +241,21 @@ class KnownBernoulliModel(_KnownBase):
     * 6, 7 (2-20, 2-22; 2-24, 2-25): the likelihood ratio of "target in cell q" against
       "target outside the footprint" is ``gamma_q / epsilon_q`` after a hit and
       ``(1 - gamma_q) / (1 - epsilon_q)`` after a miss, on cell q only.  Fusing the per-cell
-      outcomes of a footprint in any order gives the same, exact, joint posterior.
+      outcomes of a footprint in any order gives the same, exact, joint posterior.  A hit
+      where ``epsilon_q = 0`` is certain (the ratio is infinite): see :meth:`_update_certain`.
     * 8 (2-27, 2-28): a single OR outcome of independent virtual detectors (ERRATA 1).
-      ``P(D | target at i) = 1 - (1 - g_i) prod_{j != i} (1 - e_j)`` and
+      With one map ``P(D | target at i) = 1 - (1 - g_i) prod_{j != i} (1 - e_j)`` and
       ``P(D | target not in footprint) = 1 - prod_j (1 - e_j)``; after a miss the ratio is
-      ``(1 - g_i) / (1 - e_i)``.
+      ``(1 - g_i) / (1 - e_i)``.  With several maps a detection is explained by any target in
+      the footprint, so each map's likelihoods include the others' chance of being there
+      (:meth:`_log_other_misses`); a miss factorises over the maps.
 
-    Several maps (targets with disjoint regions) are updated independently; this is exact
-    for 6 and 7 (a cell outside a map's support does not change its posterior) and for 8
-    as long as the footprint meets a single map's region.  The virtual-target map, whose
-    region overlaps the others, is an approximation in every scenario.
+    Several maps (targets with disjoint regions) are updated one by one.  This is exact for
+    6 and 7 (a cell outside a map's support does not change its posterior), and for 8 for
+    one reading (a detection couples the maps it may come from, which separate maps cannot
+    store: measured by ``coopsearch deviations``).  The virtual-target map, whose region
+    overlaps the others, is an approximation in every scenario; it never refuses a reading
+    that the joint model allows.
 
     Parameters
     ----------
@@ -278,33 +284,160 @@ class KnownBernoulliModel(_KnownBase):
         if l0.min() > 0.0:
             self._apply_ratios(cells, l1 / l0)
             return
-        # A hit with epsilon = 0: only "target in that cell" explains it.  Footprint cells
-        # outside a map's support are a common factor of all its hypotheses: ignored.
-        zero0 = l0 == 0.0
-        z = zero0[None, :] & np.isfinite(self._logw[:, cells])
-        n_zero = z.sum(axis=1)
-        safe = np.divide(l1, l0, out=np.ones_like(l1), where=~zero0)
-        ratio = np.broadcast_to(safe, z.shape)
-        self._apply_ratios(cells, ratio, np.where(z, l1[None, :], 0.0), n_zero > 0)
+        self._update_certain(cells, l0, l1)
+
+    def _update_certain(self, cells, l0, l1):
+        """Scenarios 6, 7 with certain detections: hits where ``epsilon = 0`` (``l0 = 0``).
+
+        Only a target explains such a hit, and a map holds at most one target, so every
+        certain cell needs a map of its own.  The reading is possible iff some assignment of
+        the certain cells to distinct maps that may hold them exists, in which every map
+        whose weight lies only on certain cells gets one (:func:`_can_cover`); otherwise it
+        raises.  The other footprint cells use the thesis's ratio ``l1 / l0``.  Then each
+        certain cell s is fused in the order of ``cells``: with the current marginals
+        ``pi_l = P(map l at s)``, at most one target in s, and the other maps independent,
+
+            P(k at s | hit) / P(k elsewhere | hit) = (pi_k / (1 - pi_k)) / sum_{l != k} o_l,
+            o_l = pi_l / (1 - pi_l),
+
+        i.e. map k's weight at s is multiplied by ``1 / sum_{l != k} o_l``: by 0 when another
+        map is surely at s, and a map that alone can hold s collapses onto it (its weight
+        elsewhere, absent included, drops to 0).  Exact when the maps' supports are
+        disjoint (a certain cell has a single holder).  With overlapping maps (the virtual
+        target) it is, for one certain cell, the exact marginal of independent maps, and
+        fusing several one after the other approximates; it never refuses a reading that the
+        joint model allows.
+        """
+        certain = l0 == 0.0
+        old = self._logw[:, cells]
+        ratio = np.divide(l1, l0, out=np.ones_like(l1), where=~certain)
+        new = old + _log(ratio)[None, :]
+        hold = np.isfinite(new[:, certain])  # (n_maps, n_certain): map k may hold the cell
+        # weight outside the footprint (O(grid), but certain hits are rare)
+        outside = np.isfinite(self._logw).sum(axis=1) > np.isfinite(old).sum(axis=1)
+        free = outside | np.isfinite(self._log_absent) | np.isfinite(new[:, ~certain]).any(axis=1)
+        if not _can_cover(hold, ~free):
+            raise ValueError(_IMPOSSIBLE)
+        # log of each map's weight outside the footprint, absent included (fixed below
+        # except for maps that collapse)
+        rest = self._logw.copy()
+        rest[:, cells] = -np.inf
+        log_rest = np.logaddexp(_logsumexp(rest, axis=1), self._log_absent)
+        collapse = np.zeros(self.n_maps, dtype=bool)
+        others = ~np.eye(self.n_maps, dtype=bool)
+        for s in np.flatnonzero(certain):
+            at = new[:, s]
+            elsewhere = new.copy()
+            elsewhere[:, s] = -np.inf
+            not_at = np.logaddexp(log_rest, _logsumexp(elsewhere, axis=1))
+            holder = np.isfinite(at)
+            # log odds of "map l at s", from the weights themselves (1 - pi would round)
+            log_odds = np.where(holder, at - np.where(holder, not_at, 0.0), -np.inf)
+            sure = (np.isposinf(log_odds)[None, :] & others).any(axis=1)
+            finite = np.where(np.isposinf(log_odds), -np.inf, log_odds)
+            log_sum = _logsumexp(np.where(others, finite[None, :], -np.inf), axis=1)
+            sole = holder & ~sure & np.isneginf(log_sum)
+            shift = holder & ~sole
+            new[shift, s] -= np.where(sure, np.inf, log_sum)[shift]
+            for k in np.flatnonzero(sole):
+                keep = new[k, s]
+                new[k] = -np.inf
+                new[k, s] = keep
+                log_rest[k] = -np.inf
+                collapse[k] = True
+        self._commit(cells, new, collapse if collapse.any() else None, old)
 
     def _update_single(self, cells, outcome, sensor_xy):
         gamma, epsilon = _sensors.cell_rates(self.sensor, cells, self.shape, sensor_xy)
-        if outcome == 0:
+        if outcome == 0:  # exact for any number of maps: the miss factorises over them
             self._apply_ratios(cells, (1.0 - gamma) / (1.0 - epsilon))
             return
         log_keep = np.log1p(-epsilon)  # log(1 - e_j), e_j <= 0.5
-        l_in = -np.expm1(_log(1.0 - gamma) + _exclusive_sum(log_keep))
-        l_out = -np.expm1(log_keep.sum())
-        if l_out > 0.0:
-            self._apply_ratios(cells, l_in / l_out)
-        else:  # every e_j = 0
-            collapse = np.ones(self.n_maps, dtype=bool)
-            self._apply_ratios(
-                cells,
-                np.ones_like(l_in),
-                np.broadcast_to(l_in, (self.n_maps, cells.size)),
-                collapse,
-            )
+        log_in = _log(1.0 - gamma) + _exclusive_sum(log_keep)  # (N,)
+        if self.n_maps == 1:  # (2-27), (2-28): no other map (the hot path, kept scalar)
+            l_in = -np.expm1(log_in)
+            l_out = -np.expm1(log_keep.sum())
+            if l_out > 0.0:
+                self._apply_ratios(cells, l_in / l_out)
+            else:  # every e_j = 0: the target is in the footprint
+                self._apply_ratios(cells, np.ones_like(l_in), l_in[None, :], np.ones(1, bool))
+            return
+        log_b = self._log_other_misses(cells, gamma, epsilon)  # (n_maps,)
+        l_in = -np.expm1(log_in[None, :] + log_b[:, None])  # (n_maps, N)
+        l_out = -np.expm1(log_keep.sum() + log_b)  # (n_maps,)
+        collapse = l_out == 0.0  # nothing but map k's target in the footprint can explain it
+        if not collapse.any():
+            self._apply_ratios(cells, l_in / l_out[:, None])
+            return
+        ratio = np.divide(l_in, l_out[:, None], out=np.ones_like(l_in), where=~collapse[:, None])
+        self._apply_ratios(cells, ratio, l_in, collapse)
+
+    def _log_other_misses(self, cells, gamma, epsilon) -> np.ndarray:
+        """``log prod_{l != k} B_l`` for each map k, where ``B_l`` is the factor by which map
+        l's target changes the footprint's miss probability ``prod_j (1 - e_j)``:
+
+            B_l = 1 - sum_{j in footprint} p^l_j (g_j - e_j) / (1 - e_j)
+
+        (``(1 - g_j) / (1 - e_j)`` with probability ``p^l_j``, 1 if l's target is elsewhere
+        or absent).  With the maps independent, the probability of the OR detection given
+        map k's target in cell i or outside the footprint is then
+
+            P(D | i) = 1 - (1 - g_i) prod_{j != i} (1 - e_j) prod_{l != k} B_l,
+            P(D | out) = 1 - prod_j (1 - e_j) prod_{l != k} B_l,
+
+        the exact marginal update of one reading for maps with disjoint regions.  With one
+        map (empty product) this is the thesis's (2-27), (2-28) as corrected in ERRATA 1.
+        Without the other maps, a sensor with ``epsilon = 0`` would put every map's target
+        in the footprint, and find a detection impossible for a map whose region misses it.
+        """
+        p = np.exp(self._logw[:, cells] - self._log_norm()[:, None])  # (n_maps, N)
+        lift = (p * ((gamma - epsilon) / (1.0 - epsilon))[None, :]).sum(axis=1)
+        lift = np.minimum(lift, 1.0)  # a rounding excess would give log of a negative
+        log_b = np.log1p(-lift, out=np.full(lift.shape, -np.inf), where=lift < 1.0)
+        return _exclusive_sum(log_b)
+
+
+def _logsumexp(a, axis) -> np.ndarray:
+    """``log(sum(exp(a)))`` along ``axis``; -inf for an all--inf row, no warning."""
+    top = a.max(axis=axis, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    return _log(np.exp(a - top).sum(axis=axis)) + np.squeeze(top, axis=axis)
+
+
+def _can_cover(hold, forced) -> bool:
+    """Whether certain cells can each get a distinct map, with every forced map used.
+
+    Parameters
+    ----------
+    hold : (n_maps, n_cells) bool
+        Map k may hold cell s.
+    forced : (n_maps,) bool
+        Maps with weight on certain cells only: each must hold one of them.
+
+    A matching that covers every cell and one that covers every forced map exist iff one
+    covers both (Mendelsohn-Dulmage), so two augmenting-path searches decide it.
+    """
+    return _saturates(hold.T) and _saturates(hold[forced])
+
+
+def _saturates(adj) -> bool:
+    """Whether the bipartite graph ``adj`` (rows x columns) matches every row (Kuhn)."""
+    n_rows, n_cols = adj.shape
+    if n_rows > n_cols:
+        return False
+    owner = [-1] * n_cols
+    nbrs = [np.flatnonzero(row).tolist() for row in adj]
+
+    def augment(r, seen):
+        for c in nbrs[r]:
+            if not seen[c]:
+                seen[c] = True
+                if owner[c] < 0 or augment(owner[c], seen):
+                    owner[c] = r
+                    return True
+        return False
+
+    return all(augment(r, [False] * n_cols) for r in range(n_rows))
 
 
 class KnownCategoricalModel(_KnownBase):

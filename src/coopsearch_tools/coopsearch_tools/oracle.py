@@ -1,9 +1,13 @@
-"""Brute-force oracle for the probability maps: enumerate every joint hypothesis.
+"""Brute-force oracle for the probability maps of thesis chapter 2: every joint hypothesis.
 
-Independent of ``coopsearch_agent.core.belief``: the rates are recomputed here from the
-sensor parameters with plain scalar formulas, the hypotheses (target placements, the
-absent hypothesis, and for single-sensor footprints the virtual sensors' outcomes) are
-enumerated explicitly and the posterior is Bayes' rule on the joint.
+The exact posterior that the ten scenario models (:mod:`coopsearch_agent.core.belief`)
+implement or approximate, by enumeration: the hypotheses (target placements, the absent
+hypothesis, and for single-sensor footprints the virtual sensors' outcomes) are listed
+explicitly and the posterior is Bayes' rule on the joint.
+
+Independent of the models it checks: it never imports :mod:`coopsearch_agent.core.belief`,
+and the per-cell rates are recomputed here from the sensors' parameters with plain scalar
+formulas ((2-3), (2-4) and the range-dependent confusion), not with the sensors' methods.
 
 Only for small grids (a few cells): the number of hypotheses is exponential.
 """
@@ -16,17 +20,21 @@ import math
 import numpy as np
 
 from coopsearch_agent.core import sensors as S
-from coopsearch_sim.core import emulation
+
+#: A map whose prior mass is within this of 1 holds a target surely (no absent hypothesis):
+#: the convention of the models (docs/models.md, ERRATA 2), so that the rounding residue of a
+#: sum of floats is not an absent hypothesis of its own.
+SURE_MASS_TOL = 1e-9
 
 
 def centre(q, shape):
-    """Centre (x, y) of flat cell q: (j + 0.5, i + 0.5)."""
+    """Centre (x, y) of flat cell q in grid units: (j + 0.5, i + 0.5)."""
     i, j = divmod(int(q), shape[1])
     return j + 0.5, i + 0.5
 
 
 def confusion_at(sensor, q, shape, sensor_xy):
-    """Per-cell confusion matrix C[true, reported] from the sensor's parameters."""
+    """Confusion matrix ``C[true, reported]`` of cell q, from the sensor's parameters."""
     if isinstance(sensor, (S.BernoulliSensor, S.RangeBernoulliSensor)):
         if isinstance(sensor, S.BernoulliSensor):
             g, e = sensor.gamma, sensor.epsilon
@@ -34,9 +42,10 @@ def confusion_at(sensor, q, shape, sensor_xy):
             x, y = centre(q, shape)
             r = math.hypot(x - sensor_xy[0], y - sensor_xy[1])
             big_r = sensor.sensing_range
-            if r <= big_r:
-                g = (sensor.gamma0 - 0.5) / big_r**2 * (big_r**2 - r**2) + 0.5
-                e = (sensor.epsilon0 - 0.5) / big_r**2 * (big_r**2 - r**2) + 0.5
+            if r <= big_r:  # (2-3), (2-4); the fraction first, so r = 0 gives the peak exactly
+                frac = (big_r**2 - r**2) / big_r**2
+                g = (sensor.gamma0 - 0.5) * frac + 0.5
+                e = (sensor.epsilon0 - 0.5) * frac + 0.5
             else:
                 g = e = 0.5
         return np.array([[1 - e, e], [1 - g, g]])
@@ -60,10 +69,13 @@ class JointOracle:
     """
 
     def __init__(self, shape, labels, weights, place=None):
-        self.shape = shape
+        self.shape = tuple(shape)
         self.labels = np.asarray(labels)
         self.weights = np.asarray(weights, dtype=float)
-        self.weights = self.weights / self.weights.sum()
+        total = self.weights.sum()
+        if not total > 0:
+            raise ValueError('weights: the prior gives every hypothesis probability 0')
+        self.weights = self.weights / total
         self.place = place
 
     # -- builders ---------------------------------------------------------------------
@@ -85,7 +97,8 @@ class JointOracle:
 
     @classmethod
     def known(cls, shape, maps, typed=False):
-        """One target per map; hypotheses = product of placements (or absent).
+        """One target per map; hypotheses = product of placements (or absent, with weight
+        ``1 - mass``, none when the mass is within :data:`SURE_MASS_TOL` of 1).
 
         ``typed``: map k's target has class k+1 (categorical); otherwise every target has
         class 1 (a detector sees targets, not identities).  Hypotheses putting two targets
@@ -93,6 +106,8 @@ class JointOracle:
         """
         maps = np.asarray(maps, dtype=float).reshape(len(maps), -1)
         k, n = maps.shape
+        mass = maps.sum(axis=1)
+        absent = np.where(mass >= 1.0 - SURE_MASS_TOL, 0.0, np.maximum(1.0 - mass, 0.0))
         options = [list(range(n)) + [n]] * k
         labels, weights, place = [], [], []
         for combo in itertools.product(*options):
@@ -102,7 +117,7 @@ class JointOracle:
             w = 1.0
             lab = [0] * n
             for j, c in enumerate(combo):
-                w *= maps[j, c] if c < n else max(1 - maps[j].sum(), 0.0)
+                w *= maps[j, c] if c < n else absent[j]
                 if c < n:
                     lab[c] = j + 1 if typed else 1
             if w == 0:
@@ -133,11 +148,16 @@ class JointOracle:
             lik += term
         return lik
 
+    def probability(self, sensor, cells, outcomes, sensor_xy=None, single=False) -> float:
+        """P(reading) under the current posterior: 0 for an impossible reading."""
+        return float(self.weights @ self.likelihood(sensor, cells, outcomes, sensor_xy, single))
+
     def update(self, sensor, cells, outcomes, sensor_xy=None, single=False):
+        """Bayes' rule on the joint; ``ValueError`` (and no change) for an impossible reading."""
         post = self.weights * self.likelihood(sensor, cells, outcomes, sensor_xy, single)
         total = post.sum()
-        if total <= 0:
-            raise ZeroDivisionError('impossible reading')
+        if not total > 0:
+            raise ValueError('outcomes: the reading is impossible under the joint posterior')
         self.weights = post / total
 
     # -- marginals --------------------------------------------------------------------
@@ -147,7 +167,7 @@ class JointOracle:
         out = np.array(
             [(self.weights[:, None] * (self.labels == j)).sum(axis=0) for j in range(1, m + 1)]
         )
-        return out.reshape((m,) + tuple(self.shape))
+        return out.reshape((m,) + self.shape)
 
     def map_marginals(self):
         """P(target k in cell c), (n_maps, H, W), and P(absent), (n_maps,)."""
@@ -156,69 +176,4 @@ class JointOracle:
         out = np.zeros((k, n + 1))
         for j in range(k):
             np.add.at(out[j], self.place[:, j], self.weights)
-        return out[:, :n].reshape((k,) + tuple(self.shape)), out[:, n]
-
-
-def marginal_deviation(
-    scenario,
-    rng,
-    *,
-    shape=(3, 3),
-    n_types=2,
-    n_readings=5,
-    n_trials=50,
-    correct=0.85,
-    mass=1.0,
-    form='relative',
-):
-    """Deviation of the marginal rules of scenarios 9 and 10 from the exact joint posterior.
-
-    Each trial draws random priors for ``n_types`` targets that all share the whole grid,
-    builds the exact joint prior (at most one target per cell) and feeds the model its
-    marginals; then draws a true placement from the joint, emulates ``n_readings``
-    readings (random single cell for 9, random 2x2 block for 10) from a classifier with
-    ``correct`` on the diagonal and the rest spread evenly, and compares the model's maps
-    with the joint posterior's marginals after every reading.
-
-    Returns
-    -------
-    dict with ``max`` and ``median`` of the absolute error over every cell, map, reading
-    and trial, the ``p95`` quantile and the number of comparisons.
-    """
-    from coopsearch_agent.core.belief.factory import make_model
-
-    h, w = shape
-    n = h * w
-    k = n_types + 1
-    conf = np.full((k, k), (1 - correct) / (k - 1))
-    np.fill_diagonal(conf, correct)
-    sensor = S.CategoricalSensor(conf)
-    errors = []
-    for _ in range(n_trials):
-        raw = rng.random((n_types, n)) + 0.2
-        raw = raw / raw.sum(axis=1, keepdims=True) * mass
-        oracle = JointOracle.known(shape, raw, typed=True)
-        start, _ = oracle.map_marginals()
-        model = make_model(scenario, shape, start, sensor, form=form)
-        truth_h = rng.choice(len(oracle.weights), p=oracle.weights)
-        truth = np.asarray(oracle.labels[truth_h]).reshape(shape)
-        for _ in range(n_readings):
-            if scenario == 9:
-                cells = np.array([rng.integers(n)])
-            else:
-                i0, j0 = rng.integers(h - 1), rng.integers(w - 1)
-                cells = np.array(
-                    [i0 * w + j0, i0 * w + j0 + 1, (i0 + 1) * w + j0, (i0 + 1) * w + j0 + 1]
-                )
-            outcomes = emulation.emulate_cell_outcomes(sensor, truth, cells, rng)
-            model.update(cells, outcomes)
-            oracle.update(sensor, cells, outcomes)
-            exact, _ = oracle.map_marginals()
-            errors.append(np.abs(model.probabilities() - exact).ravel())
-    err = np.concatenate(errors)
-    return {
-        'max': float(err.max()),
-        'median': float(np.median(err)),
-        'p95': float(np.quantile(err, 0.95)),
-        'n': int(err.size),
-    }
+        return out[:, :n].reshape((k,) + self.shape), out[:, n]
