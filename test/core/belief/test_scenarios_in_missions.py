@@ -83,17 +83,7 @@ DEGENERATE = [
     pytest.param(0.5, 0.0, id='gamma=0.5,epsilon=0'),
     pytest.param(1.0, 0.2, id='gamma=1'),
     pytest.param(1.0, 0.5, id='gamma=1,epsilon=0.5'),
-    pytest.param(
-        0.5,
-        0.5,
-        id='gamma=epsilon=0.5',
-        marks=pytest.mark.xfail(
-            raises=ValueError,
-            strict=True,
-            reason='validation must refuse an uninformative sensor (sensor.gamma > '
-            'sensor.epsilon); today it passes and the planner raises',
-        ),
-    ),
+    pytest.param(0.5, 0.5, id='gamma=epsilon=0.5'),
     pytest.param(1.0, 0.0, id='perfect'),
 ]
 

@@ -599,6 +599,28 @@ def _check_consistency(m: Mission) -> None:
             )
     _check_scenario(m)
     _check_coverage(m)
+    s = m.sensor
+    if s.model != 'categorical' and not s.gamma > s.epsilon:
+        raise MissionError(
+            f'sensor.epsilon: a detection must be likelier at a target than elsewhere; must be '
+            f'in [0, sensor.gamma = {s.gamma:g}), got {s.epsilon!r}'
+        )
+    if s.model == 'categorical' and s.confusion:
+        c = np.asarray(s.confusion, dtype=float)
+        hit, false_alarm = float(np.mean(np.diag(c)[1:])), float(1.0 - c[0, 0])
+        if not hit > false_alarm:
+            raise MissionError(
+                f'sensor.confusion: the mean correct-type rate {hit:g} must exceed the false '
+                f'alarm rate 1 - confusion[0][0] = {false_alarm:g} (an uninformative sensor)'
+            )
+    if m.belief.scenario in KNOWN_NUMBER:
+        for i, a in enumerate(m.targets.regions):
+            for j in range(i):
+                if a.overlaps(m.targets.regions[j]):
+                    raise MissionError(
+                        f'targets.regions[{i}]: overlaps targets.regions[{j}]; with a known '
+                        'number of targets the regions must be disjoint (Remark 2 of 2.2.1.2)'
+                    )
     if m.sensor.gamma == 1.0 and m.sensor.epsilon == 0.0:
         raise MissionError(
             'sensor.gamma/sensor.epsilon: a perfect sensor (1, 0) is not supported; use gamma < 1 '
