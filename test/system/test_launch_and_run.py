@@ -5,14 +5,17 @@ rosbags, a reader independent of our writer and of rclpy.
 """
 
 import json
+import re
 import signal
 import subprocess
+import sys
 import time
 
+import numpy as np
 import pytest
 import yaml
 from rosbags.rosbag2 import Reader
-from system_helpers import our_processes, run_cli, write_mission
+from system_helpers import ROOT, our_processes, run_cli, write_mission
 from testing_utils import next_domain, wait_for
 
 pytestmark = pytest.mark.system
@@ -50,13 +53,24 @@ def test_launch_succeeds_and_writes_every_output(launched):
         'recorder.log',
         'sim.log',
     ]
-    assert 'step' in proc.stderr and 'found' in proc.stderr  # the progress line
+    # the progress bar's last line (stderr is not a terminal here: whole lines, no redraws)
+    assert '\r' not in proc.stderr
+    assert re.search(
+        rf'^step {metrics_steps(out)}/{STEPS}  found \d/2 \(\+\d false\)  live agents 3  '
+        r'\[(FINISHED|TIMED_OUT)\]  \|',
+        proc.stderr,
+        re.M,
+    ), proc.stderr
     metrics = json.loads((out / 'metrics.json').read_text())
     assert set(metrics['exit_codes'].values()) == {0}
     config = yaml.safe_load((out / 'config.yaml').read_text())
     assert (
         config['seed'] == 21 and len(config['targets']['regions']) == 2
     )  # resolved, seed included
+
+
+def metrics_steps(out) -> int:
+    return int(json.loads((out / 'metrics.json').read_text())['steps'])
 
 
 def test_no_process_is_left_behind(launched):
@@ -107,6 +121,34 @@ def test_bag_mcap_has_schemas_and_statistics(launched):
         c.message_encoding == 'cdr' and 'offered_qos_profiles' in c.metadata
         for c in summary.channels.values()
     )
+
+
+def test_results_rebuild_from_the_bag_without_ros(launched, tmp_path):
+    """steps.csv, metrics.json and summary.png come back byte for byte from the bag alone, in a
+    process that has only the venv's python and the coopsearch sources: no sourced workspace
+    (no AMENT_PREFIX_PATH, no install/ on the path), no coopsearch_msgs, and rclpy never
+    imported (the message definitions come from the bag)."""
+    out, rebuilt = launched['out'], tmp_path / 'rebuilt'
+    src = [
+        str(ROOT / 'src' / pkg)
+        for pkg in ('coopsearch_agent', 'coopsearch_sim', 'coopsearch_tools')
+    ]
+    code = (
+        'import importlib.util, sys\n'
+        f'sys.path[:0] = {src!r}\n'
+        'from coopsearch_tools import results\n'
+        f'code = results.main([{str(out)!r}, "--out", {str(rebuilt)!r}])\n'
+        'assert importlib.util.find_spec("coopsearch_msgs") is None, "coopsearch_msgs found"\n'
+        'assert "rclpy" not in sys.modules, "rclpy imported"\n'
+        'sys.exit(code)\n'
+    )
+    env = {'PATH': '/usr/bin:/bin', 'HOME': str(tmp_path)}
+    proc = subprocess.run(
+        [sys.executable, '-I', '-c', code], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    for name in ('steps.csv', 'metrics.json', 'summary.png'):
+        assert (rebuilt / name).read_bytes() == (out / name).read_bytes(), name
 
 
 def test_launch_and_run_agree(launched, ran):
@@ -224,14 +266,22 @@ def test_killing_the_launcher_takes_its_nodes_down(tmp_path):
     )
     out = tmp_path / 'killed'
     env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain()))
-    proc = subprocess.Popen(
-        [coopsearch_cmd(), 'launch', str(mission), '--out', str(out)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    with open(tmp_path / 'launch.err', 'w') as err:
+        proc = subprocess.Popen(
+            [coopsearch_cmd(), 'launch', str(mission), '--out', str(out)],
+            env=env,
+            stdout=err,
+            stderr=err,
+        )
+
+    def nodes():
+        return [p for p in our_processes(str(out)) if p != proc.pid]
+
     try:
-        wait_for(lambda: len(our_processes(str(out))) >= 5, 60, what='the nodes to start')
+        wait_for(
+            lambda: proc.poll() is not None or len(nodes()) >= 5, 60, what='the nodes to start'
+        )
+        assert proc.poll() is None, (tmp_path / 'launch.err').read_text()
         proc.kill()
         proc.wait(timeout=30)
     finally:
@@ -241,17 +291,41 @@ def test_killing_the_launcher_takes_its_nodes_down(tmp_path):
     wait_for(lambda: our_processes(str(out)) == [], 20, what='every node to exit')
 
 
+#: the realtime test's step rate [Hz]; 30 steps take 3 s
+RT_RATE_HZ = 10.0
+RT_STEPS = 30
+
+
 def test_realtime_mode_steps_at_its_rate_and_finishes(tmp_path):
+    """The step rate, from the recorder's receive times of /mission/status, is timing.rate_hz.
+
+    The band is wide for a loaded 2-core machine: the sim's timer cannot step faster than its
+    rate on average (endpoint jitter over 30 intervals is a few ms each), but it skips ticks
+    when starved, so the mean period may stretch; the median interval is robust to a few such
+    stalls.  A sim that ignored rate_hz (5 Hz default, or as fast as lockstep) falls outside.
+    """
+    from coopsearch_tools.results import read_topic
+
     mission = write_mission(
-        tmp_path / 'rt.yaml', steps=20, timing={'mode': 'realtime', 'rate_hz': 10.0}
+        tmp_path / 'rt.yaml',
+        steps=RT_STEPS,
+        timing={'mode': 'realtime', 'rate_hz': RT_RATE_HZ},
+        belief={'threshold': 0.999999},  # nothing is declared: the mission runs every step
     )
     proc = run_cli(['launch', str(mission), '--out', str(tmp_path / 'rt')], next_domain())
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((tmp_path / 'rt' / 'metrics.json').read_text())
-    assert metrics['outcome'] in ('FINISHED', 'TIMED_OUT') and metrics['steps'] <= 20
+    assert metrics['outcome'] == 'TIMED_OUT' and metrics['steps'] == RT_STEPS
     steps = (tmp_path / 'rt' / 'steps.csv').read_text().splitlines()
-    assert len(steps) == metrics['steps'] + 2  # header, steps 0..N
+    assert len(steps) == RT_STEPS + 2  # header, steps 0..N
+    status = read_topic(tmp_path / 'rt' / 'bag', '/mission/status')
+    assert [int(m.step) for _, m in status] == list(range(RT_STEPS + 1))
+    t_s = np.array([t for t, _ in status], dtype=float) * 1e-9
+    period_s = 1.0 / RT_RATE_HZ
+    mean_s = (t_s[-1] - t_s[0]) / RT_STEPS
+    median_s = float(np.median(np.diff(t_s)))
+    assert 0.8 * period_s <= mean_s <= 1.5 * period_s, (mean_s, np.diff(t_s))
+    assert 0.7 * period_s <= median_s <= 1.4 * period_s, (median_s, np.diff(t_s))
     with Reader(tmp_path / 'rt' / 'bag') as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-    assert counts['/mission/status'] == metrics['steps'] + 1
     assert all(counts[f'/agent_{i}/action'] >= 1 for i in range(1, N_AGENTS + 1))

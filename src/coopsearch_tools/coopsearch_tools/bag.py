@@ -4,7 +4,9 @@ The embedded ROS 2 install has no rosbag2, so bags are written with the
 ``rosbags`` library: one schema per type (``pkg/msg/Type``, ``ros2msg``
 encoding, the full definition with its dependencies), ``cdr`` channels with
 their offered QoS profiles, chunk indexes and statistics.  ``ros2 bag info``,
-``ros2 bag play`` and Foxglove read them on a real Jazzy install.
+``ros2 bag play`` and Foxglove read them on a real Jazzy install.  Because every bag carries
+its message definitions, ``rosbags.highlevel.AnyReader`` reads it back without the message
+packages (see :mod:`coopsearch_tools.results`); writing needs them, from the sourced workspace.
 """
 
 from __future__ import annotations

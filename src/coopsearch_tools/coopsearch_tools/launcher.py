@@ -12,6 +12,7 @@ holds the whole mission.
 from __future__ import annotations
 
 import json
+import math
 import os
 import pathlib
 import signal
@@ -167,32 +168,82 @@ class ProcessGroup:
             log.close()
 
 
-class Progress:
-    """One status line, rewritten in place on a terminal, every few steps otherwise."""
+#: On a pipe or a CI log, the progress bar is redrawn at most this often [s].
+LOG_INTERVAL_S = 2.0
+_FINAL_STATES = ('FINISHED', 'TIMED_OUT')
 
-    def __init__(self, total_steps: int, stream=sys.stderr):
-        self.total = total_steps
+
+class _LogLines:
+    """Where the bar is drawn when the stream is not a terminal: one line per redraw.
+
+    tqdm starts every redraw with a carriage return to overwrite the last one, which a log file
+    or a CI page shows as one ever-growing line; here each redraw becomes a line of its own.
+    """
+
+    def __init__(self, stream):
         self.stream = stream
-        self.tty = stream.isatty()
-        self.last_printed = -1
+        self.last = None
+
+    def write(self, text: str) -> int:
+        line = text.replace('\r', '').rstrip()
+        if line and line != self.last:  # a final redraw repeats the last line
+            self.stream.write(line + '\n')
+            self.last = line
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+class Progress:
+    """A tqdm bar over a mission's steps: step k/N, targets found (and falsely found), live
+    agents and the mission state.
+
+    Called with every step record; the bar appears with the first record and closes itself
+    with the last one (``FINISHED`` or ``TIMED_OUT``), or on :meth:`close`.  On a terminal it
+    redraws in place; elsewhere one line every :data:`LOG_INTERVAL_S` and at the end.
+    """
+
+    def __init__(self, total_steps: int, stream=None):
+        self.total = int(total_steps)
+        self.stream = sys.stderr if stream is None else stream
+        self.bar = None
+        self.finished = False
 
     def __call__(self, rec) -> None:
-        line = (
-            f'step {rec.step:4d}/{self.total}  found {rec.found_true}/{rec.n_targets}'
-            f' (+{rec.found_false} false)  live agents {rec.live_agents}  [{rec.state.name}]'
+        from tqdm import tqdm
+
+        if self.finished:
+            return
+        desc = (
+            f'found {rec.found_true}/{rec.n_targets} (+{rec.found_false} false)  '
+            f'live agents {rec.live_agents}  [{rec.state.name}]'
         )
-        if self.tty:
-            self.stream.write('\r' + line)
-            if rec.state.name in ('FINISHED', 'TIMED_OUT'):
-                self.stream.write('\n')
-        elif (
-            self.last_printed < 0
-            or rec.step - self.last_printed >= 10
-            or rec.state.name in ('FINISHED', 'TIMED_OUT')
-        ):
-            self.stream.write(line + '\n')
-            self.last_printed = rec.step
-        self.stream.flush()
+        if self.bar is None:
+            tty = self.stream.isatty()
+            self.bar = tqdm(
+                total=self.total,
+                initial=rec.step,
+                desc=desc,
+                file=self.stream if tty else _LogLines(self.stream),
+                bar_format='step {n}/{total}  {desc}  |{bar:20}| {elapsed}',
+                ascii=not tty,
+                dynamic_ncols=tty,
+                mininterval=0.1 if tty else LOG_INTERVAL_S,
+                leave=True,
+            )
+        else:
+            self.bar.set_description_str(desc, refresh=False)
+            self.bar.update(rec.step - self.bar.n)
+        if rec.state.name in _FINAL_STATES:
+            self.finished = True
+            self.close()
+
+    def close(self) -> None:
+        """Draw the last record and end the line (idempotent)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
 
 
 def _monitor_node():
@@ -212,18 +263,44 @@ def _monitor_node():
     return rclpy, node, latest
 
 
+def _exit_text(code: int) -> str:
+    """``exited with code 1`` or ``was killed by SIGKILL`` (Popen's negative return codes)."""
+    if code < 0:
+        try:
+            return f'was killed by {signal.Signals(-code).name}'
+        except ValueError:
+            return f'was killed by signal {-code}'
+    return f'exited with code {code}'
+
+
 def launch(
     mission_path,
     out: pathlib.Path,
     domain_id: int | None = None,
     record: bool = True,
     timeout_s: float | None = None,
-    stream=sys.stderr,
+    stream=None,
 ) -> int:
-    """Run a mission as separate processes; returns the exit status (0 = mission completed)."""
+    """Run a mission as separate processes; returns the exit status.
+
+    0: the mission completed (and, when recording, its results were rebuilt from the bag);
+    1: a process failed (the simulator exited non-zero, the recorder died), the mission did not
+    finish within ``timeout_s`` (default: the start timeout plus every step's agent timeout),
+    or the bag misses steps; 130: interrupted.  Every process is stopped in each case.
+    """
+    stream = sys.stderr if stream is None else stream
     mission = resolve(load_mission(mission_path))  # validated before anything starts
+    t = mission.timing
+    if timeout_s is None:
+        timeout_s = t.start_timeout_s + mission.steps * t.agent_timeout_s
+    elif not 0 < timeout_s < math.inf:
+        raise ValueError(f'timeout_s must be in (0, inf) [s], got {timeout_s}')
+    domain_id = default_domain_id() if domain_id is None else domain_id
+    if not 0 <= domain_id <= 232:
+        raise ValueError(f'domain_id must be in [0, 232], got {domain_id}')
     out.mkdir(parents=True, exist_ok=True)
-    (out / 'logs').mkdir(exist_ok=True)
+    logs = out / 'logs'
+    logs.mkdir(exist_ok=True)
     bag_dir = out / 'bag' if record else None
     if bag_dir is not None and bag_dir.exists():
         import shutil
@@ -231,63 +308,62 @@ def launch(
         shutil.rmtree(bag_dir)
     config_path = (out / 'config.yaml').resolve()
     config_path.write_text(dump_mission(mission))
-    domain_id = default_domain_id() if domain_id is None else domain_id
-    if not 0 <= domain_id <= 232:
-        raise ValueError(f'domain_id must be in [0, 232], got {domain_id}')
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env = ros_env(domain_id)
     specs = process_specs(mission, config_path, bag_dir.resolve() if bag_dir else None)
-    group = ProcessGroup(env, out / 'logs')
+    group = ProcessGroup(env, logs)
     progress = Progress(mission.steps, stream)
-    t = mission.timing
-    timeout_s = timeout_s or (t.start_timeout_s + mission.steps * t.agent_timeout_s)
     t0 = time.perf_counter()
     status = 1
     codes = {}
     rclpy, node, latest = _monitor_node()
     shown = None
+
+    def show_latest() -> None:
+        nonlocal shown
+        rec = latest.get('rec')
+        if rec is not None and rec is not shown:
+            progress(rec)
+            shown = rec
+
+    def step_label() -> str:
+        return f' at step {shown.step}' if shown is not None else ' before the first step'
+
     try:
         for name, argv in specs:
             group.start(name, argv)
         stream.write(
-            f'launch: {len(specs)} processes on ROS_DOMAIN_ID={domain_id}, '
-            f'logs in {out / "logs"}\n'
+            f'launch: {len(specs)} processes on ROS_DOMAIN_ID={domain_id}, logs in {logs}\n'
         )
         deadline = time.monotonic() + timeout_s
         failed = None
         while group.alive('sim'):
             rclpy.spin_once(node, timeout_sec=0.05)
-            rec = latest.get('rec')
-            if rec is not None and rec is not shown:
-                progress(rec)
-                shown = rec
+            show_latest()
+            # a dead agent is the simulator's business (its watchdog takes it out of the team);
+            # any other process dying ends the run
             dead = [
                 n
                 for n in group.procs
-                if n != 'sim'
-                and not group.alive(n)
-                and group.procs[n].returncode not in (0, None)
-                and not n.startswith('agent')
+                if n != 'sim' and not n.startswith('agent_') and not group.alive(n)
             ]
             if dead:
-                failed = f'{dead[0]} exited with {group.procs[dead[0]].returncode}'
+                name, code = dead[0], group.procs[dead[0]].returncode
+                failed = f'the {name} {_exit_text(code)}{step_label()}; see {logs / name}.log'
                 break
             if time.monotonic() > deadline:
-                failed = f'mission did not finish within {timeout_s:.0f} s'
+                failed = (
+                    f'the mission did not finish within {timeout_s:g} s (timeout){step_label()}'
+                )
                 break
         end = time.monotonic() + 0.5  # take the last status messages for the progress line
-        while time.monotonic() < end and (
-            shown is None or shown.state.name not in ('FINISHED', 'TIMED_OUT')
-        ):
+        while time.monotonic() < end and (shown is None or shown.state.name not in _FINAL_STATES):
             rclpy.spin_once(node, timeout_sec=0.05)
-            rec = latest.get('rec')
-            if rec is not None and rec is not shown:
-                progress(rec)
-                shown = rec
+            show_latest()
         sim_code = group.procs['sim'].poll()
         agents = [n for n in group.procs if n.startswith('agent_')]
-        if failed is None:
+        if failed is None and sim_code == 0:
             # agents leave by themselves once the mission is over; give them the grace period
             end = time.monotonic() + GRACE_S
             while any(group.alive(n) for n in agents) and time.monotonic() < end:
@@ -295,15 +371,23 @@ def launch(
         codes = group.stop(agents + ['sim'])
         if record:
             codes.update(group.stop(['recorder']))
+            if failed is None and codes['recorder'] != 0:
+                failed = (
+                    f'the recorder {_exit_text(codes["recorder"])}; the bag may be incomplete, '
+                    f'see {logs / "recorder.log"}'
+                )
+        progress.close()
         if failed is not None:
-            stream.write(f'launch: {failed}; see {out / "logs"}\n')
+            stream.write(f'launch: {failed}; every process stopped\n')
         elif sim_code != 0:
             stream.write(
-                f'launch: the simulator exited with {sim_code}; see {out / "logs" / "sim.log"}\n'
+                f'launch: the simulator {_exit_text(sim_code)}{step_label()}; '
+                f'see {logs / "sim.log"}\n'
             )
         else:
             status = 0
     except KeyboardInterrupt:
+        progress.close()
         stream.write('\nlaunch: interrupted, stopping every process\n')
         codes = group.stop()
         status = 130
@@ -313,14 +397,28 @@ def launch(
         rclpy.try_shutdown()
     wall = time.perf_counter() - t0
     if record and status == 0:
-        from coopsearch_tools.results import outputs_from_bag
+        from coopsearch_agent import topics
+        from coopsearch_tools.results import outputs_from_bag, read_topic, step_records
 
-        summary = outputs_from_bag(
-            mission,
-            bag_dir,
-            out,
-            {'mode': 'launch', 'wall_time_s': wall, 'domain_id': domain_id, 'exit_codes': codes},
-        )
+        try:
+            if shown is None or shown.state.name not in _FINAL_STATES:
+                # the live feed missed the end (our monitor matched the simulator late, or
+                # not at all before it left): the bag has every step, show the last one
+                progress(step_records(read_topic(bag_dir, topics.STATUS), bag_dir)[-1])
+            summary = outputs_from_bag(
+                mission,
+                bag_dir,
+                out,
+                {
+                    'mode': 'launch',
+                    'wall_time_s': wall,
+                    'domain_id': domain_id,
+                    'exit_codes': codes,
+                },
+            )
+        except RuntimeError as exc:
+            stream.write(f'launch: cannot rebuild the results: {exc}\n')
+            return 1
         stream.write(
             f'launch: {summary["outcome"]} at step {summary["steps"]}: '
             f'{summary["found_true"]}/{summary["n_targets"]} targets found '

@@ -7,45 +7,57 @@ simulated quantities; wall-clock timings go to metrics.json.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import pathlib
 
 import numpy as np
 
+#: steps.csv's fixed columns, before three per agent (``agent_<i>_x_m``, ``_y_m``, ``_heading``)
+STEP_COLUMNS = (
+    'step',
+    'state',
+    'found_true',
+    'found_false',
+    'live_agents',
+    'positives',
+    'cells_sensed',
+)
+
 
 def steps_csv_text(records, n_agents: int) -> str:
-    """One row per step; agent columns are empty for agents not taking part."""
-    head = [
-        'step',
-        'state',
-        'found_true',
-        'found_false',
-        'live_agents',
-        'positives',
-        'cells_sensed',
-    ]
+    """One row per step; agent columns are empty for agents not taking part.
+
+    Positions are written as ``repr(float)`` (the shortest text that reads back to the same
+    double), so steps.csv is byte-identical for runs with the same trajectories.
+    """
+    buf = io.StringIO()
+    # '\n' line ends: the csv module's default '\r\n' would change every file written so far
+    writer = csv.writer(buf, lineterminator='\n')
+    head = list(STEP_COLUMNS)
     for i in range(1, n_agents + 1):
         head += [f'agent_{i}_x_m', f'agent_{i}_y_m', f'agent_{i}_heading']
-    lines = [','.join(head)]
+    writer.writerow(head)
     for r in records:
         row = [
-            str(r.step),
+            r.step,
             r.state.name,
-            str(r.found_true),
-            str(r.found_false),
-            str(r.live_agents),
-            str(r.positives),
-            str(r.cells_sensed),
+            r.found_true,
+            r.found_false,
+            r.live_agents,
+            r.positives,
+            r.cells_sensed,
         ]
         per = {a: (x, y, h) for a, x, y, h in zip(r.agent_ids, r.x_m, r.y_m, r.heading_index)}
         for i in range(1, n_agents + 1):
             if i in per:
                 x, y, h = per[i]
-                row += [repr(float(x)), repr(float(y)), str(int(h))]
+                row += [repr(float(x)), repr(float(y)), int(h)]
             else:
                 row += ['', '', '']
-        lines.append(','.join(row))
-    return '\n'.join(lines) + '\n'
+        writer.writerow(row)
+    return buf.getvalue()
 
 
 def mission_summary(records, truth_cells, width: int) -> dict:
@@ -85,10 +97,8 @@ def summary_png(
     """Two panels: the real targets' final maps (summed) and the explored terrain (the virtual
     target's map, or the uncertainty map), each with the regions, the truth and the
     trajectories."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
     w, h, res = mission.grid.width, mission.grid.height, mission.grid.resolution_m
@@ -111,9 +121,10 @@ def summary_png(
                 'magma',
             )
         )
-    fig, axes = plt.subplots(
-        1, len(panels), figsize=(6.2 * len(panels), 5.6), dpi=100, squeeze=False
-    )
+    # a Figure of our own on an Agg canvas: no pyplot state, no GUI backend, safe in a library
+    fig = Figure(figsize=(6.2 * len(panels), 5.6), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(panels), squeeze=False)
     for ax, (label, layers, cmap) in zip(axes[0], panels):
         if belief is not None and layers:
             img = belief[layers].sum(axis=0)
@@ -164,4 +175,3 @@ def summary_png(
     )
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)

@@ -9,14 +9,20 @@ mission needs, not everything at full rate)::
     recorder_node --ros-args -p output:=bags/run1 -p config:=config/record.yaml
     recorder_node --ros-args -p output:=bags/run1 -p mission_file:=missions/demo.yaml
 
-Topics whose type is not known in advance are subscribed once a publisher
-appears; the subscription adopts the publishers' durability so latched topics
-are recorded as latched.  Messages are stored as received (serialized CDR),
-stamped with the receive time.
+A topic is an absolute name, optionally with its type (``/agent_1/state:coopsearch_msgs/msg/
+AgentState``); a ``config`` file holds a list ``topics`` of such strings or of mappings
+``{name: ..., type: ...}`` (``config/record.yaml``).  A malformed entry, or a given type that is
+not installed, stops the node at start-up with a ``ValueError`` naming it.
+
+Topics of the mission file are subscribed at once with their QoS profiles; the others once a
+publisher appears, adopting the publishers' durability so latched topics are recorded as
+latched (a discovered type that cannot be recorded is skipped with a warning).  Messages are
+stored as received (serialized CDR), stamped with the receive time.
 """
 
 from __future__ import annotations
 
+import re
 import time
 
 import rclpy
@@ -29,9 +35,67 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from coopsearch_agent import qos as cs_qos
 from coopsearch_agent import topics as cs_topics
 from coopsearch_agent.mission_io import load_mission
-from coopsearch_tools.bag import BagWriter, message_class, rosbags_qos
+from coopsearch_tools.bag import BagWriter, message_class, rosbags_qos, typestore
 
 DISCOVERY_PERIOD_S = 0.2
+_TYPE = re.compile(r'[A-Za-z][A-Za-z0-9_]*/msg/[A-Z][A-Za-z0-9]*')
+
+
+def parse_topic(item: str, where: str = 'topics') -> tuple:
+    """``'name'`` or ``'name:pkg/msg/Type'`` as ``(name, type or None)``.
+
+    Raises ``ValueError`` naming ``where`` for an empty or relative name or a malformed type
+    (ROS names cannot hold a colon, so the first one separates the type).
+    """
+    name, sep, typ = str(item).partition(':')
+    if sep:
+        return _check_topic(name, typ, where)
+    return _check_topic(name, None, where)
+
+
+def _check_topic(name, typ, where: str) -> tuple:
+    if not isinstance(name, str) or not name.startswith('/') or len(name) < 2:
+        raise ValueError(f'{where}: topic name must be absolute (/name), got {name!r}')
+    if typ is not None and not (isinstance(typ, str) and _TYPE.fullmatch(typ)):
+        raise ValueError(f'{where}: type of {name} must be pkg/msg/Type, got {typ!r}')
+    return name, typ
+
+
+def load_config(path) -> list:
+    """The ``topics`` list of a recorder YAML file as ``[(name, type or None), ...]``.
+
+    Each entry is a name (``/agent_1/state``), ``name:pkg/msg/Type``, or a mapping
+    ``{name: ..., type: ...}`` (``type`` optional); anything else raises ``ValueError``.
+    """
+    with open(path) as fh:
+        data = yaml.safe_load(fh)
+    items = data.get('topics') if isinstance(data, dict) else None
+    if not isinstance(items, list) or not items:
+        raise ValueError(f"config: {path} must hold a non-empty list 'topics', got {data!r}")
+    out = []
+    for k, item in enumerate(items):
+        where = f'config: {path}: topics[{k}]'
+        if isinstance(item, dict):
+            extra = set(item) - {'name', 'type'}
+            if extra or 'name' not in item:
+                raise ValueError(
+                    f'{where}: keys must be name and (optionally) type, got {sorted(item)}'
+                )
+            out.append(_check_topic(item['name'], item.get('type'), where))
+        elif isinstance(item, str):
+            out.append(parse_topic(item, where))
+        else:
+            raise ValueError(f'{where}: must be a topic name or {{name, type}}, got {item!r}')
+    return out
+
+
+def _recordable(msgtype: str, store) -> bool:
+    """Whether rclpy can subscribe to ``msgtype`` and the bag can hold its definition."""
+    try:
+        message_class(msgtype)
+    except (ImportError, AttributeError, ValueError):
+        return False
+    return msgtype in store.fielddefs
 
 
 def _bag_qos(profile: QoSProfile):
@@ -78,17 +142,12 @@ class RecorderNode(Node):
         self.wanted: dict[str, tuple | None] = {}  # topic -> (type, qos) or None until discovered
         for item in self.get_parameter('topics').value:
             if item:
-                name, _, typ = item.partition(':')
+                name, typ = parse_topic(item)
                 self.wanted[name] = (typ, None) if typ else None
         config = self.get_parameter('config').value
         if config:
-            with open(config) as fh:
-                data = yaml.safe_load(fh) or {}
-            for item in data.get('topics', []):
-                if isinstance(item, dict):
-                    self.wanted[item['name']] = (item['type'], None) if item.get('type') else None
-                else:
-                    self.wanted[str(item)] = None
+            for name, typ in load_config(config):
+                self.wanted[name] = (typ, None) if typ else None
         mission_file = self.get_parameter('mission_file').value
         if mission_file:
             mission = load_mission(mission_file)
@@ -96,7 +155,12 @@ class RecorderNode(Node):
                 self.wanted[name] = (typ, cs_qos.PROFILES[prof])
         if not self.wanted:
             raise ValueError('nothing to record: give topics, config or mission_file')
-        self.bag = BagWriter(output)
+        store = typestore()
+        for name, spec in self.wanted.items():
+            if spec is not None and not _recordable(spec[0], store):
+                raise ValueError(f'topics: type {spec[0]} of {name} is not installed')
+        self.bag = BagWriter(output, store)
+        self.skipped: set[str] = set()  # discovered topics of a type we cannot record
         self.subs = {}
         self._subscribe_known()
         self.timer = self.create_timer(DISCOVERY_PERIOD_S, self._discover)
@@ -129,7 +193,11 @@ class RecorderNode(Node):
                 continue
             spec = self.wanted[name]
             typ = spec[0] if spec else types.get(name, [None])[0]
-            if typ is None:
+            if typ is None or name in self.skipped:
+                continue
+            if not _recordable(typ, self.bag.store):
+                self.skipped.add(name)
+                self.get_logger().warning(f'not recording {name}: type {typ} is not installed')
                 continue
             latched = all(
                 i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos

@@ -47,7 +47,7 @@ def _qos(conn):
 
 def run(args) -> int:
     import rclpy
-    from rosbags.rosbag2 import Reader
+    from rosbags.highlevel import AnyReader
 
     if not (args.bag / 'metadata.yaml').is_file():
         print(f'replay: {args.bag} is not a rosbag2 folder (no metadata.yaml)', file=sys.stderr)
@@ -56,7 +56,7 @@ def run(args) -> int:
     node = rclpy.create_node('replay')
     published = 0
     try:
-        with Reader(args.bag) as reader:
+        with AnyReader([args.bag]) as reader:
             conns = [
                 c for c in reader.connections if args.topics is None or c.topic in args.topics
             ]
@@ -64,12 +64,21 @@ def run(args) -> int:
             for c in conns:
                 try:
                     cls = message_class(c.msgtype)
-                except (ImportError, AttributeError):
+                except (ImportError, AttributeError, ValueError):
                     node.get_logger().warning(
                         f'skipping {c.topic}: type {c.msgtype} is not installed'
                     )
                     continue
                 pubs[c.id] = node.create_publisher(cls, c.topic, _qos(c))
+            if not pubs:
+                # an empty selection would mean "every topic" to AnyReader.messages
+                have = sorted(c.topic for c in reader.connections)
+                print(
+                    f'replay: nothing to play: {args.bag} holds none of the requested topics '
+                    f'with an installed type (it has {have})',
+                    file=sys.stderr,
+                )
+                return 2
             deadline = time.monotonic() + args.wait_subscribers
             while (
                 args.wait_subscribers

@@ -1,55 +1,117 @@
-"""Rebuild a distributed run's results from its bag (read with rosbags, independently of rclpy)."""
+"""Rebuild a distributed run's results (steps.csv, metrics.json, summary.png) from its bag.
+
+The bag is read with ``rosbags.highlevel.AnyReader``, which takes every message definition
+from the bag itself (the ``ros2msg`` schemas the recorder writes into the MCAP file), so this
+module needs neither rclpy nor a sourced workspace nor ``coopsearch_msgs``: a bag copied off a
+robot team is analysed with numpy, matplotlib, rosbags and the coopsearch sources::
+
+    python -m coopsearch_tools.results runs/demo                 # rewrite runs/demo's outputs
+    python -m coopsearch_tools.results runs/demo --out runs/re   # or write them elsewhere
+
+Messages come back as rosbags dataclasses with the fields of the ``.msg`` files (numeric
+arrays as numpy arrays), not as rclpy messages.
+"""
 
 from __future__ import annotations
 
+import argparse
+import json
 import pathlib
+import sys
 
-from rosbags.rosbag2 import Reader
+import numpy as np
+from rosbags.highlevel import AnyReader
 
 from coopsearch_agent import topics
-from coopsearch_agent.conversions import belief_layers
 from coopsearch_agent.core.belief.base import KNOWN_NUMBER
+from coopsearch_agent.core.mission.schema import MissionError
+from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.types import Found
-from coopsearch_sim.conversions import status_from_msg
+from coopsearch_agent.mission_io import load_mission
 from coopsearch_sim.core.truth import Scoreboard
-from coopsearch_tools.bag import typestore
+from coopsearch_sim.core.world import MissionState, StepRecord
 from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
 
+#: metrics.json keys a bag cannot tell (how the run was launched); a rebuild keeps them
+LAUNCH_KEYS = ('mode', 'wall_time_s', 'domain_id', 'exit_codes')
 
-def read_topics(bag_dir: pathlib.Path, names, store=None) -> dict:
+
+def read_topics(bag_dir: pathlib.Path, names) -> dict:
     """Every message on each topic of ``names`` as ``(timestamp_ns, message)``, in bag order,
-    in one pass over the bag: ``{topic: [...]}`` (empty lists for topics not recorded)."""
-    store = store or typestore()
+    in one pass over the bag: ``{topic: [...]}`` (empty lists for topics not recorded).
+
+    ``timestamp_ns`` is the recorder's receive time [ns, wall clock].
+    """
     out = {name: [] for name in names}
-    with Reader(bag_dir) as reader:
+    with AnyReader([pathlib.Path(bag_dir)]) as reader:
         conns = [c for c in reader.connections if c.topic in out]
-        for conn, t_ns, data in reader.messages(connections=conns):
-            out[conn.topic].append((t_ns, store.deserialize_cdr(data, conn.msgtype)))
+        if conns:  # an empty selection would mean "every topic" to AnyReader
+            for conn, t_ns, data in reader.messages(connections=conns):
+                out[conn.topic].append((t_ns, reader.deserialize(data, conn.msgtype)))
     return out
 
 
-def read_topic(bag_dir: pathlib.Path, topic: str, store=None) -> list:
+def read_topic(bag_dir: pathlib.Path, topic: str) -> list:
     """Every message on ``topic`` as ``(timestamp_ns, message)``, in bag order."""
-    return read_topics(bag_dir, [topic], store)[topic]
+    return read_topics(bag_dir, [topic])[topic]
 
 
 def bag_counts(bag_dir: pathlib.Path) -> dict:
-    with Reader(bag_dir) as reader:
+    """``{topic: message count}`` from the bag's metadata."""
+    with AnyReader([pathlib.Path(bag_dir)]) as reader:
         return {c.topic: c.msgcount for c in reader.connections}
 
 
-def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: dict) -> dict:
-    actions = [f'{topics.agent_ns(i)}/{topics.ACTION}' for i in range(1, mission.agents.count + 1)]
-    belief_topic = f'{topics.agent_ns(1)}/{topics.BELIEF}'
-    bag = read_topics(bag_dir, [topics.STATUS, topics.TARGETS, belief_topic, *actions])
+# The two readers below do for bag messages what coopsearch_sim.conversions.status_from_msg and
+# coopsearch_agent.conversions.belief_layers do for rclpy ones; those modules import the rclpy
+# message classes at the top, which is what this module must not need.
+def _step_record(msg) -> StepRecord:
+    """A ``coopsearch_msgs/msg/MissionStatus`` read from a bag as the simulator's record."""
+    return StepRecord(
+        step=int(msg.step),
+        state=MissionState(int(msg.state)),
+        n_targets=int(msg.n_targets),
+        found_true=int(msg.found_true),
+        found_false=int(msg.found_false),
+        live_agents=int(msg.live_agents),
+        positives=int(msg.positives),
+        cells_sensed=int(msg.cells_sensed),
+        agent_ids=tuple(int(i) for i in msg.agent_ids),
+        x_m=tuple(float(v) for v in msg.x),
+        y_m=tuple(float(v) for v in msg.y),
+        heading_index=tuple(int(v) for v in msg.heading_index),
+    )
+
+
+def _belief_layers(msg) -> np.ndarray:
+    """``(n_layers, height, width)`` float32 maps of a ``coopsearch_msgs/msg/BeliefMap``."""
+    data = np.asarray(msg.data, dtype=np.float32)
+    return data.reshape(len(msg.layer_names), msg.height, msg.width)
+
+
+def step_records(status, bag_dir) -> list:
+    """The mission's step records from its ``/mission/status`` messages ``[(t_ns, msg), ...]``:
+    one per step (a repeated step counts once), in step order.  Raises ``RuntimeError`` naming
+    ``bag_dir`` unless they are steps 0..N without a gap."""
     by_step = {}
-    for _, msg in bag[topics.STATUS]:
-        by_step[int(msg.step)] = status_from_msg(msg)
+    for _, msg in status:
+        by_step[int(msg.step)] = _step_record(msg)
     records = [by_step[k] for k in sorted(by_step)]
     if not records or [r.step for r in records] != list(range(records[-1].step + 1)):
         raise RuntimeError(
             f'the bag {bag_dir} misses mission status steps: got {sorted(by_step)[:10]}...'
         )
+    return records
+
+
+def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: dict) -> dict:
+    """Write steps.csv, metrics.json (with ``extra``) and summary.png into ``out`` from the
+    mission's bag; returns the mission summary.  Raises ``RuntimeError`` if the bag misses a
+    step of ``/mission/status``."""
+    actions = [f'{topics.agent_ns(i)}/{topics.ACTION}' for i in range(1, mission.agents.count + 1)]
+    belief_topic = f'{topics.agent_ns(1)}/{topics.BELIEF}'
+    bag = read_topics(bag_dir, [topics.STATUS, topics.TARGETS, belief_topic, *actions])
+    records = step_records(bag[topics.STATUS], bag_dir)
     res, w = mission.grid.resolution_m, mission.grid.width
     targets = bag[topics.TARGETS]
     truth = (
@@ -75,7 +137,6 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
         score.declare([f for f in found if f.step == step])
     declared = score.as_list()
     summary = mission_summary(records, truth, w)
-    counts = bag_counts(bag_dir)
     write_outputs(
         out,
         records,
@@ -86,14 +147,14 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
             'mission': mission.name,
             'seed': mission.seed,
             'found': declared,
-            'bag_message_counts': counts,
+            'bag_message_counts': bag_counts(bag_dir),
         },
     )
     beliefs = bag[belief_topic]
     belief, names = None, []
     if beliefs:
         names = list(beliefs[-1][1].layer_names)
-        belief = belief_layers(beliefs[-1][1])
+        belief = _belief_layers(beliefs[-1][1])
     traj = {}
     for r in records:
         for a, x, y in zip(r.agent_ids, r.x_m, r.y_m):
@@ -111,3 +172,44 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
         f'found in {summary["steps"]} steps',
     )
     return summary
+
+
+def rebuild(run_dir: pathlib.Path, out: pathlib.Path | None = None) -> dict:
+    """Rebuild a launched run's outputs from ``run_dir/bag`` and ``run_dir/config.yaml`` into
+    ``out`` (default: ``run_dir``), keeping the :data:`LAUNCH_KEYS` of ``run_dir/metrics.json``
+    (a bag does not hold them)."""
+    run_dir = pathlib.Path(run_dir)
+    bag_dir = run_dir / 'bag'
+    if not (bag_dir / 'metadata.yaml').is_file():
+        raise FileNotFoundError(f'{bag_dir} is not a rosbag2 folder (no metadata.yaml)')
+    mission = resolve(load_mission(run_dir / 'config.yaml'))
+    old = run_dir / 'metrics.json'
+    kept = json.loads(old.read_text()) if old.is_file() else {}
+    extra = {k: kept[k] for k in LAUNCH_KEYS if k in kept}
+    return outputs_from_bag(mission, bag_dir, pathlib.Path(out or run_dir), extra)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='python -m coopsearch_tools.results',
+        description="rebuild a launched run's steps.csv, metrics.json and summary.png from its "
+        'bag (no ROS needed)',
+    )
+    parser.add_argument('run_dir', type=pathlib.Path, help='a `coopsearch launch --out` folder')
+    parser.add_argument('--out', type=pathlib.Path, default=None, help='default: RUN_DIR')
+    args = parser.parse_args(argv)
+    try:
+        summary = rebuild(args.run_dir, args.out)
+    except (FileNotFoundError, MissionError, RuntimeError) as exc:
+        print(f'results: {exc}', file=sys.stderr)
+        return 2
+    print(
+        f'results: {summary["outcome"]} at step {summary["steps"]}: '
+        f'{summary["found_true"]}/{summary["n_targets"]} found; '
+        f'outputs in {args.out or args.run_dir}/'
+    )
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

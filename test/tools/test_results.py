@@ -1,0 +1,238 @@
+"""What a run leaves behind, without ROS: steps.csv's exact text, summary.png drawn without
+pyplot state, and the outputs rebuilt from a bag written here with rosbags (types from the
+source .msg files: no sourced workspace, no rclpy, no coopsearch_msgs build) and read back
+with the types the bag itself holds."""
+
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from coopsearch_agent.core.mission.schema import parse_mission
+from coopsearch_agent.core.mission.world import resolve
+from coopsearch_sim.core.world import MissionState, StepRecord
+from coopsearch_tools.outputs import steps_csv_text
+from coopsearch_tools.results import outputs_from_bag, read_topic
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+MSG_DIR = ROOT / 'src' / 'coopsearch_msgs' / 'msg'
+W = 10  # grid width [cells]
+TRUTH = [23, 67]  # the two targets' cells (row-major: col 3 row 2, col 7 row 6)
+
+
+def _rec(step, state, found_true, found_false, agents):
+    """A StepRecord; ``agents``: ``{id: (x_m, y_m, heading)}`` of the live agents."""
+    ids = tuple(sorted(agents))
+    return StepRecord(
+        step=step,
+        state=state,
+        n_targets=2,
+        found_true=found_true,
+        found_false=found_false,
+        live_agents=len(ids),
+        positives=step % 2,
+        cells_sensed=9 * len(ids),
+        agent_ids=ids,
+        x_m=tuple(agents[i][0] for i in ids),
+        y_m=tuple(agents[i][1] for i in ids),
+        heading_index=tuple(agents[i][2] for i in ids),
+    )
+
+
+RUNNING, FINISHED = MissionState.RUNNING, MissionState.FINISHED
+#: agent 2 drops out after step 1; positions with awkward binary expansions
+RECORDS = [
+    _rec(0, RUNNING, 0, 0, {1: (0.5, 0.5, 2), 2: (9.5, 0.5, 2)}),
+    _rec(1, RUNNING, 0, 0, {1: (0.1 + 0.2, 1.5, 3), 2: (9.5, 2.0, 2)}),
+    _rec(2, RUNNING, 1, 0, {1: (1.0 / 3.0, 2.5, 0)}),
+    _rec(3, FINISHED, 2, 0, {1: (2.0, 1e-17, 7)}),
+]
+
+#: written by hand: the header, integers as such, floats as repr() (shortest round trip),
+#: empty cells for an agent not taking part, '\n' line ends, nothing quoted
+EXPECTED_CSV = (
+    'step,state,found_true,found_false,live_agents,positives,cells_sensed,'
+    'agent_1_x_m,agent_1_y_m,agent_1_heading,agent_2_x_m,agent_2_y_m,agent_2_heading\n'
+    '0,RUNNING,0,0,2,0,18,0.5,0.5,2,9.5,0.5,2\n'
+    '1,RUNNING,0,0,2,1,18,0.30000000000000004,1.5,3,9.5,2.0,2\n'
+    '2,RUNNING,1,0,1,0,9,0.3333333333333333,2.5,0,,,\n'
+    '3,FINISHED,2,0,1,1,9,2.0,1e-17,7,,,\n'
+)
+
+
+def test_steps_csv_text_is_exactly_the_documented_format():
+    assert steps_csv_text(RECORDS, 2) == EXPECTED_CSV
+
+
+def test_steps_csv_has_columns_for_every_agent_of_the_mission():
+    text = steps_csv_text(RECORDS[:1], 3)
+    header, row = text.splitlines()
+    assert header.endswith('agent_3_x_m,agent_3_y_m,agent_3_heading')
+    assert row.endswith(',,,') and row.count(',') == header.count(',')
+
+
+def _mission():
+    return resolve(
+        parse_mission(
+            {
+                'name': 'results-test',
+                'seed': 4,
+                'steps': 10,
+                'grid': {'width': W, 'height': 8},
+                'targets': {'count': 2, 'regions': [[0, 0, 5, 5], [5, 3, 5, 5]]},
+                'agents': {'count': 2},
+                'belief': {'scenario': 7},
+            }
+        )
+    )
+
+
+def _store():
+    """Jazzy's types plus coopsearch_msgs read from the source tree (no build needed)."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for path in sorted(MSG_DIR.glob('*.msg')):
+        types.update(get_types_from_msg(path.read_text(), f'coopsearch_msgs/msg/{path.stem}'))
+    store.register(types)
+    return store
+
+
+def _write_bag(path, statuses, actions, belief=True):
+    """A bag as the recorder writes it: /mission/status, the targets, agent 1's belief and the
+    agents' actions (``{agent: [(step, [(target_id, cell)])]}``)."""
+    from coopsearch_tools.bag import BagWriter, rosbags_qos
+
+    store = _store()
+    T = store.types
+    hdr = T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](0, 0), frame_id='map')
+    point = T['geometry_msgs/msg/Point']
+    quat = T['geometry_msgs/msg/Quaternion'](0.0, 0.0, 0.0, 1.0)
+    res = 1.0
+    writer = BagWriter(path, store)
+    t_ns = 1_000_000_000
+
+    def put(topic, msgtype, msg, latched=False):
+        nonlocal t_ns
+        writer.add_topic(topic, msgtype, rosbags_qos(True, latched, 10))
+        writer.write(topic, t_ns, store.serialize_cdr(msg, msgtype))
+        t_ns += 1000
+
+    poses = [
+        T['geometry_msgs/msg/Pose'](point((q % W + 0.5) * res, (q // W + 0.5) * res, 0.0), quat)
+        for q in TRUTH
+    ]
+    put(
+        '/mission/targets',
+        'geometry_msgs/msg/PoseArray',
+        T['geometry_msgs/msg/PoseArray'](hdr, poses),
+        True,
+    )
+    for r in statuses:
+        msg = T['coopsearch_msgs/msg/MissionStatus'](
+            hdr, r.step, int(r.state), r.n_targets, r.found_true, r.found_false, r.live_agents,
+            r.positives, r.cells_sensed, np.array(r.agent_ids, np.uint32),
+            np.array(r.x_m, np.float64), np.array(r.y_m, np.float64),
+            np.array(r.heading_index, np.int32),
+        )  # fmt: skip
+        put('/mission/status', 'coopsearch_msgs/msg/MissionStatus', msg)
+    for agent, steps in actions.items():
+        for step, found in steps:
+            declared = [
+                T['coopsearch_msgs/msg/FoundTarget'](t, q, 0.95, step, agent) for t, q in found
+            ]
+            msg = T['coopsearch_msgs/msg/AgentAction'](
+                hdr, agent, step, 0, 0.0, np.zeros(1, np.int8), [], declared, 0.001
+            )
+            put(f'/agent_{agent}/action', 'coopsearch_msgs/msg/AgentAction', msg)
+    if belief:
+        layers = np.zeros((3, 8, W), np.float32)
+        layers[0, 2, 3] = 0.9
+        msg = T['coopsearch_msgs/msg/BeliefMap'](
+            hdr, 1, 3, 7, 1.0, W, 8, T['geometry_msgs/msg/Pose'](point(0.0, 0.0, 0.0), quat),
+            ['target_1', 'target_2', 'virtual'], layers.ravel(),
+        )  # fmt: skip
+        put('/agent_1/belief', 'coopsearch_msgs/msg/BeliefMap', msg, True)
+    writer.close()
+
+
+#: agent 1 finds target 1 at its cell at step 1 and target 2 at step 2; agent 2 names a wrong
+#: cell for target 1 at step 1, too late: a step's declarations are scored in agent order and
+#: only the first declaration of a target counts (known number of targets, scenario 7)
+ACTIONS = {1: [(0, []), (1, [(1, 23)]), (2, [(2, 67)])], 2: [(0, []), (1, [(1, 5)])]}
+
+
+def test_outputs_rebuilt_from_a_bag(tmp_path):
+    _write_bag(tmp_path / 'bag', RECORDS, ACTIONS)
+    summary = outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {'mode': 'x'})
+    assert (tmp_path / 'out' / 'steps.csv').read_bytes() == EXPECTED_CSV.encode()
+    metrics = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
+    assert metrics['mode'] == 'x' and metrics['mission'] == 'results-test' and metrics['seed'] == 4
+    assert metrics['truth_cells'] == [[3, 2], [7, 6]]  # [col, row] of cells 23 and 67
+    found = [
+        (f['target_id'], f['cell'], f['step'], f['agent_id'], f['true']) for f in metrics['found']
+    ]
+    assert found == [(1, 23, 1, 1, True), (2, 67, 2, 1, True)]
+    assert metrics['bag_message_counts'] == {
+        '/mission/targets': 1,
+        '/mission/status': 4,
+        '/agent_1/action': 3,
+        '/agent_2/action': 2,
+        '/agent_1/belief': 1,
+    }
+    assert summary['outcome'] == 'FINISHED' and summary['found_over_time'] == [0, 0, 1, 2]
+    assert (tmp_path / 'out' / 'summary.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_a_repeated_status_counts_once_and_order_is_by_step(tmp_path):
+    statuses = [RECORDS[0], RECORDS[2], RECORDS[1], RECORDS[1], RECORDS[3]]
+    _write_bag(tmp_path / 'bag', statuses, ACTIONS, belief=False)
+    outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {})
+    assert (tmp_path / 'out' / 'steps.csv').read_bytes() == EXPECTED_CSV.encode()
+
+
+def test_a_bag_missing_a_step_is_refused(tmp_path):
+    _write_bag(tmp_path / 'bag', [RECORDS[0], RECORDS[1], RECORDS[3]], ACTIONS)
+    with pytest.raises(RuntimeError, match=r'misses mission status steps: got \[0, 1, 3\]'):
+        outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {})
+    assert not (tmp_path / 'out' / 'steps.csv').exists()
+
+
+def test_read_topic_of_a_topic_not_recorded_is_empty(tmp_path):
+    _write_bag(tmp_path / 'bag', RECORDS, {}, belief=False)
+    assert read_topic(tmp_path / 'bag', '/agent_1/action') == []
+    assert [int(m.step) for _, m in read_topic(tmp_path / 'bag', '/mission/status')] == [
+        0,
+        1,
+        2,
+        3,
+    ]
+
+
+def test_summary_png_leaves_pyplot_alone(tmp_path):
+    """In a fresh interpreter: drawing the summary never imports pyplot (no global figure
+    state, no GUI backend chosen behind the caller's back)."""
+    src = [
+        str(ROOT / 'src' / p) for p in ('coopsearch_agent', 'coopsearch_sim', 'coopsearch_tools')
+    ]
+    code = (
+        'import sys\n'
+        f'sys.path[:0] = {src!r}\n'
+        'import numpy as np\n'
+        'from coopsearch_agent.core.mission.schema import parse_mission\n'
+        'from coopsearch_tools.outputs import summary_png\n'
+        "m = parse_mission({'name': 'p', 'seed': 1, 'grid': {'width': 6, 'height': 5},"
+        " 'targets': {'count': 1, 'regions': [[0, 0, 3, 3]]}})\n"
+        'belief = np.full((2, 5, 6), 0.1)\n'
+        f"summary_png({str(tmp_path / 's.png')!r}, m, belief, ['target_1', 'virtual'], [7],"
+        " {1: [(0.5, 0.5), (1.5, 0.5)]}, [{'cell': 7, 'true': True}], 'title')\n"
+        "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, '-I', '-c', code], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / 's.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
