@@ -138,6 +138,7 @@ class CoverageSimNode(SimNode):
             start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
             if start is Start.OPEN:
                 self.get_logger().info('all agents ready: mission starts')
+                self.pub_status.publish(status_msg(self.sim.record(), self.dt))
                 self._begin_tick()
             elif start is Start.TIMED_OUT:
                 self.get_logger().error(

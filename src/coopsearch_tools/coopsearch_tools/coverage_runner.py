@@ -129,9 +129,9 @@ def run_coverage(mission: Mission, progress=None, snapshot_times_s=()) -> Covera
                 wanted.pop(0)
                 snapshots.append(team_snapshot(world, services, paths))
         if world.done:
-            if not search.done:  # the search ends with the mission's time
+            if not search.done:  # the search ends with the mission's time, at its last step
                 world.finish()
-                search_records.append(search.record())
+                search_records[-1] = search.record()
             break
         accels, twists = {}, {}
         for j in world.ids:
@@ -157,3 +157,29 @@ def run_coverage(mission: Mission, progress=None, snapshot_times_s=()) -> Covera
         wall_time_s=time.perf_counter() - t0,
         snapshots=snapshots,
     )
+
+
+def write_coverage_run(result: CoverageResult, out, config_text: str) -> dict:
+    """``config.yaml``, the search team's ``steps.csv`` and the coverage outputs
+    (``coverage.csv``, ``metrics.json``, ``coverage.png``) of an in-process run: the files
+    ``coopsearch launch`` rebuilds from its bag, byte for byte where they hold no wall time."""
+    import pathlib
+
+    from coopsearch_tools.coverage_outputs import write_coverage_outputs
+    from coopsearch_tools.outputs import mission_summary, write_outputs
+
+    m = result.mission
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'config.yaml').write_text(config_text)
+    summary = mission_summary(result.search_records, result.truth, m.grid.width)
+    extra = {
+        'mode': 'run',
+        'mission': m.name,
+        'seed': m.seed,
+        'found': result.found,
+        'wall_time_s': result.wall_time_s,
+    }
+    write_outputs(out, result.search_records, m.agents.count, summary, extra)
+    ids = list(range(m.agents.count + 1, m.agents.count + 1 + m.coverage.service_count))
+    return write_coverage_outputs(out, result.records, ids, {**summary, **extra})

@@ -28,6 +28,11 @@ from coopsearch_agent.mission_io import dump_mission, load_mission
 GRACE_S = 10.0
 
 
+#: Processes whose exit is the simulator's business (its watchdog takes a silent one out);
+#: the others (recorder, wheeled robots' DFL nodes) must live as long as the mission.
+TEAM = ('agent_', 'service_')
+
+
 def executable(pkg: str, exe: str) -> str:
     """``<prefix>/lib/<pkg>/<exe>``, the layout ``ros2 run`` uses."""
     from ament_index_python.packages import get_package_prefix
@@ -74,11 +79,12 @@ def process_specs(
                 ],
             )
         )
+    coverage = mission.coverage.service_count > 0
     specs.append(
         (
             'sim',
             [
-                executable('coopsearch_sim', 'sim_node'),
+                executable('coopsearch_sim', 'coverage_sim_node' if coverage else 'sim_node'),
                 '--ros-args',
                 '-p',
                 f'mission_file:={config_path}',
@@ -105,6 +111,59 @@ def process_specs(
                 ],
             )
         )
+    if coverage:
+        specs += coverage_specs(mission, config_path, extra)
+    return specs
+
+
+def coverage_specs(mission: Mission, config_path: pathlib.Path, extra: int) -> list:
+    """The service team of a chapter 4 mission: a ``service_node`` per service agent and, for
+    each wheeled robot, a ``wmr_node`` in the same namespace (lockstep, reliable odometry, the
+    mission's DFL limits)."""
+    c = mission.coverage
+    kinds = c.kinds or ('double_integrator',) * c.service_count
+    specs = []
+    for k, kind in enumerate(kinds):
+        j = mission.agents.count + 1 + k
+        specs.append(
+            (
+                f'service_{j}',
+                [
+                    executable('coopsearch_agent', 'service_node'),
+                    '--ros-args',
+                    '-r',
+                    f'__ns:=/agent_{j}',
+                    '-p',
+                    f'agent_id:={j}',
+                    '-p',
+                    f'mission_file:={config_path}',
+                    '-p',
+                    f'extra_subscribers:={extra}',
+                ],
+            )
+        )
+        if kind == 'unicycle':
+            w = c.wmr
+            params = {
+                'xi0': w.xi0,
+                'xi_min': w.xi_min,
+                'v_max': w.v_max,
+                'w_max': w.w_max,
+                'cmd_timeout_s': w.cmd_timeout_s,
+                'substeps': w.substeps,
+                'dt_s': c.dt_s,
+                'mode': 'lockstep',
+                'odom_reliability': 'reliable',
+            }
+            argv = [
+                executable('coopsearch_agent', 'wmr_node'),
+                '--ros-args',
+                '-r',
+                f'__ns:=/agent_{j}',
+            ]
+            for key, value in params.items():
+                argv += ['-p', f'{key}:={value}']
+            specs.append((f'wmr_{j}', argv))
     return specs
 
 
@@ -346,7 +405,7 @@ def launch(
             dead = [
                 n
                 for n in group.procs
-                if n != 'sim' and not n.startswith('agent_') and not group.alive(n)
+                if n != 'sim' and not n.startswith(TEAM) and not group.alive(n)
             ]
             if dead:
                 name, code = dead[0], group.procs[dead[0]].returncode
@@ -362,13 +421,14 @@ def launch(
             rclpy.spin_once(node, timeout_sec=0.05)
             show_latest()
         sim_code = group.procs['sim'].poll()
-        agents = [n for n in group.procs if n.startswith('agent_')]
+        agents = [n for n in group.procs if n.startswith(TEAM)]
+        drivers = [n for n in group.procs if n.startswith('wmr_')]  # never leave by themselves
         if failed is None and sim_code == 0:
             # agents leave by themselves once the mission is over; give them the grace period
             end = time.monotonic() + GRACE_S
             while any(group.alive(n) for n in agents) and time.monotonic() < end:
                 rclpy.spin_once(node, timeout_sec=0.05)
-        codes = group.stop(agents + ['sim'])
+        codes = group.stop(agents + drivers + ['sim'])
         if record:
             codes.update(group.stop(['recorder']))
             if failed is None and codes['recorder'] != 0:
@@ -405,17 +465,31 @@ def launch(
                 # the live feed missed the end (our monitor matched the simulator late, or
                 # not at all before it left): the bag has every step, show the last one
                 progress(step_records(read_topic(bag_dir, topics.STATUS), bag_dir)[-1])
-            summary = outputs_from_bag(
-                mission,
-                bag_dir,
-                out,
-                {
-                    'mode': 'launch',
-                    'wall_time_s': wall,
-                    'domain_id': domain_id,
-                    'exit_codes': codes,
-                },
-            )
+            extra = {
+                'mode': 'launch',
+                'wall_time_s': wall,
+                'domain_id': domain_id,
+                'exit_codes': codes,
+            }
+            summary = outputs_from_bag(mission, bag_dir, out, extra)
+            if mission.coverage.service_count:
+                from coopsearch_tools.coverage_outputs import (
+                    records_from_metrics,
+                    write_coverage_outputs,
+                )
+
+                records = records_from_metrics(
+                    [m for _, m in read_topic(bag_dir, topics.METRICS_COVERAGE)]
+                )
+                if not records or abs(records[-1].t_s - mission.coverage.duration_s) > 1e-6:
+                    raise RuntimeError(
+                        f'the bag has no coverage metrics up to the end in {bag_dir}'
+                    )
+                ids = range(
+                    mission.agents.count + 1,
+                    mission.agents.count + 1 + mission.coverage.service_count,
+                )
+                write_coverage_outputs(out, records, list(ids), {**summary, **extra})
         except RuntimeError as exc:
             stream.write(f'launch: cannot rebuild the results: {exc}\n')
             return 1

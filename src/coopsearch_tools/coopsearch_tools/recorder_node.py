@@ -151,7 +151,12 @@ class RecorderNode(Node):
         mission_file = self.get_parameter('mission_file').value
         if mission_file:
             mission = load_mission(mission_file)
-            for name, (typ, prof) in cs_topics.mission_topics(mission.agents.count).items():
+            every = (
+                cs_topics.coverage_topics(mission)
+                if mission.coverage.service_count
+                else cs_topics.mission_topics(mission.agents.count)
+            )
+            for name, (typ, prof) in every.items():
                 self.wanted[name] = (typ, cs_qos.PROFILES[prof])
         if not self.wanted:
             raise ValueError('nothing to record: give topics, config or mission_file')

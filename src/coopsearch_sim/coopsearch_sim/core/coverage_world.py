@@ -112,6 +112,8 @@ class CoverageWorld:
         rows, cols = np.divmod(truth, m.grid.width)
         self.targets_xy = np.stack([(cols + 0.5) * res, (rows + 0.5) * res], axis=1)
         self.phi_exact = density.exact_density(self.centres, self.targets_xy, c.sigma_m)
+        grid = voronoi.GridSpec(m.grid.height, m.grid.width, res)
+        self._exact = voronoi.GridDensity(grid, self.phi_exact, self.cell_area)
 
     def _ranges(self, rng: np.random.Generator) -> np.ndarray:
         c, n = self.mission.coverage, len(self.ids)
@@ -212,9 +214,7 @@ class CoverageWorld:
 
     def cost_exact(self) -> float:
         """H (4-3) of the true Voronoi partition of every service agent, exact density."""
-        return float(
-            voronoi.partition(self.pos, self.centres, self.phi_exact, self.cell_area).cost
-        )
+        return float(voronoi.grid_partition(self.pos, self._exact).cost)
 
     def record(self) -> CoverageRecord:
         s = self.search.score

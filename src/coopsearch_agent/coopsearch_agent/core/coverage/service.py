@@ -101,6 +101,7 @@ class ServiceCore:
         self.params = params
         self.agent_id = int(agent_id)
         rows, cols = params.shape
+        self.grid = voronoi.GridSpec(rows, cols, params.resolution_m)
         self.centres = density.grid_centres_m((rows, cols), params.resolution_m)
         self.cell_area = params.resolution_m**2
         self.map_step = -2
@@ -122,6 +123,8 @@ class ServiceCore:
         if not np.all(np.isfinite(arr)) or arr.size and (arr.min() < 0.0 or arr.max() > 1.0):
             raise ValueError('maps must be finite probabilities in [0, 1]')
         self.phi = density.density(arr, self.params.resolution_m, self.params.sigma_m).ravel()
+        # built once per snapshot: every control step's cell reuses it
+        self.grid_density = voronoi.GridDensity(self.grid, self.phi, self.cell_area)
         self.map_step = int(step)
         return True
 
@@ -152,9 +155,7 @@ class ServiceCore:
             )
         all_ids = np.array([self.agent_id, *ids], dtype=np.int64)
         points = np.vstack([p[None, :], others])
-        cell = voronoi.local_cell(
-            self.agent_id, all_ids, points, self.centres, self.phi, self.cell_area
-        )
+        cell = voronoi.grid_local_cell(self.agent_id, all_ids, points, self.grid_density)
         accel = control.coverage_accel(
             p[None, :],
             v[None, :],
