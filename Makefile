@@ -41,8 +41,13 @@ bench: setup
 	$(ENV) coopsearch bench belief --json runs/bench/belief.json
 	$(ENV) coopsearch bench planner --json runs/bench/planner.json
 
+# The benchmark-only venv of the coverage peer (CoverageControl: GPL, pulls torch), never a
+# dependency of the project: `coopsearch bench coverage --peer coveragecontrol` uses it.
+bench-peers:
+	bash scripts/peers/setup_peers.sh
+
 clean:
 	rm -rf build install log runs
 
 distclean: clean
-	rm -rf $(VENV)
+	rm -rf $(VENV) .venv-peers
