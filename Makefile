@@ -8,7 +8,7 @@ SRC := $(shell find src -type f \( -name '*.py' -o -name '*.msg' -o -name '*.xml
 # The environment every command runs in: the venv's ROS prefix plus the workspace overlay.
 ENV := source scripts/env.sh &&
 
-.PHONY: setup build demo test test-fast bench clean distclean
+.PHONY: setup build demo test test-fast lint bench bench-peers clean distclean
 
 setup: $(STAMP_BUILD)
 
@@ -31,7 +31,11 @@ build: $(STAMP_BUILD)
 demo: setup
 	$(ENV) coopsearch launch missions/demo.yaml --out runs/demo
 
-test: setup
+# ruff (ruff.toml: 99 columns, pyflakes, pycodestyle, import order) before the tests
+lint: $(STAMP_REQ)
+	$(VENV)/bin/ruff check .
+
+test: setup lint
 	$(ENV) python -m pytest test
 
 test-fast: setup

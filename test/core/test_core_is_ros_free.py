@@ -1,4 +1,5 @@
-"""Cores import numpy, scipy (and pydantic for the mission schema) only: checked statically and by importing them without ROS."""
+"""Cores import numpy and scipy only (the mission schema also pydantic): checked statically
+and by importing them without ROS."""
 
 import ast
 import pathlib
