@@ -1,5 +1,9 @@
 """The coopsearch command's verbs, called in-process through cli.main."""
 
+import importlib
+import re
+import shlex
+
 import numpy as np
 import pytest
 import yaml
@@ -63,23 +67,79 @@ def test_figure_2_2_is_drawn(tmp_path):
 
 
 @pytest.mark.parametrize(
-    'argv',
+    'argv,message',
     [
-        ['experiment', 'ch3-geometric', '--runs', '0'],
-        ['replay', 'x', '--rate', '-1'],
-        ['launch', 'no-such-file.yaml'],
-        ['kernel', 'no-such.yaml', '--out', 'k.npz'],
+        (['experiment', 'ch3-geometric', '--runs', '0'], 'must be a positive integer, got 0'),
+        (['experiment', 'ch3-geometric', '--seed', '-1'], 'must be an integer in [0, '),
+        (['experiment', 'ch9'], "invalid choice: 'ch9'"),
+        (['replay', 'x', '--rate', '-1'], 'must be > 0, got -1'),
+        (['launch', 'no-such-file.yaml'], 'no-such-file.yaml: no such file'),
+        (['launch', 'missions/demo.yaml', '--domain-id', '102'], 'in [0, 101], got 102'),
+        (['kernel', 'no-such.yaml', '--out', 'k.npz'], 'no-such.yaml: no such file'),
+        (['figure', '2-3'], "invalid choice: '2-3'"),
+        (['bench', 'planner', '--max-horizon', '11'], 'horizon must be <= 10, got 11'),
+        (['bench', 'belief', '--scenarios', '0'], 'must be an integer in [1, 10], got 0'),
+        (['bench', 'mission', '--agents', '0'], 'must be a positive integer, got 0'),
+        (['bench'], 'required: bench'),
+        ([], 'required: verb'),
     ],
 )
-def test_bad_arguments_are_rejected_before_anything_runs(argv, capsys):
+def test_bad_arguments_are_rejected_before_anything_runs(argv, message, root, capsys, monkeypatch):
+    monkeypatch.chdir(root)
     with pytest.raises(SystemExit) as exc:
         cli.main(argv)
     assert exc.value.code == 2
+    assert message in capsys.readouterr().err
 
 
-def test_figure_2_2_writes_a_png(tmp_path):
+def test_every_verb_is_a_module_with_help_arguments_and_main():
+    assert list(cli.VERBS) == [
+        'launch', 'run', 'replay', 'validate', 'experiment', 'kernel', 'figure', 'bench',
+        'deviations',
+    ]  # fmt: skip
+    for verb, module_name in cli.VERBS.items():
+        module = importlib.import_module(module_name)
+        assert module_name == f'coopsearch_tools.verbs.{verb}'
+        assert module.HELP and callable(module.add_arguments) and callable(module.main), verb
+
+
+def _readme_commands(root):
+    """The command lines of the README's usage block (comments dropped)."""
+    text = (root / 'README.md').read_text()
+    lines = re.findall(r'^coopsearch (.+?)(?:\s+#.*)?$', text, flags=re.MULTILINE)
+    assert len(lines) >= 10
+    return [shlex.split(line) for line in lines]
+
+
+def test_the_readme_command_lines_parse_to_their_verbs(root, monkeypatch):
+    monkeypatch.chdir(root)
+    parser = cli.build_parser()
+    for argv in _readme_commands(root):
+        args = parser.parse_args(argv)
+        module = importlib.import_module(cli.VERBS[argv[0]])
+        assert args.verb == argv[0] and args.func is module.main, argv
+    parsed = {tuple(a): parser.parse_args(a) for a in _readme_commands(root)}
+    experiment = parsed[('experiment', 'ch3-table31', '--jobs', '2')]
+    assert (experiment.name, experiment.jobs, experiment.runs, experiment.seed) == (
+        'ch3-table31',
+        2,
+        None,
+        0,
+    )
+    replay = parsed[('replay', 'runs/demo/bag', '--rate', '4')]
+    assert replay.rate == 4.0
+    mission = parsed[('bench', 'mission', '--agents', '2', '4', '8')]
+    assert mission.agents == [2, 4, 8] and mission.bench_main.__module__.endswith('mission')
+
+
+def test_figure_2_2_writes_a_png_without_pyplot_state(tmp_path):
     pytest.importorskip('matplotlib')
+    import sys
+
     from coopsearch_tools.figures import figure_2_2
 
+    had_pyplot = 'matplotlib.pyplot' in sys.modules
     out = figure_2_2(tmp_path / 'fig.png')
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and out.stat().st_size > 10_000
+    if not had_pyplot:  # the object API only: drawing never imports pyplot
+        assert 'matplotlib.pyplot' not in sys.modules

@@ -12,13 +12,15 @@ import pathlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from coopsearch_agent.core import sensors as S
 from coopsearch_agent.core.belief.factory import make_model
 from coopsearch_agent.core.belief.priors import uniform_prior
 from coopsearch_agent.core.region import Region
 
-#: Scene of the figure: grid, uncertainty region (row0, col0, n_rows, n_cols), sensor, looks.
+#: Scene of the figure: grid (rows, cols), uncertainty region, sensor, and the looked-at cells
+#: as (row, col).
 FIG_2_2_SHAPE = (10, 10)
 FIG_2_2_REGION = Region(3, 3, 4, 4)  # (col0, row0, n_cols, n_rows)
 FIG_2_2_GAMMA, FIG_2_2_EPSILON = 0.9, 0.1
@@ -91,7 +93,7 @@ def figure_2_2(path) -> pathlib.Path:
             ax.set_yticks(range(0, h + 1, 3))
             if r > 0:
                 cell = FIG_2_2_MISS_CELL if r == 1 else FIG_2_2_HIT_CELL
-                ax.add_patch(_cell_box(fig, cell))
+                ax.add_patch(_cell_box(cell))
             i, j = FIG_2_2_MISS_CELL if r == 1 else FIG_2_2_HIT_CELL
             if r > 0:
                 ax.text(
@@ -114,8 +116,7 @@ def figure_2_2(path) -> pathlib.Path:
     return path
 
 
-def _cell_box(fig, cell):
-    from matplotlib.patches import Rectangle
-
+def _cell_box(cell) -> Rectangle:
+    """A red outline around cell ``(row, col)`` in the image's (x = col, y = row) axes."""
     i, j = cell
     return Rectangle((j, i), 1, 1, fill=False, edgecolor='red', linewidth=1.5)

@@ -1,7 +1,7 @@
 """``coopsearch bench belief``: time of one observation's update, every scenario.
 
 Measures, in one run on this machine, the median time of ``model.update(cells, outcomes)``
-for the ten scenarios of thesis chapter 2 (:mod:`coopsearch_agent.core.models`):
+for the ten scenarios of thesis chapter 2 (:mod:`coopsearch_agent.core.belief`):
 
 * against the grid size (``--sizes``, default 100 .. 2000 cells a side; ``--quick``: 50 .. 200)
   and the footprint (``--footprints``, k x k cells; single-cell scenarios use 1 x 1);
@@ -10,9 +10,10 @@ for the ten scenarios of thesis chapter 2 (:mod:`coopsearch_agent.core.models`):
   dense update of every cell of the grid written directly from the printed rule, timed in
   the same run (up to ``--ref-max-size``).
 
-Every figure is the median of repeated :func:`time.perf_counter` timings over seeded random
-readings (footprints at random positions, random outcomes, gamma = 0.9, epsilon = 0.1,
-confusion diagonal 0.8 for two target types).  The unknown-number models have one form,
+Every figure is the median of repeated timings (:func:`coopsearch_tools.bench.timing.median_time`,
+at least ``MIN_REPS`` calls and ``MEASURE_S`` seconds) over seeded random readings (footprints
+at random positions, random outcomes, gamma = 0.9, epsilon = 0.1, confusion diagonal 0.8 for
+two target types).  The unknown-number models have one form,
 listed as ``relative``.  Before timing, each model is checked against the reference on the
 smallest grid (maximum absolute difference, reported in the JSON).
 """
@@ -25,7 +26,6 @@ import os
 import pathlib
 import platform
 import sys
-import time
 
 import numpy as np
 
@@ -33,7 +33,8 @@ from coopsearch_agent.core import sensors as S
 from coopsearch_agent.core.belief import base as B
 from coopsearch_agent.core.belief.factory import make_model
 from coopsearch_agent.core.belief.priors import uniform_prior
-from coopsearch_tools.argtypes import positive_int
+from coopsearch_tools.argtypes import int_in, non_negative_int, positive_int
+from coopsearch_tools.bench.timing import Timing, median_time
 
 #: Goals on the project's 2-core machine at 1000 x 1000 with a 2 x 2 footprint.
 GOAL_RELATIVE_US = 50.0
@@ -70,7 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         '--scenarios',
-        type=positive_int,
+        type=int_in(1, 10),
         nargs='+',
         default=list(range(1, 11)),
         help='scenarios to measure (default all)',
@@ -81,7 +82,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=1000,
         help='largest grid side for the plain reference (default 1000)',
     )
-    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--seed', type=non_negative_int, default=0)
 
 
 # -- setup ------------------------------------------------------------------------------
@@ -212,17 +213,11 @@ class Reference:
 # -- timing ----------------------------------------------------------------------------------
 
 
-def _time_updates(target, reads, budget_s=MEASURE_S):
-    times = []
-    start = time.perf_counter()
-    for i in range(MAX_REPS):
-        cells, outcomes = reads[i % len(reads)]
-        t0 = time.perf_counter()
-        target.update(cells, outcomes)
-        times.append(time.perf_counter() - t0)
-        if len(times) >= MIN_REPS and time.perf_counter() - start > budget_s:
-            break
-    return float(np.median(times)), len(times)
+def _time_updates(target, reads) -> Timing:
+    """Median time of ``target.update(cells, outcomes)`` over the readings, in order."""
+    return median_time(
+        target.update, reads, min_time_s=MEASURE_S, min_repeats=MIN_REPS, max_repeats=MAX_REPS
+    )
 
 
 def _check_against_reference(scenario, side, k, rng):
@@ -271,7 +266,7 @@ def run(args) -> dict:
                 if side <= args.ref_max_size:
                     targets.append(('reference', Reference(scenario, prior, sensor)))
                 for form, target in targets:
-                    med, reps = _time_updates(target, reads)
+                    timing = _time_updates(target, reads)
                     rows.append(
                         {
                             'scenario': scenario,
@@ -279,14 +274,14 @@ def run(args) -> dict:
                             'cells': side * side,
                             'footprint': k,
                             'form': form,
-                            'median_us': med * 1e6,
-                            'reps': reps,
+                            'median_us': timing.median_us,
+                            'reps': timing.repeats,
                         }
                     )
                     print(
                         f'  scenario {scenario:2d}  {side:5d}^2  {k}x{k}  {form:9s}'
-                        f' {med * 1e6:12.1f} us'
-                        f'  ({reps} reps)',
+                        f' {timing.median_us:12.1f} us'
+                        f'  ({timing.repeats} reps)',
                         file=sys.stderr,
                         flush=True,
                     )

@@ -5,8 +5,10 @@ For each team size the same mission runs twice in the same benchmark: distribute
 and in-process (``coopsearch run``: the same cores, no DDS), which is the reference.  The
 distributed rate is the stepping itself (the recorder's stamps of the first and last mission
 status); "whole launch" adds start-up, discovery, shutdown and rebuilding the results from the
-bag.  Prints a table and writes JSON.  The two runs also have to agree step for step,
-which the benchmark checks.
+bag.  The in-process time is the median of ``--repeats`` runs
+(:func:`coopsearch_tools.bench.timing.median_time`); a launch is timed once (it takes seconds
+and its rate comes from the bag).  Prints a table and writes JSON.  The two runs also have to
+agree step for step, which the benchmark checks (exit 1 if not).
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ import time
 
 import yaml
 
-from coopsearch_tools.argtypes import positive_int
+from coopsearch_tools.argtypes import non_negative_int, positive_int
+from coopsearch_tools.bench.timing import median_time
 
 
 def _mission(n_agents: int, steps: int, seed: int) -> dict:
@@ -56,9 +59,15 @@ def run(args) -> dict:
             path = pathlib.Path(tmp) / f'bench_{n}.yaml'
             path.write_text(yaml.safe_dump(_mission(n, args.steps, args.seed)))
             mission = resolve(parse_mission(_mission(n, args.steps, args.seed)))
-            t0 = time.perf_counter()
-            result = run_mission(mission)
-            t_run = time.perf_counter() - t0
+            runs = []  # every timed run gives the same records (same seed): keep the last
+            timing = median_time(
+                lambda m: runs.append(run_mission(m)),
+                [(mission,)],
+                min_time_s=0.0,
+                min_repeats=args.repeats,
+                max_repeats=args.repeats,
+            )
+            result, t_run = runs[-1], timing.median_s
             out = pathlib.Path(tmp) / f'launch_{n}'
             t0 = time.perf_counter()
             with open(os.devnull, 'w') as sink:
@@ -77,11 +86,13 @@ def run(args) -> dict:
                     'agents': n,
                     'steps': steps,
                     'run_s': t_run,
+                    'run_repeats': timing.repeats,
                     'launch_total_s': t_launch,
                     'launch_stepping_s': stepping_s,
                     'run_steps_per_s': steps / t_run,
                     'launch_steps_per_s': steps / stepping_s,
                     'bag_messages': sum(metrics['bag_message_counts'].values()),
+                    'bag_message_counts': metrics['bag_message_counts'],
                     'agree': agree,
                 }
             )
@@ -119,7 +130,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         '--agents', type=positive_int, nargs='+', default=[2, 4, 8], help='team sizes'
     )
     parser.add_argument('--steps', type=positive_int, default=40, help='steps per mission')
-    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument(
+        '--repeats',
+        type=positive_int,
+        default=3,
+        help='in-process runs per team size; their median time is the reference (default 3)',
+    )
+    parser.add_argument('--seed', type=non_negative_int, default=0)
     parser.add_argument(
         '--json', type=pathlib.Path, default=None, help='write the results to this JSON file'
     )

@@ -4,13 +4,16 @@ Measures, in one run on this machine:
 
 * the vectorised planner against horizon ``T = 3 .. 8`` (one agent, no cooperation);
 * the recursive reference at the horizons where it is affordable (``--ref-max-horizon``,
-  default 5: its cost grows as ``3**T`` Python calls, about 0.15 ms per tree node here);
+  default 5: its cost grows as ``3**T`` Python calls, about 0.15 ms per tree node here), and
+  whether the two take the same decision on every timed state (``agrees_with_recursive``; the
+  command exits 1 if not);
 * each cooperation mode against the number of agents: the discount factor alone and the whole
   decision (discount + plan); ``full`` expands the joint tree (``3**(n T)`` leaves) and is
   run only where ``n * T <= --full-max-levels``.
 
-Every figure is the median of repeated :func:`time.perf_counter` timings over a fixed set of
-seeded random agent states (scenario of thesis section 3.4.2.2: 20 x 20 grid, 16 headings,
+Every figure is the median of repeated timings (:func:`coopsearch_tools.bench.timing.median_time`,
+at least ``--min-repeats`` calls and ``--min-time`` seconds) over a fixed set of seeded random
+agent states (scenario of thesis section 3.4.2.2: 20 x 20 grid, 16 headings,
 speed 1 cell/step, 2 x 2 footprint, four 5 x 5 target regions plus the virtual target,
 miss-posterior after-look with g = 0.9, e = 0.1).
 """
@@ -23,20 +26,24 @@ import os
 import pathlib
 import platform
 import sys
-import time
 
 import numpy as np
 
 from coopsearch_agent.core.search import cooperation as coop
 from coopsearch_agent.core.search import planner as plan
+from coopsearch_agent.core.search.kernel import learn_transition_kernel
 from coopsearch_agent.core.search.motion import MotionModel
-from coopsearch_tools.argtypes import positive_float, positive_int
+from coopsearch_tools.argtypes import non_negative_int, positive_float, positive_int
+from coopsearch_tools.bench.timing import median_time
 
 #: Goals on the project's 2-core machine (ms per decision, speed-up factor).
 GOAL_T5_MS = 2.0
 GOAL_T8_MS = 50.0
 GOAL_SPEEDUP_T5 = 100.0
 GOAL_GEOMETRIC_MS = 1.0
+#: Largest difference of expected gain [map probability] at which the vectorised and the
+#: recursive planner count as agreeing: they sum the same terms in another order.
+AGREE_ATOL = 1e-9
 
 
 def _horizon(text: str) -> int:
@@ -79,7 +86,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help='minimum time spent per measurement [s]',
     )
     parser.add_argument('--min-repeats', type=positive_int, default=7)
-    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--seed', type=non_negative_int, default=0)
 
 
 def _scenario(rng: np.random.Generator):
@@ -103,24 +110,32 @@ def _states(rng, model, n):
 
 
 def _median_ms(fn, cases, min_time, min_repeats, max_repeats=100000):
-    """Median over repeated timings of ``fn(case)``, cycling through ``cases``."""
-    times = []
-    start = time.perf_counter()
-    i = 0
-    while (len(times) < min_repeats or time.perf_counter() - start < min_time) and len(
-        times
-    ) < max_repeats:
-        case = cases[i % len(cases)]
-        t0 = time.perf_counter()
-        fn(case)
-        times.append(time.perf_counter() - t0)
-        i += 1
-    return 1e3 * float(np.median(times)), len(times)
+    """Median [ms] and count of repeated timings of ``fn(case)``, cycling through ``cases``."""
+    timing = median_time(
+        fn,
+        [(case,) for case in cases],
+        min_time_s=min_time,
+        min_repeats=min_repeats,
+        max_repeats=max_repeats,
+    )
+    return timing.median_ms, timing.repeats
+
+
+def _agree(a: plan.Plan, b: plan.Plan) -> bool:
+    """The same decision: same path (index and turns), same gain to :data:`AGREE_ATOL`."""
+    return (
+        a.path_index == b.path_index
+        and a.turns == b.turns
+        and a.n_feasible_steps == b.n_feasible_steps
+        and abs(a.expected_gain - b.expected_gain) <= AGREE_ATOL
+    )
 
 
 def run(args) -> dict:
     if args.min_horizon > args.max_horizon:
-        raise ValueError('--min-horizon must be <= --max-horizon')
+        raise ValueError(
+            f'--min-horizon: must be <= --max-horizon = {args.max_horizon}, got {args.min_horizon}'
+        )
     rng = np.random.default_rng(args.seed)
     model, maps = _scenario(rng)
     al = plan.miss_posterior_after_look(0.9, 0.1)
@@ -141,6 +156,7 @@ def run(args) -> dict:
             'vectorised_repeats': n_vec,
             'recursive_ms': None,
             'speedup': None,
+            'agrees_with_recursive': None,
         }
         if horizon <= args.ref_max_horizon:
             ref_ms, n_ref = _median_ms(
@@ -150,10 +166,23 @@ def run(args) -> dict:
                 3,
                 max_repeats=max(3, args.min_repeats),
             )
-            row.update(recursive_ms=ref_ms, recursive_repeats=n_ref, speedup=ref_ms / vec_ms)
+            # outside the timed calls: the two planners decide alike on every case
+            agree = all(
+                _agree(
+                    plan.plan_vectorised(model, s, maps, horizon, after_look=al),
+                    plan.plan_recursive(model, s, maps, horizon, after_look=al),
+                )
+                for s in cases
+            )
+            row.update(
+                recursive_ms=ref_ms,
+                recursive_repeats=n_ref,
+                speedup=ref_ms / vec_ms,
+                agrees_with_recursive=agree,
+            )
         results['horizon'].append(row)
 
-    kernel = coop.learn_transition_kernel(model, np.random.default_rng(args.seed), n_samples=2000)
+    kernel = learn_transition_kernel(model, np.random.default_rng(args.seed), n_samples=2000)
     horizon = args.coop_horizon
     for n_agents in args.agents:
         teams = [_states(rng, model, n_agents) for _ in range(8)]
@@ -270,13 +299,15 @@ def format_tables(results: dict) -> str:
     lines = [
         'Planner, one agent, no cooperation (ms per decision, median)',
         '',
-        '| T | paths | vectorised [ms] | recursive [ms] | speed-up |',
-        '|---|------:|----------------:|---------------:|---------:|',
+        '| T | paths | vectorised [ms] | recursive [ms] | speed-up | same decisions |',
+        '|---|------:|----------------:|---------------:|---------:|---|',
     ]
+    agree_text = {None: '-', True: 'yes', False: 'NO'}
     for r in results['horizon']:
         lines.append(
             f"| {r['T']} | {r['n_paths']} | {_fmt(r['vectorised_ms'])} | "
-            f"{_fmt(r['recursive_ms'], '.1f')} | {_fmt(r['speedup'], '.0f')} |"
+            f"{_fmt(r['recursive_ms'], '.1f')} | {_fmt(r['speedup'], '.0f')} | "
+            f"{agree_text[r['agrees_with_recursive']]} |"
         )
     lines += [
         '',
@@ -304,6 +335,12 @@ def main(args) -> int:
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2) + '\n')
+    if any(r['agrees_with_recursive'] is False for r in results['horizon']):
+        print(
+            'coopsearch bench planner: the vectorised and the recursive planner disagree',
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
