@@ -60,7 +60,8 @@ def test_a_single_run_has_no_interval():
     assert iv.method == 'none' and iv.mean == 2.0 and iv.n == 1
     assert math.isnan(iv.low) and math.isnan(iv.high)
     mean, low, high = S.band([[1.0, 2.0]])
-    assert_allclose(mean, [1.0, 2.0]) and np.all(np.isnan(low)) and np.all(np.isnan(high))
+    assert_allclose(mean, [1.0, 2.0])
+    assert np.all(np.isnan(low)) and np.all(np.isnan(high))
 
 
 def test_identical_differences_give_a_zero_width_interval():
