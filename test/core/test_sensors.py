@@ -83,7 +83,7 @@ def test_range_bernoulli_rejects(kwargs, match):
 
 
 def test_constant_rates_ignore_position():
-    g, e = S.footprint_rates(S.BernoulliSensor(0.8, 0.2), np.zeros((3, 2)))
+    g, e = S.BernoulliSensor(0.8, 0.2).rates(np.zeros((3, 2)))
     assert_allclose(g, 0.8)
     assert_allclose(e, 0.2)
 
@@ -92,7 +92,7 @@ def test_range_rates_are_the_polynomial_of_2_3_and_2_4():
     sensor = S.RangeBernoulliSensor(0.95, 0.05, 2.0)
     r = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 10.0])
     centres = np.stack([r + 3.0, np.full_like(r, 1.0)], axis=1)
-    g, e = S.footprint_rates(sensor, centres, (3.0, 1.0))
+    g, e = sensor.rates(centres, (3.0, 1.0))
     inside = r <= 2.0
     want_g = np.where(inside, (0.95 - 0.5) / 4.0 * (4.0 - r**2) + 0.5, 0.5)
     want_e = np.where(inside, (0.05 - 0.5) / 4.0 * (4.0 - r**2) + 0.5, 0.5)
@@ -150,7 +150,7 @@ def test_from_detection_is_2_13():
 def test_range_categorical_tends_to_uniform():
     sensor = S.RangeCategoricalSensor(CONF3, 3.0)
     centres = np.array([[0.0, 0.0], [1.5, 0.0], [3.0, 0.0], [7.0, 0.0]])
-    c = S.footprint_rates(sensor, centres, (0.0, 0.0))
+    c = sensor.confusions(centres, (0.0, 0.0))
     assert c.shape == (4, 3, 3)
     assert_allclose(c[0], CONF3)
     assert_allclose(c[1], 0.75 * CONF3 + 0.25 / 3)
@@ -171,11 +171,6 @@ def test_cell_likelihoods_pick_the_outcome_column():
     rs = S.RangeBernoulliSensor(0.9, 0.2, 1.0)
     lik = S.cell_likelihoods(rs, cells, shape, np.array([1, 0]), np.array([0.5, 0.5]))
     assert_allclose(lik, [[0.2, 0.5], [0.9, 0.5]])  # cell 3 is beyond the range
-
-
-def test_footprint_rates_rejects_unknown_sensor():
-    with pytest.raises(ValueError, match='sensor'):
-        S.footprint_rates(object(), np.zeros((1, 2)))
 
 
 # -- emulation ----------------------------------------------------------------------------

@@ -9,6 +9,14 @@ from coopsearch_agent.core.coverage import density as D
 from coopsearch_agent.core.coverage import voronoi as V
 from coopsearch_sim.core.plant import double_integrator_step
 
+
+def lyapunov(cost, velocities, k1, printed=False) -> float:
+    """Theorem 4-1's function: corrected (4-11)* ``k1 H + 1/2 sum |p'|^2`` (E17), or as printed
+    at L1576, ``k1 H + sum |p'|^2`` (which can rise: kept to document the misprint)."""
+    kinetic = float(np.sum(np.asarray(velocities) ** 2))
+    return k1 * float(cost) + (kinetic if printed else 0.5 * kinetic)
+
+
 P = np.array([[0.0, 0.0], [10.0, 5.0]])
 VEL = np.array([[1.0, -2.0], [0.0, 0.5]])
 C = np.array([[3.0, 4.0], [10.0, 5.0]])
@@ -58,8 +66,8 @@ def _run(normalised, k1, dt, steps, seed=0):
     out = {'corrected': [], 'printed': [], 'cost': []}
     for _ in range(steps):
         part = V.partition(pts, centres, phi, 16.0)
-        out['corrected'].append(K.lyapunov(part.cost, vel, k1))
-        out['printed'].append(K.lyapunov(part.cost, vel, k1, printed=True))
+        out['corrected'].append(lyapunov(part.cost, vel, k1))
+        out['printed'].append(lyapunov(part.cost, vel, k1, printed=True))
         out['cost'].append(part.cost)
         u = K.coverage_accel(
             pts, vel, part.centroid, part.mass, k1=k1, k2=5.0, normalised=normalised
@@ -101,8 +109,8 @@ def test_printed_lyapunov_rises_documenting_the_misprint():
 
 def test_lyapunov_helper_values():
     v = np.array([[3.0, 4.0], [0.0, 1.0]])
-    assert K.lyapunov(10.0, v, 2.0) == 20.0 + 0.5 * 26.0
-    assert K.lyapunov(10.0, v, 2.0, printed=True) == 20.0 + 26.0
+    assert lyapunov(10.0, v, 2.0) == 20.0 + 0.5 * 26.0
+    assert lyapunov(10.0, v, 2.0, printed=True) == 20.0 + 26.0
 
 
 def test_normalised_law_spreads_to_a_centroidal_configuration():
@@ -158,20 +166,6 @@ GOOD = dict(points=P, velocities=VEL, centroids=C, masses=M, k1=1.0, k2=5.0, nor
 def test_coverage_accel_rejects_bad_input(change, match):
     with pytest.raises(ValueError, match=match):
         K.coverage_accel(**{**GOOD, **change})
-
-
-@pytest.mark.parametrize(
-    'args,match',
-    [
-        pytest.param((-1.0, VEL, 1.0), 'cost must be finite and >= 0', id='cost-neg'),
-        pytest.param((np.nan, VEL, 1.0), 'cost must be finite and >= 0', id='cost-nan'),
-        pytest.param((1.0, [1.0, 2.0], 1.0), r'velocities must be an \(n, 2\)', id='vel-1d'),
-        pytest.param((1.0, VEL, -2.0), 'k1 must be finite and > 0', id='k1-neg'),
-    ],
-)
-def test_lyapunov_rejects_bad_input(args, match):
-    with pytest.raises(ValueError, match=match):
-        K.lyapunov(*args)
 
 
 def test_velocities_of_zero_give_zero_damping():

@@ -434,10 +434,19 @@ def test_per_teammate_delays():
     assert_allclose(mixed, a * b, atol=1e-15)
 
 
+def _estimates(sent, received, window=D.DEFAULT_WINDOW):
+    """The running estimate after each message, as the agent core keeps it."""
+    est, out = D.DelayEstimate(window=window), []
+    for s, r in zip(sent, received):
+        est = D.update_delay_estimate(est, int(s), int(r))
+        out.append(est.delay)
+    return np.array(out)
+
+
 @pytest.mark.parametrize('delay', [0, 1, 3, 7])
 def test_estimator_recovers_constant_delay(delay):
     sent = np.arange(30)
-    assert np.all(D.estimate_delays(sent, sent + delay) == delay)
+    assert np.all(_estimates(sent, sent + delay) == delay)
 
 
 def test_estimator_robust_to_jitter():
@@ -445,7 +454,7 @@ def test_estimator_robust_to_jitter():
     sent = np.arange(200)
     lag = 3 + rng.integers(-1, 2, sent.size)  # +-1 step jitter
     lag[rng.random(sent.size) < 0.1] += 10  # 10 % very late messages
-    est = D.estimate_delays(sent, sent + lag, window=25)
+    est = _estimates(sent, sent + lag, window=25)
     assert np.all(np.abs(est[25:] - 3) <= 1)  # outliers never pull it away
     assert np.mean(est[25:] == 3) > 0.8
 
@@ -464,8 +473,6 @@ def test_estimator_state_and_validation():
         D.update_delay_estimate(est, 1, 2.5)
     with pytest.raises(ValueError, match='window'):
         D.DelayEstimate(window=0)
-    with pytest.raises(ValueError, match='equal length'):
-        D.estimate_delays([1, 2], [3])
 
 
 # ----------------------------------------------------------------------------- dispatch

@@ -301,33 +301,6 @@ def is_categorical(sensor) -> bool:
     return isinstance(sensor, CATEGORICAL_SENSORS)
 
 
-def footprint_rates(sensor, centres_xy, sensor_xy=None):
-    """Per-cell rates of a footprint.
-
-    Parameters
-    ----------
-    sensor : one of the four sensor models
-    centres_xy : (N, 2) array_like
-        Cell centres in grid units (see :func:`coopsearch_agent.core.grid.cell_centres`).
-    sensor_xy : (2,) array_like, optional
-        Sensor position in grid units; required by range-dependent sensors.
-
-    Returns
-    -------
-    (gamma, epsilon) : two (N,) float64 ndarrays
-        For a Bernoulli sensor.
-    (N, m+1, m+1) float64 ndarray
-        For a categorical sensor, ``C[n, true, reported]``.
-    """
-    if is_bernoulli(sensor):
-        return sensor.rates(centres_xy, sensor_xy)
-    if is_categorical(sensor):
-        return sensor.confusions(centres_xy, sensor_xy)
-    raise ValueError(
-        f'sensor must be one of the sensor models of this module, got {type(sensor).__name__}'
-    )
-
-
 def cell_rates(sensor, cells, shape, sensor_xy=None) -> tuple[np.ndarray, np.ndarray]:
     """Per-cell ``(gamma, epsilon)`` of a Bernoulli sensor over footprint cells.
 

@@ -236,7 +236,7 @@ class DflController:
         th = float(th)
         xi = self._xi
         for j in range(self._substeps):
-            xi_dot, w = _rates(ux, uy, th, xi, self._xi_min)
+            xi_dot, w = dfl_rates(np.array([ux, uy]), th, xi, self._xi_min)
             w = min(max(float(w), -self._w_max), self._w_max)
             out[j] = xi, w
             xi = min(max(xi + h * float(xi_dot), -self._v_max), self._v_max)

@@ -97,32 +97,3 @@ def coverage_accel(
             raise ValueError(f'masses must be ({n},), finite and >= 0, got shape {m.shape}')
         gain = k1 * m
     return gain[:, None] * (c - p) - k2 * v
-
-
-def lyapunov(cost, velocities, k1, printed=False) -> float:
-    """The Lyapunov function of Theorem 4-1: corrected (4-11)* or as printed (4-11).
-
-    Parameters
-    ----------
-    cost : float
-        Coverage cost ``H`` (4-3), >= 0 (``Partition.cost``).
-    velocities : (N, 2) array_like
-        Velocities ``p_i'`` [m/s].
-    k1 : float
-        The common position gain of the mass form of (4-10), > 0.
-    printed : bool
-        False: ``k1 H + 1/2 sum |p'|^2`` (E17; non-increasing under the mass form of (4-10)
-        with a fixed density).  True: ``k1 H + sum |p'|^2`` as printed at L1576, which can
-        rise (kept to document the misprint).
-
-    Returns
-    -------
-    float
-    """
-    h = float(cost)
-    if not (np.isfinite(h) and h >= 0.0):
-        raise ValueError(f'cost must be finite and >= 0, got {cost!r}')
-    v = _check_xy(velocities, 'velocities')
-    k1 = _check_gain(k1, 'k1')
-    kinetic = float(np.sum(v * v))
-    return k1 * h + (kinetic if printed else 0.5 * kinetic)

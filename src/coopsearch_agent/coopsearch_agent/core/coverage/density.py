@@ -191,4 +191,4 @@ def exact_density(points, targets, sigma_m) -> np.ndarray:
     sigma = _check_positive(sigma_m, 'sigma_m', 'm')
     dx = q[:, None, 0] - t[None, :, 0]
     dy = q[:, None, 1] - t[None, :, 1]
-    return _kern_d2(dx * dx + dy * dy, sigma).sum(axis=1)
+    return gauss_kernel_1d_norm(np.hypot(dx, dy), sigma).sum(axis=1)

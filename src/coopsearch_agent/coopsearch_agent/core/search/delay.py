@@ -74,31 +74,3 @@ def update_delay_estimate(estimate: DelayEstimate, sent_step, received_step) -> 
         )
     lags = (estimate.lags + (lag,))[-estimate.window :]
     return DelayEstimate(lags, estimate.window)
-
-
-def estimate_delays(sent_steps, received_steps, window: int = DEFAULT_WINDOW) -> np.ndarray:
-    """Running-median delay after each of a sequence of messages from one teammate.
-
-    Parameters
-    ----------
-    sent_steps, received_steps : (M,) array_like of int
-        Stamps and arrival steps, in arrival order.
-
-    Returns
-    -------
-    (M,) ndarray of int
-        The estimate after each message.
-    """
-    s = np.asarray(sent_steps)
-    r = np.asarray(received_steps)
-    if s.shape != r.shape or s.ndim != 1:
-        raise ValueError(
-            f'sent_steps and received_steps must be 1-D of equal length, got '
-            f'{s.shape} and {r.shape}'
-        )
-    est = DelayEstimate(window=window)
-    out = np.empty(s.size, dtype=np.int64)
-    for i in range(s.size):
-        est = update_delay_estimate(est, s[i].item(), r[i].item())
-        out[i] = est.delay
-    return out
