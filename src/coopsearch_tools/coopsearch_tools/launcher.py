@@ -490,6 +490,11 @@ def launch(
                     mission.agents.count + 1 + mission.coverage.service_count,
                 )
                 write_coverage_outputs(out, records, list(ids), {**summary, **extra})
+                stream.write(
+                    f'launch: coverage cost H {records[0].cost_exact:.6g} at 0 s -> '
+                    f'{records[-1].cost_exact:.6g} at {records[-1].t_s:g} s (coverage.csv, '
+                    'coverage.png)\n'
+                )
         except RuntimeError as exc:
             stream.write(f'launch: cannot rebuild the results: {exc}\n')
             return 1
