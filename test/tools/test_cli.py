@@ -1,6 +1,7 @@
 """The coopsearch command's verbs, called in-process through cli.main."""
 
 import importlib
+import json
 import re
 import shlex
 
@@ -143,3 +144,11 @@ def test_figure_2_2_writes_a_png_without_pyplot_state(tmp_path):
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and out.stat().st_size > 10_000
     if not had_pyplot:  # the object API only: drawing never imports pyplot
         assert 'matplotlib.pyplot' not in sys.modules
+
+
+def test_deviations_verb_runs_the_model_deviations_measurement(tmp_path, capsys):
+    out = tmp_path / 'dev.json'
+    argv = ['deviations', '--cases', 's3', '--trials', '2', '--readings', '1', '--json', str(out)]
+    assert cli.main(argv) == 0
+    saved = json.loads(out.read_text())
+    assert list(saved['cases']) == ['s3'] and saved['config']['trials'] == 2
