@@ -12,15 +12,13 @@ this node only converts, checks and publishes.
 from __future__ import annotations
 
 import numpy as np
-import rclpy
 from nav_msgs.msg import OccupancyGrid, Path
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
 
 from coopsearch_agent import conversions as conv
-from coopsearch_agent import qos, topics
+from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent.core.lockstep import StepAssembler, StepInputs
 from coopsearch_agent.core.mission.schema import Mission, parse_mission, to_dict
 from coopsearch_agent.core.mission.world import resolve
@@ -331,19 +329,9 @@ class AgentNode(Node):
         )
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = AgentNode()
-        rclpy.spin_until_future_complete(node, node.done)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(args=None) -> int:
+    return node_main.run(AgentNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

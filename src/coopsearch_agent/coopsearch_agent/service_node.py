@@ -14,18 +14,16 @@ from __future__ import annotations
 
 from collections import Counter
 
-import rclpy
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import coverage_conversions as cconv
-from coopsearch_agent import qos, topics
+from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent.core.belief.scenario import layer_names
 from coopsearch_agent.core.coverage.service import (
     ServiceCore,
@@ -267,19 +265,9 @@ class ServiceNode(Node):
             self.pub_state.publish(self._state_msg())
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ServiceNode()
-        rclpy.spin_until_future_complete(node, node.done)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(args=None) -> int:
+    return node_main.run(ServiceNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

@@ -39,16 +39,14 @@ from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from coopsearch_agent import qos, topics
+from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.conversions import FRAME
 from coopsearch_agent.core.control.dfl import DflController
@@ -557,19 +555,9 @@ class WmrNode(Node):
             self.get_logger().info(f'{phase.value}', throttle_duration_sec=WARN_PERIOD_S)
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = WmrNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(args=None) -> int:
+    return node_main.run(WmrNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

@@ -19,15 +19,13 @@ from __future__ import annotations
 
 import time
 
-import rclpy
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rosgraph_msgs.msg import Clock
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import coverage_conversions as cconv
-from coopsearch_agent import qos, topics
+from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
 from coopsearch_msgs.msg import AgentState, CoverageMetrics, CoverageTick
 from coopsearch_sim.conversions import status_msg
@@ -239,21 +237,8 @@ class CoverageSimNode(SimNode):
             self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    ok = True
-    try:
-        node = CoverageSimNode()
-        rclpy.spin_until_future_complete(node, node.done)
-        ok = bool(node.done.result()) if node.done.done() else True
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0 if ok else 1
+def main(args=None) -> int:
+    return node_main.run(CoverageSimNode, args)
 
 
 if __name__ == '__main__':

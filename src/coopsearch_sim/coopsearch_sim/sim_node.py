@@ -13,16 +13,14 @@ from __future__ import annotations
 import time
 from collections import Counter
 
-import rclpy
 from geometry_msgs.msg import PoseArray
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from coopsearch_agent import conversions as conv
-from coopsearch_agent import qos, topics
+from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent.core.lockstep import Start, StartGate, StepBarrier
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_msgs.msg import (
@@ -262,21 +260,8 @@ class SimNode(Node):
             pub_inbox.publish(conv.inbox_msg(i, sim.step, sim.inbox.get(i, []), self.dt))
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    ok = True
-    try:
-        node = SimNode()
-        rclpy.spin_until_future_complete(node, node.done)
-        ok = bool(node.done.result()) if node.done.done() else True
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0 if ok else 1
+def main(args=None) -> int:
+    return node_main.run(SimNode, args)
 
 
 if __name__ == '__main__':

@@ -36,6 +36,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import fftconvolve
 
+from coopsearch_agent.core import grid as _grid
+
 _INV_SQRT_2PI = 1.0 / np.sqrt(2.0 * np.pi)
 
 
@@ -60,18 +62,6 @@ def _check_maps(maps) -> np.ndarray:
     if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
         raise ValueError('maps must be finite and >= 0')
     return arr
-
-
-def _check_shape(shape) -> tuple:
-    try:
-        rows, cols = (int(v) for v in shape)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f'shape must be a pair (rows, cols) of positive integers, got {shape!r}'
-        ) from None
-    if rows < 1 or cols < 1:
-        raise ValueError(f'shape must be a pair (rows, cols) of positive integers, got {shape!r}')
-    return rows, cols
 
 
 def _check_xy(arr, name: str) -> np.ndarray:
@@ -128,7 +118,7 @@ def grid_centres_m(shape, h_m) -> np.ndarray:
         Row ``r * cols + c`` is ``((c + 0.5) h, (r + 0.5) h)`` [m], so that
         ``density(...).ravel()`` lines up with it.
     """
-    rows, cols = _check_shape(shape)
+    rows, cols = _grid.check_shape(shape)
     h = _check_positive(h_m, 'h_m', 'm')
     r, c = np.divmod(np.arange(rows * cols), cols)
     return np.stack([(c + 0.5) * h, (r + 0.5) * h], axis=1)

@@ -1,0 +1,32 @@
+"""The Jazzy ``main()`` of every coopsearch node (ros2/demos ``talker.py``), in one place.
+
+Only ``KeyboardInterrupt`` and ``ExternalShutdownException`` end a node quietly; any other error
+propagates, so the process exits non-zero.  A node with a ``done`` future (the mission's end) is
+spun until it completes, and its result (False: failed) becomes the exit status.
+"""
+
+from __future__ import annotations
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+
+def run(node_class, args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    ok = True
+    try:
+        node = node_class()
+        done = getattr(node, 'done', None)
+        if done is None:
+            rclpy.spin(node)
+        else:
+            rclpy.spin_until_future_complete(node, done)
+            ok = done.result() is not False if done.done() else True
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0 if ok else 1
