@@ -17,6 +17,7 @@ from geometry_msgs.msg import Point, Pose, Pose2D, PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
 
 from coopsearch_agent.core.types import Decision, Found, Reading, Share
+from coopsearch_agent.readers import ConversionError, belief_layers  # noqa: F401 (re-exported)
 from coopsearch_msgs.msg import (
     AgentAction,
     AgentState,
@@ -29,10 +30,6 @@ from coopsearch_msgs.msg import (
 )
 
 FRAME = 'map'
-
-
-class ConversionError(ValueError):
-    """A message the cores must not see; the text says which field is wrong."""
 
 
 def stamp(step: int, dt_s: float) -> Time:
@@ -283,12 +280,6 @@ def belief_msg(
     msg.origin.orientation.w = 1.0
     msg.data = _array('f', layers.ravel(), np.float32)
     return msg
-
-
-def belief_layers(msg: BeliefMap) -> np.ndarray:
-    """``(n_layers, height, width)`` float32 view of a BeliefMap."""
-    data = np.asarray(msg.data, dtype=np.float32)
-    return data.reshape(len(msg.layer_names), msg.height, msg.width)
 
 
 def occupancy_grid(step: int, search_value: np.ndarray, res: float, dt_s: float) -> OccupancyGrid:

@@ -6,13 +6,12 @@ rosbags-deserialised ones alike, and raise :class:`ConversionError` on what they
 
 from __future__ import annotations
 
-import math
-
 from geometry_msgs.msg import Pose, PoseArray
 
-from coopsearch_agent.conversions import FRAME, ConversionError, stamp
+from coopsearch_agent.conversions import FRAME, stamp
 from coopsearch_msgs.msg import MissionStatus
-from coopsearch_sim.core.world import MissionState, StepRecord
+from coopsearch_sim.core.world import StepRecord
+from coopsearch_sim.readers import status_from_msg, targets_from_msg  # noqa: F401 (re-exported)
 
 
 def status_msg(rec: StepRecord, dt_s: float) -> MissionStatus:
@@ -35,30 +34,6 @@ def status_msg(rec: StepRecord, dt_s: float) -> MissionStatus:
     return msg
 
 
-def status_from_msg(msg) -> StepRecord:
-    """The step record of a MissionStatus; a state not in :class:`MissionState` (a newer
-    simulator's) is a ConversionError naming the known ones."""
-    try:
-        state = MissionState(int(msg.state))
-    except ValueError:
-        known = ', '.join(f'{s.name} ({s.value})' for s in MissionState)
-        raise ConversionError(f'state must be one of {known}, got {msg.state}') from None
-    return StepRecord(
-        step=int(msg.step),
-        state=state,
-        n_targets=int(msg.n_targets),
-        found_true=int(msg.found_true),
-        found_false=int(msg.found_false),
-        live_agents=int(msg.live_agents),
-        positives=int(msg.positives),
-        cells_sensed=int(msg.cells_sensed),
-        agent_ids=tuple(int(i) for i in msg.agent_ids),
-        x_m=tuple(float(v) for v in msg.x),
-        y_m=tuple(float(v) for v in msg.y),
-        heading_index=tuple(int(v) for v in msg.heading_index),
-    )
-
-
 def targets_msg(truth_cells, width: int, res: float) -> PoseArray:
     """True target positions (cell centres) [m] in `map`."""
     msg = PoseArray()
@@ -70,17 +45,3 @@ def targets_msg(truth_cells, width: int, res: float) -> PoseArray:
         p.orientation.w = 1.0
         msg.poses.append(p)
     return msg
-
-
-def targets_from_msg(msg, width: int, res: float) -> list:
-    """The flat cell indices of the true targets in a :func:`targets_msg` PoseArray."""
-    cells = []
-    for p in msg.poses:
-        x, y = p.position.x, p.position.y
-        if not (math.isfinite(x) and math.isfinite(y) and 0 <= x < width * res and y >= 0):
-            raise ConversionError(
-                f'target position must be finite, in [0, {width * res}) x [0, inf) m, '
-                f'got ({x}, {y})'
-            )
-        cells.append(int(y / res) * width + int(x / res))
-    return cells

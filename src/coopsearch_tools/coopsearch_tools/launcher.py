@@ -310,15 +310,21 @@ def _monitor_node():
     import rclpy
 
     from coopsearch_agent import qos, topics
+    from coopsearch_agent.readers import ConversionError
     from coopsearch_msgs.msg import MissionStatus
     from coopsearch_sim.conversions import status_from_msg
 
     rclpy.init()
     node = rclpy.create_node('launcher')
     latest = {}
-    node.create_subscription(
-        MissionStatus, topics.STATUS, lambda msg: latest.update(rec=status_from_msg(msg)), qos.STEP
-    )
+
+    def on_status(msg) -> None:
+        try:
+            latest.update(rec=status_from_msg(msg))
+        except ConversionError:  # a state this launcher does not know: not for the progress bar
+            latest['skipped'] = latest.get('skipped', 0) + 1
+
+    node.create_subscription(MissionStatus, topics.STATUS, on_status, qos.STEP)
     return rclpy, node, latest
 
 

@@ -19,7 +19,6 @@ import json
 import pathlib
 import sys
 
-import numpy as np
 from rosbags.highlevel import AnyReader
 
 from coopsearch_agent import topics
@@ -28,8 +27,9 @@ from coopsearch_agent.core.mission.schema import MissionError
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.types import Found
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import belief_layers
 from coopsearch_sim.core.truth import Scoreboard
-from coopsearch_sim.core.world import MissionState, StepRecord
+from coopsearch_sim.readers import status_from_msg
 from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
 
 #: metrics.json keys a bag cannot tell (how the run was launched); a rebuild keeps them
@@ -62,40 +62,13 @@ def bag_counts(bag_dir: pathlib.Path) -> dict:
         return {c.topic: c.msgcount for c in reader.connections}
 
 
-# The two readers below do for bag messages what coopsearch_sim.conversions.status_from_msg and
-# coopsearch_agent.conversions.belief_layers do for rclpy ones; those modules import the rclpy
-# message classes at the top, which is what this module must not need.
-def _step_record(msg) -> StepRecord:
-    """A ``coopsearch_msgs/msg/MissionStatus`` read from a bag as the simulator's record."""
-    return StepRecord(
-        step=int(msg.step),
-        state=MissionState(int(msg.state)),
-        n_targets=int(msg.n_targets),
-        found_true=int(msg.found_true),
-        found_false=int(msg.found_false),
-        live_agents=int(msg.live_agents),
-        positives=int(msg.positives),
-        cells_sensed=int(msg.cells_sensed),
-        agent_ids=tuple(int(i) for i in msg.agent_ids),
-        x_m=tuple(float(v) for v in msg.x),
-        y_m=tuple(float(v) for v in msg.y),
-        heading_index=tuple(int(v) for v in msg.heading_index),
-    )
-
-
-def _belief_layers(msg) -> np.ndarray:
-    """``(n_layers, height, width)`` float32 maps of a ``coopsearch_msgs/msg/BeliefMap``."""
-    data = np.asarray(msg.data, dtype=np.float32)
-    return data.reshape(len(msg.layer_names), msg.height, msg.width)
-
-
 def step_records(status, bag_dir) -> list:
     """The mission's step records from its ``/mission/status`` messages ``[(t_ns, msg), ...]``:
     one per step (a repeated step counts once), in step order.  Raises ``RuntimeError`` naming
     ``bag_dir`` unless they are steps 0..N without a gap."""
     by_step = {}
     for _, msg in status:
-        by_step[int(msg.step)] = _step_record(msg)
+        by_step[int(msg.step)] = status_from_msg(msg)
     records = [by_step[k] for k in sorted(by_step)]
     if not records or [r.step for r in records] != list(range(records[-1].step + 1)):
         raise RuntimeError(
@@ -154,7 +127,7 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
     belief, names = None, []
     if beliefs:
         names = list(beliefs[-1][1].layer_names)
-        belief = _belief_layers(beliefs[-1][1])
+        belief = belief_layers(beliefs[-1][1])
     traj = {}
     for r in records:
         for a, x, y in zip(r.agent_ids, r.x_m, r.y_m):
