@@ -28,8 +28,7 @@ def coverage_csv_text(records, agent_ids) -> str:
         head += [f'agent_{j}_x_m', f'agent_{j}_y_m']
     writer.writerow(head)
     for r in records:
-        row = [repr(r.t_s), r.tick, r.search_step, repr(r.cost_exact), r.found_true,
-               r.found_false]
+        row = [repr(r.t_s), r.tick, r.search_step, repr(r.cost_exact), r.found_true, r.found_false]
         for x, y in zip(r.x_m, r.y_m):
             row += [repr(x), repr(y)]
         writer.writerow(row)
@@ -79,10 +78,12 @@ def coverage_png(path: pathlib.Path, records, title: str = '') -> pathlib.Path:
     ax_h.set_xlabel('time [s]')
     ax_h.set_ylabel('H (4-3), exact density')
     ax_h.set_title('coverage cost')
-    ax_f.step(t, [r.found_true for r in records], where='post', color='tab:green',
-              label='truly found')
-    ax_f.step(t, [r.found_false for r in records], where='post', color='tab:red',
-              label='falsely found')
+    ax_f.step(
+        t, [r.found_true for r in records], where='post', color='tab:green', label='truly found'
+    )
+    ax_f.step(
+        t, [r.found_false for r in records], where='post', color='tab:red', label='falsely found'
+    )
     ax_f.set_xlabel('time [s]')
     ax_f.set_ylabel('targets')
     ax_f.set_title('found targets')
@@ -98,9 +99,16 @@ def records_from_metrics(messages) -> list:
     out = []
     for msg in messages:
         t_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        out.append(CoverageRecord(
-            tick=int(msg.tick), t_s=round(t_ns / 1e9, 9), search_step=int(msg.search_step),
-            cost_exact=float(msg.cost_exact), found_true=int(msg.found_true),
-            found_false=int(msg.found_false), x_m=tuple(float(x) for x in msg.x_m),
-            y_m=tuple(float(y) for y in msg.y_m)))
+        out.append(
+            CoverageRecord(
+                tick=int(msg.tick),
+                t_s=round(t_ns / 1e9, 9),
+                search_step=int(msg.search_step),
+                cost_exact=float(msg.cost_exact),
+                found_true=int(msg.found_true),
+                found_false=int(msg.found_false),
+                x_m=tuple(float(x) for x in msg.x_m),
+                y_m=tuple(float(y) for y in msg.y_m),
+            )
+        )
     return out
