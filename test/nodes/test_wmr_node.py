@@ -23,11 +23,8 @@ from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core import frames
 from coopsearch_agent.core.control.dfl import DflController
 from coopsearch_agent.wmr_node import (
-    MAX_BUFFERED,
     PARAMETERS,
-    LockstepPairing,
     Phase,
-    WmrConfig,
     WmrNode,
 )
 from coopsearch_sim.core.plant import unicycle_step
@@ -332,16 +329,6 @@ def test_lockstep_timeout_by_stamps_brakes_resets_xi_and_refuses_late_commands(r
     base.send_accel(wmr, t[6], (0.5, 0.0))  # driving again, from xi0
     base.wait_cmds(6)
     assert base.values()[4, 0] == 0.1 and wmr.phase is Phase.DRIVING
-
-
-def test_pairing_keeps_its_buffers_bounded():
-    config = WmrConfig(**{k: v for k, (v, _) in PARAMETERS.items()})
-    pairing = LockstepPairing(reference_core({}, 10), config)
-    drops = []
-    for k in range(MAX_BUFFERED + 5):  # commands far ahead of any odometry
-        drops += pairing.add_accel(wconv.AccelCommand(k * DT_NS, 0.0, 0.0))[1]
-    assert len(pairing.buffered[1]) == MAX_BUFFERED
-    assert drops == ['accel_cmd: buffer full'] * 5
 
 
 # ----------------------------------------------------------------------------- realtime

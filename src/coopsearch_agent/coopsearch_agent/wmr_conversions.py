@@ -21,13 +21,13 @@ controller must never see; its ``reason`` is a short fixed text the node counts 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 
 from coopsearch_agent.conversions import FRAME, ConversionError
 from coopsearch_agent.core import frames
+from coopsearch_agent.core.control.wmr_sync import AccelCommand, OdomSample
 from coopsearch_agent.coverage_conversions import BASE_FRAME, ns_to_time, time_to_ns
 
 #: The reasons an input is refused (the keys the node counts drops by, after the topic name).
@@ -43,26 +43,6 @@ class InputError(ConversionError):
     def __init__(self, reason: str, detail: str):
         super().__init__(f'{reason}: {detail}')
         self.reason = reason
-
-
-@dataclass(frozen=True)
-class AccelCommand:
-    """A double-integrator command: ``u = (u_x, u_y)`` [m/s^2] in frame ``map``, for the
-    control step that starts at ``stamp_ns`` [ns]."""
-
-    stamp_ns: int
-    ux: float
-    uy: float
-
-
-@dataclass(frozen=True)
-class OdomSample:
-    """What the compensator needs of a robot's state at ``stamp_ns`` [ns]: the yaw [rad]
-    from the x axis of ``map`` and the forward speed ``v`` [m/s]."""
-
-    stamp_ns: int
-    yaw: float
-    v: float
 
 
 def _finite(what: str, **values: float) -> None:
