@@ -11,6 +11,7 @@ holds the whole mission.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -59,112 +60,102 @@ def default_domain_id() -> int:
     return 1 + os.getpid() % 100
 
 
-def process_specs(
-    mission: Mission, config_path: pathlib.Path, bag_dir: pathlib.Path | None
-) -> list:
-    """``[(name, argv), ...]`` for the recorder (if any), the sim and every agent."""
+@dataclasses.dataclass(frozen=True)
+class NodeSpec:
+    """One process of a mission: what ``ros2 run`` (or a launch file's ``Node``) starts."""
+
+    name: str  # the process's name (its log file)
+    package: str
+    executable: str
+    namespace: str  # '' for the global nodes
+    params: dict
+
+    def argv(self) -> list:
+        out = [executable(self.package, self.executable), '--ros-args']
+        if self.namespace:
+            out += ['-r', f'__ns:=/{self.namespace}']
+        for key, value in self.params.items():
+            out += ['-p', f'{key}:={value}']
+        return out
+
+
+def mission_nodes(mission: Mission, config_path, bag_dir=None) -> list:
+    """Every node of a mission, in start order: the recorder (when recording), the simulator
+    (``coverage_sim_node`` for a chapter 4 mission), one ``agent_node`` per search agent, and
+    per service agent a ``service_node`` plus, for a wheeled robot, a ``wmr_node`` in the same
+    namespace (lockstep, reliable odometry, the mission's DFL limits).  ``coopsearch launch``
+    and the ROS 2 launch file ``mission.launch.py`` both start these."""
     extra = 1 if bag_dir is not None else 0
-    specs = []
+    config = str(config_path)
+    nodes = []
     if bag_dir is not None:
-        specs.append(
-            (
+        nodes.append(
+            NodeSpec(
                 'recorder',
-                [
-                    executable('coopsearch_tools', 'recorder_node'),
-                    '--ros-args',
-                    '-p',
-                    f'output:={bag_dir}',
-                    '-p',
-                    f'mission_file:={config_path}',
-                ],
+                'coopsearch_tools',
+                'recorder_node',
+                '',
+                {'output': str(bag_dir), 'mission_file': config},
             )
         )
-    coverage = mission.coverage.service_count > 0
-    specs.append(
-        (
-            'sim',
-            [
-                executable('coopsearch_sim', 'coverage_sim_node' if coverage else 'sim_node'),
-                '--ros-args',
-                '-p',
-                f'mission_file:={config_path}',
-                '-p',
-                f'extra_subscribers:={extra}',
-            ],
+    c = mission.coverage
+    sim = 'coverage_sim_node' if c.service_count else 'sim_node'
+    nodes.append(
+        NodeSpec(
+            'sim', 'coopsearch_sim', sim, '', {'mission_file': config, 'extra_subscribers': extra}
         )
     )
     for i in range(1, mission.agents.count + 1):
-        specs.append(
-            (
+        nodes.append(
+            NodeSpec(
                 f'agent_{i}',
-                [
-                    executable('coopsearch_agent', 'agent_node'),
-                    '--ros-args',
-                    '-r',
-                    f'__ns:=/agent_{i}',
-                    '-p',
-                    f'agent_id:={i}',
-                    '-p',
-                    f'mission_file:={config_path}',
-                    '-p',
-                    f'extra_subscribers:={extra}',
-                ],
+                'coopsearch_agent',
+                'agent_node',
+                f'agent_{i}',
+                {'agent_id': i, 'mission_file': config, 'extra_subscribers': extra},
             )
         )
-    if coverage:
-        specs += coverage_specs(mission, config_path, extra)
-    return specs
-
-
-def coverage_specs(mission: Mission, config_path: pathlib.Path, extra: int) -> list:
-    """The service team of a chapter 4 mission: a ``service_node`` per service agent and, for
-    each wheeled robot, a ``wmr_node`` in the same namespace (lockstep, reliable odometry, the
-    mission's DFL limits)."""
-    c = mission.coverage
     kinds = c.kinds or ('double_integrator',) * c.service_count
-    specs = []
     for k, kind in enumerate(kinds):
         j = mission.agents.count + 1 + k
-        specs.append(
-            (
+        nodes.append(
+            NodeSpec(
                 f'service_{j}',
-                [
-                    executable('coopsearch_agent', 'service_node'),
-                    '--ros-args',
-                    '-r',
-                    f'__ns:=/agent_{j}',
-                    '-p',
-                    f'agent_id:={j}',
-                    '-p',
-                    f'mission_file:={config_path}',
-                    '-p',
-                    f'extra_subscribers:={extra}',
-                ],
+                'coopsearch_agent',
+                'service_node',
+                f'agent_{j}',
+                {'agent_id': j, 'mission_file': config, 'extra_subscribers': extra},
             )
         )
         if kind == 'unicycle':
             w = c.wmr
-            params = {
-                'xi0': w.xi0,
-                'xi_min': w.xi_min,
-                'v_max': w.v_max,
-                'w_max': w.w_max,
-                'cmd_timeout_s': w.cmd_timeout_s,
-                'substeps': w.substeps,
-                'dt_s': c.dt_s,
-                'mode': 'lockstep',
-                'odom_reliability': 'reliable',
-            }
-            argv = [
-                executable('coopsearch_agent', 'wmr_node'),
-                '--ros-args',
-                '-r',
-                f'__ns:=/agent_{j}',
-            ]
-            for key, value in params.items():
-                argv += ['-p', f'{key}:={value}']
-            specs.append((f'wmr_{j}', argv))
-    return specs
+            nodes.append(
+                NodeSpec(
+                    f'wmr_{j}',
+                    'coopsearch_agent',
+                    'wmr_node',
+                    f'agent_{j}',
+                    {
+                        'xi0': w.xi0,
+                        'xi_min': w.xi_min,
+                        'v_max': w.v_max,
+                        'w_max': w.w_max,
+                        'cmd_timeout_s': w.cmd_timeout_s,
+                        'substeps': w.substeps,
+                        'dt_s': c.dt_s,
+                        'mode': 'lockstep',
+                        'odom_reliability': 'reliable',
+                    },
+                )
+            )
+    return nodes
+
+
+def process_specs(
+    mission: Mission, config_path: pathlib.Path, bag_dir: pathlib.Path | None
+) -> list:
+    """``[(name, argv), ...]`` of :func:`mission_nodes`, with their installed executables."""
+    return [(n.name, n.argv()) for n in mission_nodes(mission, config_path, bag_dir)]
 
 
 def _die_with_parent() -> None:

@@ -3,58 +3,39 @@
     ros2 launch coopsearch_tools mission.launch.py mission_file:=/abs/path/demo.yaml [record:=true
     bag:=bags/run1]
 
-Starts the simulator and one agent per robot of the mission, each in its own
-namespace /agent_<id>, and optionally the recorder.  (The embedded install has
-no ``ros2 launch``: ``coopsearch launch`` does the same there.)
+Starts the nodes of the mission (the same list ``coopsearch launch`` starts:
+``coopsearch_tools.launcher.mission_nodes``): the simulator, one agent per search robot in its
+namespace /agent_<id>, and for a chapter 4 mission one service agent per service robot plus a
+``wmr_node`` beside each wheeled one; and optionally the recorder.  (The embedded install has no
+``ros2 launch``: ``coopsearch launch`` does the same there.)
 """
 
-import yaml
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
-from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.mission_io import load_mission
+from coopsearch_tools.launcher import mission_nodes
 
 
 def _nodes(context):
     mission_file = LaunchConfiguration('mission_file').perform(context)
-    with open(mission_file) as fh:
-        n_agents = int((yaml.safe_load(fh) or {}).get('agents', {}).get('count', 3))
     record = LaunchConfiguration('record').perform(context).lower() in ('1', 'true', 'yes')
-    extra = 1 if record else 0
-    nodes = [
+    bag = LaunchConfiguration('bag').perform(context) if record else None
+    mission = resolve(load_mission(mission_file))  # validated before anything starts
+    return [
         Node(
-            package='coopsearch_sim',
-            executable='sim_node',
-            name='sim',
+            package=spec.package,
+            executable=spec.executable,
+            name=spec.name if not spec.namespace else None,
+            namespace=spec.namespace or None,
             output='screen',
-            parameters=[{'mission_file': mission_file, 'extra_subscribers': extra}],
+            parameters=[spec.params],
         )
+        for spec in mission_nodes(mission, mission_file, bag)
     ]
-    for i in range(1, n_agents + 1):
-        nodes.append(
-            Node(
-                package='coopsearch_agent',
-                executable='agent_node',
-                name='agent',
-                namespace=f'agent_{i}',
-                output='screen',
-                parameters=[
-                    {'agent_id': i, 'mission_file': mission_file, 'extra_subscribers': extra}
-                ],
-            )
-        )
-    nodes.append(
-        Node(
-            package='coopsearch_tools',
-            executable='recorder_node',
-            name='recorder',
-            output='screen',
-            condition=IfCondition(LaunchConfiguration('record')),
-            parameters=[{'output': LaunchConfiguration('bag'), 'mission_file': mission_file}],
-        )
-    )
-    return nodes
 
 
 def generate_launch_description():
