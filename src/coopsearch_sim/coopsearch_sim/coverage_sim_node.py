@@ -124,7 +124,9 @@ class CoverageSimNode(SimNode):
         )
         n = len(self.sim.ids) + len(self.world.ids)
         return (
-            search_ok and service_ok and self.pub_status.get_subscription_count() >= n + self.extra
+            search_ok
+            and service_ok
+            and self.pub_status.get_subscription_count() >= n + self.extra + self.status_extra
         )
 
     def _on_timer(self) -> None:

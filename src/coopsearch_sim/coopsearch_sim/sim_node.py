@@ -60,6 +60,16 @@ class SimNode(Node):
             ),
         )
         self.declare_parameter(
+            'status_subscribers',
+            0,
+            ParameterDescriptor(
+                description='subscribers of /mission/status only (e.g. the launcher\'s progress '
+                'display) to wait for before the start; too few and they miss the first steps',
+                integer_range=[IntegerRange(from_value=0, to_value=16, step=1)],
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
             'exit_on_done',
             True,
             ParameterDescriptor(description='shut the node down when the mission ends'),
@@ -70,6 +80,7 @@ class SimNode(Node):
                 'parameter mission_file is required (-p mission_file:=missions/demo.yaml)'
             )
         self.extra = self.get_parameter('extra_subscribers').value
+        self.status_extra = self.get_parameter('status_subscribers').value
         self.sim = MissionSim(load_mission(mission_file))
         m = self.sim.mission
         self.res, self.dt, self.nh = m.grid.resolution_m, m.timing.dt_s, m.agents.n_headings
@@ -171,7 +182,8 @@ class SimNode(Node):
         )
         return (
             per_agent
-            and self.pub_status.get_subscription_count() >= len(self.sim.ids) + self.extra
+            and self.pub_status.get_subscription_count()
+            >= len(self.sim.ids) + self.extra + self.status_extra
         )
 
     def _on_timer(self) -> None:

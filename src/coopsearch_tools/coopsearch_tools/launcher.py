@@ -79,7 +79,7 @@ class NodeSpec:
         return out
 
 
-def mission_nodes(mission: Mission, config_path, bag_dir=None) -> list:
+def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscribers=0) -> list:
     """Every node of a mission, in start order: the recorder (when recording), the simulator
     (``coverage_sim_node`` for a chapter 4 mission), one ``agent_node`` per search agent, and
     per service agent a ``service_node`` plus, for a wheeled robot, a ``wmr_node`` in the same
@@ -100,11 +100,11 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None) -> list:
         )
     c = mission.coverage
     sim = 'coverage_sim_node' if c.service_count else 'sim_node'
-    nodes.append(
-        NodeSpec(
-            'sim', 'coopsearch_sim', sim, '', {'mission_file': config, 'extra_subscribers': extra}
-        )
-    )
+    # the launcher's own progress display listens to /mission/status (status_subscribers)
+    sim_params = {'mission_file': config, 'extra_subscribers': extra}
+    if status_subscribers:
+        sim_params['status_subscribers'] = status_subscribers
+    nodes.append(NodeSpec('sim', 'coopsearch_sim', sim, '', sim_params))
     for i in range(1, mission.agents.count + 1):
         nodes.append(
             NodeSpec(
@@ -154,8 +154,9 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None) -> list:
 def process_specs(
     mission: Mission, config_path: pathlib.Path, bag_dir: pathlib.Path | None
 ) -> list:
-    """``[(name, argv), ...]`` of :func:`mission_nodes`, with their installed executables."""
-    return [(n.name, n.argv()) for n in mission_nodes(mission, config_path, bag_dir)]
+    """``[(name, argv), ...]`` of :func:`mission_nodes` with their installed executables; the
+    simulator also waits for the launcher's status subscriber."""
+    return [(n.name, n.argv()) for n in mission_nodes(mission, config_path, bag_dir, 1)]
 
 
 def _die_with_parent() -> None:
