@@ -30,3 +30,25 @@ def run(node_class, args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0 if ok else 1
+
+
+def declare_int(
+    node, name: str, default: int, lo: int, hi: int, description: str, read_only: bool = True
+) -> int:
+    """Declare an integer parameter in ``[lo, hi]`` with its description; returns its value."""
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+
+    descriptor = ParameterDescriptor(
+        description=description,
+        integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)],
+        read_only=read_only,
+    )
+    return node.declare_parameter(name, default, descriptor).value
+
+
+def declare_value(node, name: str, default, description: str, read_only: bool = True):
+    """Declare a string or boolean parameter with its description; returns its value."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    return node.declare_parameter(name, default, descriptor).value

@@ -16,7 +16,6 @@ from collections import Counter
 
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -52,50 +51,37 @@ LINGER_S = 1.0
 class ServiceNode(Node):
     def __init__(self, **kwargs):
         super().__init__('service_agent', **kwargs)
-        self.declare_parameter(
+        self.agent_id = node_main.declare_int(
+            self,
             'agent_id',
             4,
-            ParameterDescriptor(
-                description='id of this service agent (after the search agents\' ids); its '
-                'namespace should be /agent_<id>',
-                integer_range=[IntegerRange(from_value=1, to_value=320, step=1)],
-                read_only=True,
-            ),
+            1,
+            320,
+            "id of this service agent (after the search agents' ids); its namespace should be "
+            '/agent_<id>',
         )
-        self.declare_parameter(
-            'mission_file',
-            '',
-            ParameterDescriptor(
-                description='mission YAML with a coverage section (the simulator\'s file)',
-                read_only=True,
-            ),
+        mission_file = node_main.declare_value(
+            self, 'mission_file', '', "mission YAML with a coverage section (the simulator's file)"
         )
-        self.declare_parameter(
+        self.extra = node_main.declare_int(
+            self,
             'extra_subscribers',
             0,
-            ParameterDescriptor(
-                description='subscribers of accel_cmd besides the simulator or WMR node (e.g. '
-                'a recorder) to wait for before READY',
-                integer_range=[IntegerRange(from_value=0, to_value=16, step=1)],
-                read_only=True,
-            ),
+            0,
+            16,
+            'subscribers of accel_cmd besides the simulator or WMR node (e.g. a recorder) to wait '
+            'for before READY',
         )
-        self.declare_parameter(
+        reliability = node_main.declare_value(
+            self,
             'odom_reliability',
             'reliable',
-            ParameterDescriptor(
-                description="'reliable' (the simulator: a lost odometry stalls the step) or "
-                "'best_effort' (a robot base that publishes best effort)",
-                read_only=True,
-            ),
+            "'reliable' (the simulator: a lost odometry stalls the step) or 'best_effort' (a "
+            'robot base that publishes best effort)',
         )
-        self.declare_parameter(
-            'exit_on_done',
-            True,
-            ParameterDescriptor(description='shut the node down when the mission ends'),
+        node_main.declare_value(
+            self, 'exit_on_done', True, 'shut down when the mission ends', read_only=False
         )
-        self.agent_id = self.get_parameter('agent_id').value
-        mission_file = self.get_parameter('mission_file').value
         if not mission_file:
             raise ValueError('parameter mission_file is required (-p mission_file:=...)')
         self.mission = m = resolve(load_mission(mission_file))
@@ -106,12 +92,10 @@ class ServiceNode(Node):
                 f'agent_id must be a service agent id in [{first}, '
                 f'{first + c.service_count - 1}] for this mission, got {self.agent_id}'
             )
-        reliability = self.get_parameter('odom_reliability').value
         if reliability not in ('reliable', 'best_effort'):
             raise ValueError(
                 f"odom_reliability must be 'reliable' or 'best_effort', got {reliability!r}"
             )
-        self.extra = self.get_parameter('extra_subscribers').value
         self.core = ServiceCore(service_params(m), self.agent_id, prior_maps(m))
         self.names = layer_names(m)
         self.dt_ns = cconv.dt_ns(c.dt_s)
