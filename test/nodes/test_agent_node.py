@@ -12,7 +12,7 @@ from testing_utils import wait_for
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos
 from coopsearch_agent.agent_node import AgentNode, with_planner_overrides
-from coopsearch_agent.core.mission.schema import MissionError, parse_mission
+from coopsearch_agent.core.mission.schema import MissionError
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.search.agent import AgentCore
 from coopsearch_agent.core.types import Reading, Share
@@ -320,38 +320,6 @@ def test_mission_over_publishes_final_belief_and_exits(ros, small_mission):
 
 
 # ----------------------------------------------------------------------------- full -> none
-
-
-def _team_mission(cooperation, n=3):
-    return resolve(
-        parse_mission(
-            {
-                'name': 'fallback',
-                'seed': 5,
-                'steps': 8,
-                'grid': {'width': 16, 'height': 16},
-                'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
-                'agents': {'count': n, 'start': [[3.0, 0.5, 2], [3.0, 0.5, 2], [12.0, 0.5, 2]]},
-                'planner': {'cooperation': cooperation, 'T': 2},
-            }
-        )
-    )
-
-
-def test_core_full_plans_as_none_while_a_teammate_is_silent():
-    """A core test kept here for now (see the report): 'full' with agent 3 never heard from
-    is exactly the 'none' plan, counted; with every teammate heard from it plans jointly."""
-    both = [Share(2, 0, 3.0, 0.5, 2), Share(3, 0, 12.0, 0.5, 2)]
-    alone = AgentCore(_team_mission('none'), 1).decide(1, 3.0, 1.5, 2, [], both[:1])
-    full = AgentCore(_team_mission('full'), 1)
-    got = full.decide(1, 3.0, 1.5, 2, [], both[:1])
-    assert _decision_key(got) == _decision_key(alone)
-    assert full.fallbacks == 1 and full.silent_teammates == (3,)
-    joint = full.decide(2, 3.0, 1.5, 2, [], both[1:])  # agent 3's state arrives
-    assert full.fallbacks == 1 and full.silent_teammates == ()
-    # with agent 2 on the same pose, the joint plan is not the plan alone (the mode reaches it)
-    alone2 = AgentCore(_team_mission('none'), 1).decide(2, 3.0, 1.5, 2, [], both)
-    assert (joint.turn, joint.plan) != (alone2.turn, alone2.plan)
 
 
 def test_node_warns_when_full_falls_back_naming_the_silent_teammate(ros, small_mission, capfd):
