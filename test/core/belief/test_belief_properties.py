@@ -119,7 +119,6 @@ def test_known_number_maps_and_absent_sum_to_one(seed, scenario, form):
         p = model.probabilities()
         assert np.all(p >= 0.0)
         assert_allclose(p.sum(axis=(1, 2)) + model.absent_probability(), 1.0, rtol=0, atol=1e-12)
-        assert_allclose(model.target_mass(), p.sum(axis=(1, 2)), rtol=0, atol=1e-12)
 
 
 def test_unknown_number_probabilities_stay_in_range():

@@ -104,10 +104,6 @@ class _KnownBase(BeliefModel):
         p = np.exp(self._logw - self._log_norm()[:, None])
         return p.reshape((self.n_maps,) + self.shape)
 
-    def target_mass(self) -> np.ndarray:
-        """Probability that each map's target is in the grid, ``(n_maps,)``."""
-        return self._delta / self._totals()
-
     def absent_probability(self) -> np.ndarray:
         """Probability that each map's target is absent, ``(n_maps,)``."""
         return self._absent_scaled() / self._totals()
