@@ -10,7 +10,6 @@ frame is the map frame and the twist is its map-frame velocity).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,18 +17,13 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import AccelStamped, Point, Quaternion
 from nav_msgs.msg import Odometry
 
-from coopsearch_agent.conversions import FRAME, ConversionError
+from coopsearch_agent.conversions import FRAME, ConversionError, _finite
 from coopsearch_agent.core import frames
+from coopsearch_agent.core.control.wmr_sync import NS_PER_S, dt_ns  # noqa: F401 (re-exported)
 from coopsearch_msgs.msg import CoverageMetrics, CoverageStatus, CoverageTick
 
-NS_PER_S = 1_000_000_000
 #: Frame of a service agent's body (the twist of its odometry).
 BASE_FRAME = 'base_link'
-
-
-def dt_ns(dt_s: float) -> int:
-    """The control period in whole nanoseconds (the schema keeps it a sensible number)."""
-    return int(round(float(dt_s) * NS_PER_S))
 
 
 def ns_to_time(ns: int) -> Time:
@@ -38,11 +32,6 @@ def ns_to_time(ns: int) -> Time:
 
 def time_to_ns(t: Time) -> int:
     return int(t.sec) * NS_PER_S + int(t.nanosec)
-
-
-def _finite(what: str, *values: float) -> None:
-    if not all(math.isfinite(v) for v in values):
-        raise ConversionError(f'{what} is not finite: {values}')
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,12 +122,6 @@ def accel_msg(stamp_ns: int, accel) -> AccelStamped:
     msg.accel.linear.x = float(accel[0])
     msg.accel.linear.y = float(accel[1])
     return msg
-
-
-def accel_from_msg(msg: AccelStamped) -> tuple[int, np.ndarray]:
-    a = msg.accel.linear
-    _finite('accel_cmd', a.x, a.y)
-    return time_to_ns(msg.header.stamp), np.array([a.x, a.y], dtype=float)
 
 
 def status_msg(stamp_ns: int, agent_id: int, tick: int, cmd) -> CoverageStatus:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -26,6 +27,7 @@ from rosgraph_msgs.msg import Clock
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import coverage_conversions as cconv
 from coopsearch_agent import node_main, qos, topics
+from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
 from coopsearch_msgs.msg import AgentState, CoverageMetrics, CoverageTick
 from coopsearch_sim.conversions import status_msg
@@ -92,16 +94,17 @@ class CoverageSimNode(SimNode):
     # ---- input ----------------------------------------------------------------------------
     def _on_accel(self, j: int, msg: AccelStamped) -> None:
         try:
-            stamp, accel = cconv.accel_from_msg(msg)
+            cmd = wconv.accel_from_msg(msg)
         except conv.ConversionError as exc:
             return self._drop(f'accel_cmd on /agent_{j}: {exc}')
-        self._add_command(j, stamp, accel)
+        self._add_command(j, cmd.stamp_ns, np.array([cmd.ux, cmd.uy]))
 
     def _on_cmd_vel(self, j: int, msg: TwistStamped) -> None:
-        v, w = msg.twist.linear.x, msg.twist.angular.z
-        if not (abs(v) < float('inf') and abs(w) < float('inf')):
-            return self._drop(f'cmd_vel on /agent_{j}: not finite ({v}, {w})')
-        self._add_command(j, cconv.time_to_ns(msg.header.stamp), (float(v), float(w)))
+        try:
+            stamp_ns, v, w = wconv.twist_from_msg(msg)
+        except conv.ConversionError as exc:
+            return self._drop(f'cmd_vel on /agent_{j}: {exc}')
+        self._add_command(j, stamp_ns, (v, w))
 
     def _add_command(self, j: int, stamp_ns: int, value) -> None:
         drop = self.commands.add(j, stamp_ns, value)
