@@ -13,6 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
+from voronoi_oracle import brute_moments, brute_owner
 
 from coopsearch_agent.core.coverage import density as D
 from coopsearch_agent.core.coverage import voronoi as V
@@ -22,32 +23,6 @@ H_CHOICES = [1.0, 0.5, 10.0, 0.1, 0.3, 7.3]  # binary and non-binary spacings
 
 
 # ----------------------------------------------------------------------------- oracles
-# The same oracles as test_coverage_voronoi.py (importlib mode keeps test modules apart).
-
-
-def brute_owner(points, centres):
-    """Owner by a plain double loop: the first agent within TIE_RTOL of the nearest."""
-    out = []
-    for q in centres:
-        d2 = [(q[0] - p[0]) * (q[0] - p[0]) + (q[1] - p[1]) * (q[1] - p[1]) for p in points]
-        m = min(d2)
-        out.append(next(j for j, d in enumerate(d2) if d <= m + V.TIE_RTOL * m))
-    return np.array(out, dtype=np.int64)
-
-
-def brute_moments(points, centres, phi, area, owner):
-    """M, C and H as plain sums over cells for a given assignment (C = p where M = 0)."""
-    n = len(points)
-    mass = np.zeros(n)
-    first = np.zeros((n, 2))
-    cost = 0.0
-    for c, i in enumerate(owner):
-        w = phi[c] * area
-        mass[i] += w
-        first[i] += w * centres[c]
-        cost += 0.5 * float(np.sum((centres[c] - points[i]) ** 2)) * w
-    cent = np.array([first[i] / mass[i] if mass[i] > 0 else points[i] for i in range(n)])
-    return mass, cent, cost
 
 
 def test_oracle_on_a_hand_example():
