@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid, Path
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -53,64 +52,44 @@ def with_planner_overrides(mission: Mission, overrides: dict) -> Mission:
 class AgentNode(Node):
     def __init__(self, **kwargs):
         super().__init__('agent', **kwargs)
-        self.declare_parameter(
+        node_main.declare_int(
+            self,
             'agent_id',
             1,
-            ParameterDescriptor(
-                description='1-based id of this agent; its namespace should be /agent_<id>',
-                integer_range=[IntegerRange(from_value=1, to_value=64, step=1)],
-                read_only=True,
-            ),
+            1,
+            64,
+            '1-based id of this agent; its namespace should be /agent_<id>',
         )
-        self.declare_parameter(
-            'mission_file',
-            '',
-            ParameterDescriptor(
-                description='mission YAML (the same file the simulator reads)', read_only=True
-            ),
+        node_main.declare_value(
+            self, 'mission_file', '', 'mission YAML (the same file the simulator reads)'
         )
-        self.declare_parameter(
+        node_main.declare_int(
+            self,
             'extra_subscribers',
             0,
-            ParameterDescriptor(
-                description='subscribers besides the simulator (e.g. a recorder) to wait for '
-                'before READY',
-                integer_range=[IntegerRange(from_value=0, to_value=16, step=1)],
-                read_only=True,
-            ),
+            0,
+            16,
+            'subscribers besides the simulator (e.g. a recorder) to wait for before READY',
         )
-        self.declare_parameter(
-            'exit_on_done',
-            True,
-            ParameterDescriptor(description='shut the node down when the mission ends'),
+        node_main.declare_value(
+            self, 'exit_on_done', True, 'shut the node down when the mission ends', read_only=False
         )
-        self.declare_parameter(
+        node_main.declare_value(
+            self,
             'cooperation',
             '',
-            ParameterDescriptor(
-                description="override planner.cooperation of the mission: none, geometric, "
-                "probabilistic, full, "
-                "intent ('' = the mission's)",
-                read_only=True,
-            ),
+            "override planner.cooperation of the mission: none, geometric, "
+            "probabilistic, full, "
+            "intent ('' = the mission's)",
         )
-        self.declare_parameter(
-            'horizon',
-            0,
-            ParameterDescriptor(
-                description="override planner.T of the mission (0 = the mission's)",
-                integer_range=[IntegerRange(from_value=0, to_value=10, step=1)],
-                read_only=True,
-            ),
+        node_main.declare_int(
+            self, 'horizon', 0, 0, 10, "override planner.T of the mission (0 = the mission's)"
         )
-        self.declare_parameter(
+        node_main.declare_value(
+            self,
             'delay_compensation',
             '',
-            ParameterDescriptor(
-                description="override planner.delay_compensation: none, known, estimated ('' = "
-                "the mission's)",
-                read_only=True,
-            ),
+            "override planner.delay_compensation: none, known, estimated ('' = the mission's)",
         )
         agent_id = self.get_parameter('agent_id').value
         mission_file = self.get_parameter('mission_file').value

@@ -14,7 +14,6 @@ import time
 from collections import Counter
 
 from geometry_msgs.msg import PoseArray
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
@@ -46,33 +45,26 @@ class SimNode(Node):
 
     def __init__(self, *, monotonic=time.monotonic, **kwargs):
         super().__init__('sim', **kwargs)
-        self.declare_parameter(
-            'mission_file', '', ParameterDescriptor(description='mission YAML', read_only=True)
-        )
-        self.declare_parameter(
+        node_main.declare_value(self, 'mission_file', '', 'mission YAML')
+        node_main.declare_int(
+            self,
             'extra_subscribers',
             0,
-            ParameterDescriptor(
-                description='subscribers besides the agents (e.g. a recorder) to wait for before '
-                'the start',
-                integer_range=[IntegerRange(from_value=0, to_value=16, step=1)],
-                read_only=True,
-            ),
+            0,
+            16,
+            'subscribers besides the agents (e.g. a recorder) to wait for before the start',
         )
-        self.declare_parameter(
+        node_main.declare_int(
+            self,
             'status_subscribers',
             0,
-            ParameterDescriptor(
-                description='subscribers of /mission/status only (e.g. the launcher\'s progress '
-                'display) to wait for before the start; too few and they miss the first steps',
-                integer_range=[IntegerRange(from_value=0, to_value=16, step=1)],
-                read_only=True,
-            ),
+            0,
+            16,
+            "subscribers of /mission/status only (e.g. the launcher's progress display) to wait "
+            'for before the start; too few and they miss the first steps',
         )
-        self.declare_parameter(
-            'exit_on_done',
-            True,
-            ParameterDescriptor(description='shut the node down when the mission ends'),
+        node_main.declare_value(
+            self, 'exit_on_done', True, 'shut the node down when the mission ends', read_only=False
         )
         mission_file = self.get_parameter('mission_file').value
         if not mission_file:
