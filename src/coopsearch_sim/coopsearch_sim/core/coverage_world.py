@@ -102,6 +102,7 @@ class CoverageWorld:
         self.theta = np.arctan2(centre[1] - self.pos[:, 1], centre[0] - self.pos[:, 0])
         self.speed = np.zeros(n)  # unicycles' forward speed v [m/s]
         self.ranges = self._ranges(np.random.default_rng([m.seed, _STREAM_RANGES]))
+        self._links, self._links_tick = None, -1
         self.start_tick = ticks(c.search_start_s, self.dt_s)
         self.period_ticks = ticks(c.decision_period_s, self.dt_s)
         self.end_tick = ticks(c.duration_s, self.dt_s)
@@ -155,7 +156,9 @@ class CoverageWorld:
     def heard(self, agent_id: int) -> tuple:
         """``(ids, positions (K, 2))`` of the service agents ``agent_id`` hears now."""
         i = self.index(agent_id)
-        link = voronoi.links(self.pos, self.ranges)[i]
+        if self._links_tick != self.tick:  # positions change once per tick: links too
+            self._links, self._links_tick = voronoi.links(self.pos, self.ranges), self.tick
+        link = self._links[i].copy()
         link[i] = False
         idx = np.flatnonzero(link)
         return tuple(self.ids[j] for j in idx), self.pos[idx].copy()
