@@ -91,6 +91,20 @@ def test_estimated_delay_compensation_equals_known_at_a_constant_delay(tmp_path)
     }
     assert runs['estimated'] == runs['known']
     assert runs['estimated'] != runs['none']
+    # and the estimate itself is the channel's delay for every pair that heard each other
+    raw, _ = _raw(
+        tmp_path,
+        'estimate',
+        comms={'delay': 2},
+        planner={'T': 3, 'cooperation': 'geometric', 'delay_compensation': 'estimated'},
+    )
+    result = run_mission(parse_mission(raw))
+    estimates = {
+        (i, j): e.delay
+        for i, core in result.agents.items()
+        for j, e in core.delay_estimates.items()
+    }
+    assert len(estimates) == 6 and set(estimates.values()) == {2}
 
 
 @pytest.mark.parametrize(

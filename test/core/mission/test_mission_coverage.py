@@ -80,6 +80,12 @@ def test_the_table_covers_every_key():
             id='unknown-number',
         ),
         pytest.param(
+            {**_with(), 'record': {'belief_every': 5}},
+            "record.belief_every: the service team gets the search team's maps at every "
+            'decision (L1719); must be 1 in a coverage mission, got 5',
+            id='belief-every',
+        ),
+        pytest.param(
             _with(kinds=['unicycle']),
             'coverage.kinds: 1 given for coverage.service_count = 2',
             id='kinds-count',
