@@ -19,6 +19,12 @@ set(msg_files
   "msg/CoverageTick.msg"
   "msg/CoverageStatus.msg"
   "msg/CoverageMetrics.msg"
+  "msg/HexObservation.msg"
+  "msg/HexShare.msg"
+  "msg/HexInbox.msg"
+  "msg/HexAction.msg"
+  "msg/HexStatus.msg"
+  "msg/HexMetrics.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

@@ -313,8 +313,8 @@ def test_regions_are_region_tuples_of_ints():
 # ---- unknown keys, at every level ----
 
 ALLOWED = {
-    '': "['agents', 'belief', 'comms', 'coverage', 'grid', 'name', 'planner', 'record', 'seed', "
-    "'sensor', 'steps', 'targets', 'timing']",
+    '': "['agents', 'belief', 'comms', 'coverage', 'grid', 'hex', 'name', 'planner', 'record', "
+    "'seed', 'sensor', 'steps', 'targets', 'timing']",
     'grid': "['height', 'resolution_m', 'width']",
     'targets': "['count', 'positions', 'prior_mass', 'region_size', 'regions', 'types', "
     "'virtual', 'virtual_mass']",

@@ -225,19 +225,25 @@ class StepBarrier:
     Parameters
     ----------
     agent_timeout_s : float
-        A live agent that has not delivered both inputs this long after :meth:`begin` is
+        A live agent that has not delivered every input this long after :meth:`begin` is
         :meth:`silent` [s], > 0 (``math.inf``: never).
+    kinds : tuple of str
+        The inputs each live agent delivers per step (chapter 3: an action and a share; a
+        chapter 5 step has two phases, one barrier each: the shares, then the actions).
     """
 
-    def __init__(self, agent_timeout_s: float):
+    def __init__(self, agent_timeout_s: float, kinds: tuple = SIM_INPUTS):
         if not agent_timeout_s > 0:
             raise ValueError(f'agent_timeout_s must be > 0, got {agent_timeout_s!r}')
+        if not kinds or len(set(kinds)) != len(kinds):
+            raise ValueError(f'kinds must name distinct inputs, got {kinds!r}')
         self.agent_timeout_s = float(agent_timeout_s)
+        self.kinds = tuple(kinds)
         self.step: int | None = None
         self._live: tuple = ()
         self._failed: set[int] = set()
         self._t0 = 0.0
-        self._got: dict[str, dict] = {kind: {} for kind in SIM_INPUTS}
+        self._got: dict[str, dict] = {kind: {} for kind in self.kinds}
         self._over = False
 
     def begin(self, step: int, live_ids, now_s: float) -> None:
@@ -260,9 +266,9 @@ class StepBarrier:
         return self._live
 
     def add(self, kind: str, agent_id: int, step: int, value) -> Drop | None:
-        """Keep input ``kind`` (one of :data:`SIM_INPUTS`) of ``agent_id`` for ``step``; a Drop
+        """Keep input ``kind`` (one of :attr:`kinds`) of ``agent_id`` for ``step``; a Drop
         if refused (the barrier is then unchanged)."""
-        _check_kind(kind, SIM_INPUTS)
+        _check_kind(kind, self.kinds)
         _check_step(step)
         what = f'{kind} from agent {agent_id}'
         if self._over:
@@ -285,7 +291,7 @@ class StepBarrier:
 
     @property
     def complete(self) -> bool:
-        """Every live agent has delivered both inputs of the current step."""
+        """Every live agent has delivered every input of the current step."""
         return (
             self.step is not None
             and not self._over
@@ -308,8 +314,9 @@ class StepBarrier:
             got.pop(agent_id, None)
 
     def take(self) -> tuple:
-        """``(actions, shares)``: ``{agent_id: value}`` of the current step, ascending by id;
-        the barrier is emptied (call :meth:`begin` for the next step)."""
+        """One ``{agent_id: value}`` per kind, in :attr:`kinds` order (``(actions, shares)`` by
+        default), ascending by id; the barrier is emptied (call :meth:`begin` for the next
+        step)."""
         out = tuple({i: got[i] for i in sorted(got)} for got in self._got.values())
         for got in self._got.values():
             got.clear()
@@ -399,3 +406,60 @@ class CommandBarrier:
     def take(self) -> dict:
         """``{agent_id: [value, ...]}`` in stamp order, ascending by id."""
         return {i: [got[s] for s in sorted(got)] for i, got in sorted(self._got.items())}
+
+
+class PhaseSequencer:
+    """Agent side of a step in phases (chapter 5: the observation, then the inbox).
+
+    Each step has one input per phase; an input is released when every earlier (step, phase)
+    has been, so the agent senses, shares and decides in order even if its inputs arrive out of
+    order.  The simulator only sends a phase after the agents answered the one before, so in
+    lockstep the buffer holds at most one input.
+
+    Parameters
+    ----------
+    phases : tuple of str
+        The inputs of one step, in the order they are released.
+    first_step, max_ahead : int
+        As in :class:`StepAssembler`.
+    """
+
+    def __init__(self, phases: tuple, first_step: int = 0, max_ahead: int = MAX_STEPS_AHEAD):
+        if not phases or len(set(phases)) != len(phases):
+            raise ValueError(f'phases must name distinct inputs, got {phases!r}')
+        _check_step(first_step)
+        if isinstance(max_ahead, bool) or not isinstance(max_ahead, int) or max_ahead < 1:
+            raise ValueError(f'max_ahead must be an int >= 1, got {max_ahead!r}')
+        self.phases = tuple(phases)
+        self._next = (first_step, 0)
+        self._max_ahead = max_ahead
+        self._pending: dict[tuple, object] = {}
+
+    @property
+    def next_input(self) -> tuple:
+        """``(step, phase)`` released next."""
+        step, k = self._next
+        return step, self.phases[k]
+
+    def add(self, phase: str, step: int, value) -> Drop | None:
+        """Buffer input ``phase`` of ``step``; a Drop if refused (then nothing changes)."""
+        _check_kind(phase, self.phases)
+        _check_step(step)
+        key = (step, self.phases.index(phase))
+        if key < self._next:
+            return Drop(phase, step, Why.STALE, self._next[0])
+        if step > self._next[0] + self._max_ahead:
+            return Drop(phase, step, Why.AHEAD, self._next[0])
+        if key in self._pending:
+            return Drop(phase, step, Why.DUPLICATE, self._next[0])
+        self._pending[key] = value
+        return None
+
+    def pop_ready(self) -> list[tuple]:
+        """``[(step, phase, value), ...]`` releasable now, in order, removed from the buffer."""
+        out = []
+        while self._next in self._pending:
+            step, k = self._next
+            out.append((step, self.phases[k], self._pending.pop(self._next)))
+            self._next = (step, k + 1) if k + 1 < len(self.phases) else (step + 1, 0)
+        return out

@@ -371,6 +371,50 @@ class CoverageConfig(Section):
     wmr: WmrConfig = Field(default_factory=WmrConfig)
 
 
+class HexConfig(Section):
+    """Chapter 5: one team searching and covering a hex grid (limited turn-rate Voronoi).
+
+    The grid is ``grid.width`` x ``grid.height`` hex cells (odd-r offset, centre spacing 1 cell
+    = ``grid.resolution_m``); ``agents.count`` agents start at their bases; ``targets.count``
+    targets, uniform over the free non-base cells unless ``targets.positions`` are given;
+    ``sensor.gamma`` / ``sensor.epsilon`` rate the one-cell sensor; ``planner.T`` and
+    ``planner.lambda`` are the DP's horizon and discount; ``belief.threshold`` the (strict,
+    E47) found threshold.  Every open choice O5-n of the spec is a key here.
+    """
+
+    enabled: Bool = False  # true: this is a chapter 5 mission
+    action_model: _choice('A', 'B') = 'A'  # A: F, L, R (1, 0.5, 0.5); B: F, LF, RF (O5-5)
+    # obstacle truth: 'open' (none inside), 'scattered', 'rooms' or 'cells' (only `obstacles`)
+    structure: _choice('open', 'scattered', 'rooms', 'cells') = 'open'
+    obstacles: Cells = ()  # extra obstacle cells [[col, row], ...]
+    obstacle_fraction: Float = Field(0.1, ge=0, lt=0.5)  # of the cells, for 'scattered'
+    structure_seed: Int = Field(0, ge=0, le=2**32 - 1)  # fixed across runs (O5-2)
+    bases: Cells = ()  # one per agent [[col, row], ...]; default adjacent cells in a corner
+    zeta0: Float = Field(1.0, gt=0)  # initial uncertainty (L1948)
+    mu: Float = Field(0.5, gt=0, lt=1)  # uncertainty kept per visited step (5-1)
+    eta: Float = Field(1.01, ge=1, le=2)  # uncertainty growth per unvisited step (5-1)
+    sigma: Float = Field(4.0, gt=0)  # coverage kernel width (5-2) [cells]
+    w_e: Float = Field(0.9, ge=0)  # DP weight of exploration (L1962)
+    w_c: Float = Field(0.1, ge=0)  # DP weight of coverage (L1962)
+    # 'printed': g_c of (5-4) as printed; 'normalised': g_c / M_V (E31, O5-8)
+    coverage_term: _choice('printed', 'normalised') = 'normalised'
+    vor_w_e: Float = Field(0.0, ge=0)  # uncertainty weight of the partition's edges (5-12)
+    vor_w_f: Float = Field(1.0, ge=0)  # fuel weight of the partition's edges (5-12), O5-6
+    ties: _choice('lowest_id', 'highest_id') = 'lowest_id'  # partition ties (O5-7)
+    # limited-range partition: cells reachable in <= this many actions (E33, O5-4); 0 = none
+    region_actions: Int = Field(4, ge=0, le=1000)
+    fuel: Float = Field(150.0, gt=0)  # initial (and refuelled) fuel (L1956)
+    refuelling: Bool = True  # false: no REFUEL mode (the thesis's fuel 1000 runs)
+    mu_f: Float = Field(1.2, ge=1)  # safety factor on the way home (L1956)
+    refuel_steps: Int = Field(5, ge=1, le=1000)  # steps at the base to refuel (L1956)
+    # d~ of the fuel rule: 'exact' reverse Dijkstra or the thesis's 'approximate' geodesic (O5-10)
+    fuel_estimate: _choice('exact', 'approximate') = 'exact'
+    comm_range: Float = Field(0.0, ge=0)  # radio range [cells, Euclidean]; 0 = unlimited
+    # the range in the DP (5-6): 'none', 'all' (every teammate in range) or 'any' (a relay)
+    comm_constraint: _choice('none', 'all', 'any') = 'none'
+    refuel_cost: Float = Field(1.0e6, gt=0)  # a refuelling agent's off-path edge cost (L1902)
+
+
 class Mission(BaseModel):
     """A whole, consistent mission; build it with :func:`parse_mission` or :func:`replace`."""
 
@@ -389,6 +433,7 @@ class Mission(BaseModel):
     record: RecordConfig = Field(default_factory=RecordConfig)
     timing: TimingConfig = Field(default_factory=TimingConfig)
     coverage: CoverageConfig = Field(default_factory=CoverageConfig)
+    hex: HexConfig = Field(default_factory=HexConfig)
 
     @model_validator(mode='after')
     def _consistent(self) -> Mission:
@@ -448,10 +493,14 @@ def replace(m: Mission, /, **changes) -> Mission:
 
 
 def to_dict(m: Mission) -> dict:
-    """The mission as plain YAML-ready data (the inverse of :func:`parse_mission`).  A search
-    mission has no service team: its (default) coverage section is left out."""
-    exclude = {'coverage'} if m.coverage.service_count == 0 else None
-    return m.model_dump(mode='json', by_alias=True, exclude=exclude)
+    """The mission as plain YAML-ready data (the inverse of :func:`parse_mission`).  Sections of
+    a chapter the mission is not (no service team, no hex grid) are left out."""
+    exclude = set()
+    if m.coverage.service_count == 0:
+        exclude.add('coverage')
+    if not m.hex.enabled:
+        exclude.add('hex')
+    return m.model_dump(mode='json', by_alias=True, exclude=exclude or None)
 
 
 def _validate(data: dict, by_name: bool) -> Mission:
@@ -599,6 +648,7 @@ def _check_consistency(m: Mission) -> None:
             )
     _check_scenario(m)
     _check_coverage(m)
+    _check_hex(m)
     s = m.sensor
     if s.model != 'categorical' and not s.gamma > s.epsilon:
         raise MissionError(
@@ -740,6 +790,86 @@ def _check_coverage(m: Mission) -> None:
         raise MissionError(
             f'steps: the search team decides {decisions} times between coverage.search_start_s '
             f'and coverage.duration_s; steps must be >= {decisions}, got {m.steps}'
+        )
+
+
+#: A chapter 5 decision enumerates 3^T action sequences.
+HEX_MAX_HORIZON = 8
+
+
+def _check_hex(m: Mission) -> None:
+    x = m.hex
+    if not x.enabled:
+        return
+    if m.coverage.service_count:
+        raise MissionError(
+            'hex.enabled: a chapter 5 mission has no service team; coverage.service_count must '
+            f'be 0, got {m.coverage.service_count}'
+        )
+    fixed = (
+        ('sensor.model', m.sensor.model, 'bernoulli'),
+        ('sensor.footprint', m.sensor.footprint, 1),
+        ('belief.scenario', m.belief.scenario, 1),
+        ('planner.kind', m.planner.kind, 'dp'),
+    )
+    for key, got, want in fixed:
+        if got != want:
+            raise MissionError(
+                f'{key}: a chapter 5 mission senses one cell for targets of unknown number '
+                f'(L1948) with the DP (5-7); must be {want!r}, got {got!r}'
+            )
+    if m.planner.T > HEX_MAX_HORIZON:
+        raise MissionError(
+            f'planner.T: a chapter 5 decision enumerates 3^T sequences; must be in '
+            f'[1, {HEX_MAX_HORIZON}], got {m.planner.T}'
+        )
+    if m.agents.start:
+        raise MissionError(
+            'agents.start: chapter 5 agents start at their bases; give hex.bases instead'
+        )
+    w, h = m.grid.width, m.grid.height
+    for key, cells in (
+        ('hex.bases', x.bases),
+        ('hex.obstacles', x.obstacles),
+        ('targets.positions', m.targets.positions),
+    ):
+        for i, (col, row) in enumerate(cells):
+            if not (0 <= col < w and 0 <= row < h):
+                raise MissionError(
+                    f'{key}[{i}]: cell {[col, row]} must lie in the grid, col in [0, {w - 1}], '
+                    f'row in [0, {h - 1}]'
+                )
+    if x.bases:
+        if len(x.bases) != m.agents.count:
+            raise MissionError(
+                f'hex.bases: {len(x.bases)} given for agents.count = {m.agents.count}'
+            )
+        if len(set(x.bases)) != len(x.bases):
+            raise MissionError(f'hex.bases: one cell per agent, got {list(x.bases)}')
+        if set(x.bases) & set(x.obstacles):
+            raise MissionError('hex.obstacles: a base cell cannot be an obstacle')
+    elif m.agents.count > w:
+        raise MissionError(
+            f'agents.count: the default bases are adjacent cells of the first row; must be in '
+            f'[1, grid.width = {w}], got {m.agents.count}'
+        )
+    if len(set(m.targets.positions)) != len(m.targets.positions):
+        raise MissionError('targets.positions: the targets must be in distinct cells')
+    if x.comm_constraint != 'none' and x.comm_range == 0:
+        raise MissionError(
+            f'hex.comm_constraint: {x.comm_constraint!r} needs a radio range; hex.comm_range '
+            'must be > 0'
+        )
+    if x.w_e == 0 and x.w_c == 0:
+        raise MissionError('hex.w_e: the DP needs a weight; hex.w_e and hex.w_c are both 0')
+    if x.vor_w_e == 0 and x.vor_w_f == 0:
+        raise MissionError(
+            'hex.vor_w_f: the partition needs a cost; hex.vor_w_e and hex.vor_w_f are both 0'
+        )
+    if x.region_actions and x.region_actions < m.planner.T:
+        raise MissionError(
+            f'hex.region_actions: a {m.planner.T}-step plan must fit in the limited range (E33); '
+            f'must be 0 or >= planner.T = {m.planner.T}, got {x.region_actions}'
         )
 
 

@@ -1,5 +1,10 @@
 """What a mission draws from its seed before anything runs: the targets' uncertainty regions
-(disjoint, Remark 2 of thesis 2.2.1.2) and the agents' start poses."""
+(disjoint, Remark 2 of thesis 2.2.1.2) and the agents' start poses.
+
+A chapter 5 (``hex.enabled``) mission draws neither: its agents start at their bases, and the
+default bases (O5-2: ``agents.count`` adjacent cells in one corner, the first row's columns
+``0 .. n - 1``) are filled in here, the one place that rule lives, so that the resolved mission
+records them and the simulator's truth reads them from it."""
 
 from __future__ import annotations
 
@@ -36,11 +41,14 @@ def _disjoint_regions(
 
 
 def resolve(m: Mission) -> Mission:
-    """Fill in what the mission draws from its seed: regions and start poses.
+    """Fill in what the mission draws from its seed: regions and start poses (for a chapter 5
+    mission: only the default bases, see :func:`_resolve_hex`).
 
     Target positions are ground truth and stay with the simulator.  The copy is validated like
     a parsed mission, so regions come back as :class:`Region` and poses as ``(x, y, heading)``.
     """
+    if m.hex.enabled:
+        return _resolve_hex(m)
     g, t, a = m.grid, m.targets, m.agents
     rng = np.random.default_rng([m.seed, 1])
     regions = t.regions
@@ -52,3 +60,9 @@ def resolve(m: Mission) -> Mission:
         xs = (np.arange(a.count) + 0.5) * g.width / a.count
         start = tuple((float(x), 0.5, a.n_headings // 4) for x in xs)
     return replace(m, targets={'regions': regions}, agents={'start': start})
+
+
+def _resolve_hex(m: Mission) -> Mission:
+    """A chapter 5 mission: the default bases, ``(col, row) = (i, 0)`` for agent ``i``."""
+    bases = m.hex.bases or tuple((i, 0) for i in range(m.agents.count))
+    return replace(m, hex={'bases': bases})

@@ -1,0 +1,311 @@
+"""The limited turn-rate Voronoi partition against one-Dijkstra-per-agent oracles (spec 2.7).
+
+Owners, costs and limited owners are compared bit for bit with ``hex_oracle.partition``
+(both models, both tie rules, dyadic uncertainties so that sums are exact and ties are many,
+zero-cost edges, limited ranges, refuelling agents), then the invariants and the effects of
+Figs 5-2 and 5-6 b are checked on constructed layouts.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from core.hex import hex_oracle as O
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_array_equal
+
+from coopsearch_agent.core.hex import partition as P
+from coopsearch_agent.core.hex.grid import N_HEADINGS, HexGrid, state
+
+HYP = settings(max_examples=150, deadline=None)
+WEIGHTS = [(0.0, 1.0), (1.0, 1.0), (0.5, 2.0), (1.0, 0.0), (2.0, 0.5)]
+
+
+@st.composite
+def layouts(draw, max_side=7, max_agents=4):
+    """A map, agents in distinct free cells and dyadic uncertainties (ties are frequent)."""
+    width, height = draw(st.integers(1, max_side)), draw(st.integers(1, max_side))
+    grid = HexGrid(width, height)
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    blocked = rng.random(grid.n_cells) < draw(st.sampled_from([0.0, 0.15, 0.3]))
+    free = np.flatnonzero(~blocked)
+    n = min(draw(st.integers(1, max_agents)), free.size)
+    if n == 0:
+        blocked[0], free, n = False, np.array([0]), 1
+    cells = rng.choice(free, n, replace=False)
+    agents = cells * N_HEADINGS + rng.integers(0, N_HEADINGS, n)
+    zeta = rng.integers(0, 5, grid.n_cells) / 4.0
+    zeta[rng.random(grid.n_cells) < 0.5] = 0.0  # zero-cost edges when w_f = 0
+    return grid, blocked, agents, zeta, rng
+
+
+def oracle(grid, blocked, agents, model, **kw):
+    return O.partition(O.Hex(grid.width, grid.height, blocked), model, list(agents), **kw)
+
+
+@HYP
+@given(
+    layouts(),
+    st.sampled_from(['A', 'B']),
+    st.sampled_from(WEIGHTS),
+    st.sampled_from(P.TIES),
+    st.sampled_from([0, 1, 2, 4]),
+)
+def test_partition_equals_the_oracle(lay, model, weights, ties, r):
+    grid, blocked, agents, zeta, _ = lay
+    w_e, w_f = weights
+    kw = dict(zeta=zeta, w_e=w_e, w_f=w_f, ties=ties, region_actions=r)
+    got = P.partition(grid, blocked, agents, model=model, **kw)
+    owner, cost, limited, _ = oracle(grid, blocked, agents, model, **kw)
+    assert_array_equal(got.owner, owner)
+    assert_array_equal(got.cost, cost)
+    assert_array_equal(got.limited, limited)
+    graph = P.prepare(grid, blocked, model)  # the cached path gives the same
+    again = P.partition(grid, None, agents, model=model, graph=graph, **kw)
+    for a, b in zip(again, got):
+        assert_array_equal(a, b)
+
+
+@HYP
+@given(layouts(max_agents=3), st.sampled_from(['A', 'B']), st.sampled_from(P.TIES), st.data())
+def test_refuelling_equals_the_oracle(lay, model, ties, data):
+    grid, blocked, agents, zeta, rng = lay
+    free = np.flatnonzero(~blocked)
+    home = rng.choice(free, agents.size)
+    refuelling = rng.random(agents.size) < 0.6
+    kw = dict(
+        ties=ties,
+        refuelling=refuelling,
+        home=home,
+        region_actions=data.draw(st.sampled_from([0, 3])),
+    )
+    got = P.partition(grid, blocked, agents, model=model, **kw)
+    owner, cost, limited, _ = oracle(grid, blocked, agents, model, **kw)
+    assert_array_equal(got.owner, owner)
+    assert_array_equal(got.cost, cost)
+    assert_array_equal(got.limited, limited)
+
+
+@HYP
+@given(layouts(), st.sampled_from(['A', 'B']), st.sampled_from([0, 2, 4]))
+def test_partition_invariants(lay, model, r):
+    grid, blocked, agents, zeta, _ = lay
+    part = P.partition(grid, blocked, agents, model=model, zeta=zeta, w_e=1.0, region_actions=r)
+    reach = np.zeros(grid.n_cells, dtype=bool)
+    for s in agents:
+        reach |= np.isfinite(P.turn_distances(grid, blocked, int(s), model))
+    assert_array_equal(part.owner >= 0, reach & ~blocked)  # one owner iff reachable and free
+    assert np.all(part.owner[blocked] == -1)
+    assert np.all(np.isfinite(part.cost) == (part.owner >= 0))
+    assert np.all(part.cost[part.owner >= 0] >= 0)
+    inside = part.limited >= 0
+    assert_array_equal(part.limited[inside], part.owner[inside])  # a subset, same owners
+    if r == 0:
+        assert_array_equal(part.limited, part.owner)
+    cells = agents // N_HEADINGS
+    assert_array_equal(part.owner[cells], np.arange(agents.size))  # d_i(p_i) = 0
+    assert_array_equal(part.limited[cells], np.arange(agents.size))
+    assert np.all(part.cost[cells] == 0.0)
+    for a in part:
+        assert not a.flags.writeable
+
+
+@HYP
+@given(layouts(), st.sampled_from(['A', 'B']))
+def test_uncertainty_weight_zero_is_the_unweighted_partition(lay, model):
+    grid, blocked, agents, zeta, _ = lay
+    plain = P.partition(grid, blocked, agents, model=model)
+    zero = P.partition(grid, blocked, agents, model=model, zeta=zeta * 7.0 + 3.0, w_e=0.0)
+    for a, b in zip(plain, zero):
+        assert_array_equal(a, b)
+
+
+@HYP
+@given(layouts(max_agents=5), st.sampled_from(['A', 'B']), st.sampled_from(WEIGHTS))
+def test_relabelling_moves_the_owners_away_from_ties(lay, model, weights):
+    grid, blocked, agents, zeta, rng = lay
+    w_e, w_f = weights
+    perm = rng.permutation(agents.size)
+    a = P.partition(grid, blocked, agents, model=model, zeta=zeta, w_e=w_e, w_f=w_f)
+    b = P.partition(grid, blocked, agents[perm], model=model, zeta=zeta, w_e=w_e, w_f=w_f)
+    _, _, _, d = oracle(grid, blocked, agents, model, zeta=zeta, w_e=w_e, w_f=w_f)
+    d = np.array(d)
+    m = d.min(axis=0)
+    unique = np.isfinite(m) & (np.sum(d == m, axis=0) == 1)
+    assert_array_equal(perm[b.owner[unique]], a.owner[unique])
+    assert_array_equal(a.cost, b.cost)
+
+
+def test_ties_go_to_the_lowest_or_highest_id_exactly():
+    """One row: agents at both ends facing each other; the middle cell costs 2 for both."""
+    grid = HexGrid(5, 1)
+    agents = np.array([state(0, 0), state(4, 3)])
+    low = P.partition(grid, np.zeros(5, dtype=bool), agents, ties='lowest_id')
+    high = P.partition(grid, np.zeros(5, dtype=bool), agents, ties='highest_id')
+    assert low.owner.tolist() == [0, 0, 0, 1, 1]
+    assert high.owner.tolist() == [0, 0, 1, 1, 1]
+    assert low.cost.tolist() == high.cost.tolist() == [0.0, 1.0, 2.0, 1.0, 0.0]
+    swapped = P.partition(grid, np.zeros(5, dtype=bool), agents[::-1], ties='lowest_id')
+    assert swapped.owner.tolist() == [1, 1, 0, 0, 0]  # the tie follows the index, not the agent
+
+
+def test_a_tie_carried_down_a_corridor_is_resolved_exactly_far_from_where_it_starts():
+    """Two agents reach the corridor's mouth in the same state at the same cost (one from the
+    north-west turning left, one from the south-west turning right): every corridor cell is
+    tied, deep into the tight subgraph, and goes to the tie rule's agent."""
+    grid = HexGrid(10, 5)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    blocked[grid.index(np.arange(3, 10), 1)] = True
+    blocked[grid.index(np.arange(3, 10), 3)] = True
+    mouth = grid.index(2, 2)
+    nb = grid.neighbours()
+    agents = np.array([state(nb[mouth, 2], 5), state(nb[mouth, 4], 1)])
+    corridor = grid.index(np.arange(3, 10), 2)
+    d = [P.turn_distances(grid, blocked, int(s)) for s in agents]
+    assert_array_equal(d[0][corridor], d[1][corridor])  # the construction: all tied
+    for ties, who in (('lowest_id', 0), ('highest_id', 1)):
+        part = P.partition(grid, blocked, agents, ties=ties)
+        owner, *_ = oracle(grid, blocked, agents, 'A', ties=ties)
+        assert_array_equal(part.owner, owner)
+        assert np.all(part.owner[corridor] == who)
+
+
+def test_zero_cost_edges_do_not_lose_cells():
+    grid = HexGrid(8, 6)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    agents = np.array([state(grid.index(1, 1), 0), state(grid.index(6, 4), 2)])
+    part = P.partition(grid, blocked, agents, zeta=np.zeros(grid.n_cells), w_e=1.0, w_f=0.0)
+    assert np.all(part.owner >= 0) and np.all(part.cost == 0.0)  # everything tied at 0
+    assert_array_equal(
+        part.owner, oracle(grid, blocked, agents, 'A', zeta=np.zeros(48), w_e=1.0, w_f=0.0)[0]
+    )
+
+
+def test_headings_change_the_partition_fig_5_2():
+    grid = HexGrid(15, 11)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    cells = grid.index(np.array([4, 10]), np.array([5, 5]))
+    east = P.partition(grid, blocked, cells * 6 + 0)
+    west = P.partition(grid, blocked, cells * 6 + 3)
+    changed = np.count_nonzero(east.owner != west.owner)
+    assert changed > 0
+    assert np.bincount(east.owner).tolist() != np.bincount(west.owner).tolist()
+
+
+def test_uncertainty_pulls_uncertain_cells_to_the_agent_in_certain_territory_fig_5_6b():
+    grid = HexGrid(15, 11)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    _, row = grid.col_row(np.arange(grid.n_cells))
+    zeta = np.where(row < 5, 1.0, 0.0)  # the lower half uncertain
+    agents = np.array([state(grid.index(7, 8), 0), state(grid.index(7, 2), 0)])
+    fuel_only = P.partition(grid, blocked, agents, zeta=zeta, w_e=0.0, w_f=1.0)
+    weighted = P.partition(grid, blocked, agents, zeta=zeta, w_e=1.0, w_f=1.0)
+    share = [float(zeta[p.owner == 0].sum()) for p in (fuel_only, weighted)]
+    assert share[1] > share[0]  # agent 0 (certain half) takes more uncertainty
+
+
+def test_refuelling_agent_owns_its_path_and_own_cell_exactly():
+    grid = HexGrid(10, 8)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    blocked[grid.index(np.arange(2, 8), 4)] = True
+    base = grid.index(0, 0)
+    s0 = state(grid.index(5, 6), 0)
+    others = [state(grid.index(8, 2), 3), state(grid.index(3, 7), 1)]
+    agents = np.array([s0, *others])
+    path = O.home_path(O.Hex(10, 8, blocked), 'A', s0, base)
+    path_cells = {s // 6 for s in path}
+    part = P.partition(
+        grid,
+        blocked,
+        agents,
+        refuelling=np.array([True, False, False]),
+        home=np.array([base, 0, 0]),
+    )
+    assert set(np.flatnonzero(part.owner == 0).tolist()) == path_cells
+    assert np.all(part.cost[list(path_cells)] == 0.0)
+    # an agent standing on the path keeps its own cell
+    on_path = sorted(path_cells - {s0 // 6, base})[0]
+    agents[2] = on_path * 6
+    part = P.partition(
+        grid,
+        blocked,
+        agents,
+        refuelling=np.array([True, False, False]),
+        home=np.array([base, 0, 0]),
+    )
+    assert set(np.flatnonzero(part.owner == 0).tolist()) == path_cells - {on_path}
+    assert part.owner[on_path] == 2
+
+
+def test_refuelling_agent_alone_in_a_pocket_takes_it():
+    """Literal L1902 costs: cells no normal agent reaches go to the refuelling agent."""
+    grid = HexGrid(7, 3)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    blocked[grid.index(3, np.arange(3))] = True  # a wall: two pockets
+    agents = np.array([state(grid.index(0, 1), 0), state(grid.index(5, 1), 0)])
+    part = P.partition(
+        grid,
+        blocked,
+        agents,
+        refuelling=np.array([True, False]),
+        home=np.array([grid.index(0, 0), 0]),
+        refuel_cost=1e6,
+    )
+    left = grid.index(np.arange(3)[:, None], np.arange(3)[None, :]).ravel()
+    assert np.all(part.owner[left] == 0)
+    assert np.all(part.cost[left] % 1e6 == 0)
+
+
+def test_turn_distances_is_one_agent():
+    grid = HexGrid(6, 5)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    s = state(grid.index(2, 2), 4)
+    part = P.partition(grid, blocked, [s])
+    assert_array_equal(P.turn_distances(grid, blocked, s), part.cost)
+    with pytest.raises(ValueError, match='one state'):
+        P.turn_distances(grid, blocked, [s, s + 6])
+
+
+G56 = HexGrid(3, 2)
+FREE = np.zeros(6, dtype=bool)
+ONE_BLOCKED = np.array([False, True, False, False, False, False])
+BAD = [
+    pytest.param(dict(agent_states=[36]), r'agent_states must be in \[0, 35\]', id='range'),
+    pytest.param(dict(agent_states=[-1]), 'must be in', id='negative'),
+    pytest.param(dict(agent_states=[1.5]), '1-d integer', id='float'),
+    pytest.param(dict(agent_states=[]), '1-d integer', id='empty-list'),
+    pytest.param(dict(agent_states=np.array([], dtype=int)), 'at least one', id='empty'),
+    pytest.param(dict(agent_states=[6]), 'blocked', id='blocked'),
+    pytest.param(dict(agent_states=[0, 3]), 'share a cell', id='same-cell'),
+    pytest.param(dict(ties='random'), 'ties must be one of', id='ties'),
+    pytest.param(dict(region_actions=-1), 'region_actions', id='range-negative'),
+    pytest.param(dict(region_actions=True), 'region_actions', id='range-bool'),
+    pytest.param(dict(region_actions=2.0), 'region_actions', id='range-float'),
+    pytest.param(dict(refuelling=[1, 0]), 'refuelling must be', id='refuel-int'),
+    pytest.param(dict(refuelling=np.array([True])), 'refuelling must be', id='refuel-shape'),
+    pytest.param(dict(refuelling=np.array([True, False])), 'home: the base', id='no-home'),
+    pytest.param(dict(home=[0]), 'home must be', id='home-shape'),
+    pytest.param(dict(home=[0, 6]), 'home must be cells', id='home-range'),
+    pytest.param(dict(home=[0, 1]), 'home: base cells', id='home-blocked'),
+    pytest.param(dict(refuel_cost=0.0), 'refuel_cost', id='refuel-cost-zero'),
+    pytest.param(dict(refuel_cost=math.inf), 'refuel_cost', id='refuel-cost-inf'),
+    pytest.param(dict(zeta=np.zeros(5), w_e=1.0), 'zeta must have shape', id='zeta-shape'),
+    pytest.param(dict(zeta=np.full(6, np.nan), w_e=1.0), 'finite', id='zeta-nan'),
+    pytest.param(dict(w_e=0.0, w_f=0.0), 'at least one', id='no-weight'),
+    pytest.param(dict(model='C'), 'model must be one of', id='model'),
+]
+
+
+@pytest.mark.parametrize('kwargs, match', BAD)
+def test_partition_rejects(kwargs, match):
+    args = dict(agent_states=[0, 30])
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        P.partition(G56, ONE_BLOCKED, args.pop('agent_states'), **args)
+
+
+def test_partition_rejects_a_graph_of_another_map():
+    graph = P.prepare(G56, FREE)
+    with pytest.raises(ValueError, match='another blocked map'):
+        P.partition(G56, ONE_BLOCKED, [0], graph=graph)
