@@ -25,6 +25,7 @@ setup(
             'agent_node = coopsearch_agent.agent_node:main',
             'service_node = coopsearch_agent.service_node:main',
             'wmr_node = coopsearch_agent.wmr_node:main',
+            'hex_agent_node = coopsearch_agent.hex_agent_node:main',
         ],
     },
 )

@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             'sim_node = coopsearch_sim.sim_node:main',
             'coverage_sim_node = coopsearch_sim.coverage_sim_node:main',
+            'hex_sim_node = coopsearch_sim.hex_sim_node:main',
         ],
     },
 )

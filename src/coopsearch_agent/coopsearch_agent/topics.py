@@ -21,6 +21,16 @@ CMD_VEL = 'cmd_vel'  # geometry_msgs/TwistStamped     WMR node -> sim or robot b
 COVERAGE_STATUS = 'coverage_status'  # coopsearch_msgs/CoverageStatus service agent -> tools
 METRICS_COVERAGE = '/metrics/coverage'  # coopsearch_msgs/CoverageMetrics sim (ground truth)
 
+# chapter 5: the hex-grid team
+HEX_OBSERVATION = 'hex/observation'  # coopsearch_msgs/HexObservation sim -> agent (state, reading)
+HEX_SHARE = 'hex/share'  # coopsearch_msgs/HexShare       agent -> sim (channel)
+HEX_INBOX = 'hex/inbox'  # coopsearch_msgs/HexInbox       sim (channel) -> agent
+HEX_ACTION = 'hex/action'  # coopsearch_msgs/HexAction      agent -> sim
+HEX_STATUS = 'hex/status'  # coopsearch_msgs/HexStatus      agent -> tools
+HEX_REGIONS = 'hex/regions'  # visualization_msgs/MarkerArray agent -> RViz / Foxglove (its region)
+METRICS_HEX = '/metrics/hex'  # coopsearch_msgs/HexMetrics     sim (ground truth)
+HEX_OBSTACLES = '/mission/obstacles'  # visualization_msgs/MarkerArray sim (truth, latched)
+
 CLOCK = '/clock'  # rosgraph_msgs/Clock            sim
 STATUS = '/mission/status'  # coopsearch_msgs/MissionStatus  sim
 TARGETS = '/mission/targets'  # geometry_msgs/PoseArray        sim (ground truth, latched)
@@ -43,6 +53,15 @@ SERVICE_TOPICS = {
     ACCEL_CMD: ('geometry_msgs/msg/AccelStamped', 'step'),
     STATE: ('coopsearch_msgs/msg/AgentState', 'step'),
     COVERAGE_STATUS: ('coopsearch_msgs/msg/CoverageStatus', 'step'),
+}
+HEX_TOPICS = {
+    HEX_OBSERVATION: ('coopsearch_msgs/msg/HexObservation', 'step'),
+    HEX_SHARE: ('coopsearch_msgs/msg/HexShare', 'step'),
+    HEX_INBOX: ('coopsearch_msgs/msg/HexInbox', 'step'),
+    HEX_ACTION: ('coopsearch_msgs/msg/HexAction', 'step'),
+    HEX_STATUS: ('coopsearch_msgs/msg/HexStatus', 'step'),
+    HEX_REGIONS: ('visualization_msgs/msg/MarkerArray', 'latched'),
+    STATE: ('coopsearch_msgs/msg/AgentState', 'step'),
 }
 WMR_TOPICS = {CMD_VEL: ('geometry_msgs/msg/TwistStamped', 'command')}
 GLOBAL_TOPICS = {
@@ -79,4 +98,15 @@ def coverage_topics(mission) -> dict:
             for rel, spec in WMR_TOPICS.items():
                 out[f'{ns}/{rel}'] = spec
     out[METRICS_COVERAGE] = ('coopsearch_msgs/msg/CoverageMetrics', 'step')
+    return out
+
+
+def hex_topics(mission) -> dict:
+    """Every topic of a chapter 5 mission: the hex agents', the mission's and the metrics."""
+    out = dict(GLOBAL_TOPICS)
+    for i in range(1, mission.agents.count + 1):
+        for rel, spec in HEX_TOPICS.items():
+            out[f'{agent_ns(i)}/{rel}'] = spec
+    out[METRICS_HEX] = ('coopsearch_msgs/msg/HexMetrics', 'step')
+    out[HEX_OBSTACLES] = ('visualization_msgs/msg/MarkerArray', 'latched')
     return out

@@ -81,8 +81,9 @@ class NodeSpec:
 
 def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscribers=0) -> list:
     """Every node of a mission, in start order: the recorder (when recording), the simulator
-    (``coverage_sim_node`` for a chapter 4 mission), one ``agent_node`` per search agent, and
-    per service agent a ``service_node`` plus, for a wheeled robot, a ``wmr_node`` in the same
+    (``coverage_sim_node`` for a chapter 4 mission, ``hex_sim_node`` for chapter 5), one
+    ``agent_node`` (``hex_agent_node``) per search agent, and per service agent a
+    ``service_node`` plus, for a wheeled robot, a ``wmr_node`` in the same
     namespace (lockstep, reliable odometry, the mission's DFL limits).  ``coopsearch launch``
     and the ROS 2 launch file ``mission.launch.py`` both start these."""
     extra = 1 if bag_dir is not None else 0
@@ -100,6 +101,9 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscriber
         )
     c = mission.coverage
     sim = 'coverage_sim_node' if c.service_count else 'sim_node'
+    agent = 'agent_node'
+    if mission.hex.enabled:
+        sim, agent = 'hex_sim_node', 'hex_agent_node'
     # the launcher's own progress display listens to /mission/status (status_subscribers)
     sim_params = {'mission_file': config, 'extra_subscribers': extra}
     if status_subscribers:
@@ -110,7 +114,7 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscriber
             NodeSpec(
                 f'agent_{i}',
                 'coopsearch_agent',
-                'agent_node',
+                agent,
                 f'agent_{i}',
                 {'agent_id': i, 'mission_file': config, 'extra_subscribers': extra},
             )
@@ -469,6 +473,18 @@ def launch(
                 'domain_id': domain_id,
                 'exit_codes': codes,
             }
+            if mission.hex.enabled:
+                from coopsearch_tools.hex_outputs import hex_outputs_from_bag
+
+                summary = hex_outputs_from_bag(mission, bag_dir, out, extra)
+                stream.write(
+                    f'launch: step {summary["steps"]}: {summary["found_true_final"]}/'
+                    f'{summary["n_targets"]} targets found on agent 1 map '
+                    f'({summary["found_false_final"]} falsely), {summary["fuel_outs"]} '
+                    f'fuel-outs, wall time {wall:.1f} s\n'
+                    f'launch: results in {out}/ (steps.csv, agents.csv, metrics.json, bag/)\n'
+                )
+                return 0
             summary = outputs_from_bag(mission, bag_dir, out, extra)
             if mission.coverage.service_count:
                 from coopsearch_tools.coverage_outputs import (

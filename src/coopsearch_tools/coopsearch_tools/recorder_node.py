@@ -151,11 +151,12 @@ class RecorderNode(Node):
         mission_file = self.get_parameter('mission_file').value
         if mission_file:
             mission = load_mission(mission_file)
-            every = (
-                cs_topics.coverage_topics(mission)
-                if mission.coverage.service_count
-                else cs_topics.mission_topics(mission.agents.count)
-            )
+            if mission.hex.enabled:
+                every = cs_topics.hex_topics(mission)
+            elif mission.coverage.service_count:
+                every = cs_topics.coverage_topics(mission)
+            else:
+                every = cs_topics.mission_topics(mission.agents.count)
             for name, (typ, prof) in every.items():
                 self.wanted[name] = (typ, cs_qos.PROFILES[prof])
         if not self.wanted:

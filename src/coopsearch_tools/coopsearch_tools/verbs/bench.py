@@ -17,6 +17,7 @@ BENCHES = {
     'planner': 'coopsearch_tools.bench.planner',
     'mission': 'coopsearch_tools.bench.mission',
     'coverage': 'coopsearch_tools.bench.coverage',
+    'hex': 'coopsearch_tools.bench.hex',
 }
 
 

@@ -26,6 +26,8 @@ def main(args) -> int:
     from coopsearch_tools.runner import run_mission, write_run
 
     mission = resolve(load_mission(args.mission))
+    if mission.hex.enabled:
+        return _hex(mission, args.out)
     if mission.coverage.service_count:
         return _coverage(mission, args.out)
     result = run_mission(mission, progress=Progress(mission.steps))
@@ -58,5 +60,34 @@ def _coverage(mission, out: pathlib.Path) -> int:
         f'), {summary["found_true"]}/{summary["n_targets"]} targets found '
         f'({summary["found_false"]} falsely), wall time {result.wall_time_s:.2f} s; results in '
         f'{out}/'
+    )
+    return 0
+
+
+def _hex(mission, out: pathlib.Path) -> int:
+    """A chapter 5 mission: the hex team (`hex_runner`)."""
+    from tqdm import tqdm
+
+    from coopsearch_agent.mission_io import dump_mission
+    from coopsearch_tools.hex_outputs import run_extra, write_hex_outputs
+    from coopsearch_tools.hex_runner import run_hex
+
+    with tqdm(total=mission.steps, desc='hex', unit='step', mininterval=2.0) as bar:
+        result = run_hex(mission, progress=lambda step: bar.update())
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'config.yaml').write_text(dump_mission(mission))
+    extra = {'mode': 'run', 'wall_time_s': result.wall_time_s}
+    summary = write_hex_outputs(
+        out,
+        result.records,
+        result.agent_records,
+        mission.agents.count,
+        {**extra, **run_extra(mission, len(result.targets))},
+    )
+    print(
+        f'run: step {summary["steps"]}: {summary["found_true_final"]}/{summary["n_targets"]} '
+        f'targets found on agent 1 map ({summary["found_false_final"]} falsely), '
+        f'{summary["fuel_outs"]} fuel-outs, {summary["refuel_entries"]} REFUEL entries, wall '
+        f'time {result.wall_time_s:.2f} s; results in {out}/'
     )
     return 0

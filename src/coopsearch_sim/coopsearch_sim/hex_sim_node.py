@@ -1,0 +1,272 @@
+"""The chapter 5 simulator node: the hex world's truth, sensing, radio, actions and fuel.
+
+Lockstep, two phases per step (spec 2.4), each behind a :class:`StepBarrier`:
+
+1. publish every agent's ``hex/observation``; collect every agent's ``hex/share``;
+2. route the shares through the channel (:meth:`HexWorld.route`), publish every agent's
+   ``hex/inbox``; collect every agent's ``hex/action``; apply them all, publish the step's
+   ``/metrics/hex``, ``/mission/status`` and ``/clock``, and begin the next step.
+
+All world logic is :class:`HexWorld`; this node converts, checks and publishes.  An agent silent
+for ``timing.agent_timeout_s`` ends the mission as failed: the hex world has no way to go on
+without a robot (its cell stays occupied), and a result with a missing agent is not the
+mission's.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+
+from geometry_msgs.msg import PoseArray
+from rclpy.node import Node
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
+
+from coopsearch_agent import conversions as conv
+from coopsearch_agent import hex_conversions as hconv
+from coopsearch_agent import node_main, qos, topics
+from coopsearch_agent.core.lockstep import Start, StartGate, StepBarrier
+from coopsearch_agent.mission_io import load_mission
+from coopsearch_msgs.msg import (
+    AgentState,
+    HexAction,
+    HexInbox,
+    HexMetrics,
+    HexObservation,
+    HexShare,
+    MissionStatus,
+)
+from coopsearch_sim import hex_conversions as sconv
+from coopsearch_sim.core.hex_world import HexRecord, HexWorld
+
+#: Seconds between throttled warnings about dropped input.
+WARN_PERIOD_S = 5.0
+#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
+LINGER_S = 1.0
+
+
+class HexSimNode(Node):
+    """``monotonic``: the clock of the start and agent timeouts [s] (tests pass a fake one)."""
+
+    def __init__(self, *, monotonic=time.monotonic, **kwargs):
+        super().__init__('hex_sim', **kwargs)
+        mission_file = node_main.declare_value(self, 'mission_file', '', 'chapter 5 mission YAML')
+        self.extra = node_main.declare_int(
+            self,
+            'extra_subscribers',
+            0,
+            0,
+            16,
+            'subscribers besides the agents (e.g. a recorder) to wait for before the start',
+        )
+        self.status_extra = node_main.declare_int(
+            self,
+            'status_subscribers',
+            0,
+            0,
+            16,
+            "subscribers of /mission/status only (the launcher's progress display) to wait for",
+        )
+        node_main.declare_value(
+            self, 'exit_on_done', True, 'shut the node down when the mission ends', read_only=False
+        )
+        if not mission_file:
+            raise ValueError(
+                'parameter mission_file is required (-p mission_file:=missions/ch5_refuel.yaml)'
+            )
+        mission = load_mission(mission_file)
+        if not mission.hex.enabled:
+            raise ValueError(f'mission_file: {mission_file} is not a chapter 5 mission (hex)')
+        self.world = w = HexWorld(mission)
+        m = w.mission
+        self.mission = m
+        self.grid = w.grid
+        self.n = w.n_agents
+        self.ids = tuple(range(1, self.n + 1))
+        self.res, self.dt = m.grid.resolution_m, m.timing.dt_s
+        if m.timing.mode != 'lockstep':
+            raise ValueError('timing.mode: a chapter 5 mission runs in lockstep')
+        self.done = Future()
+        self.monotonic = monotonic
+        self.gate = StartGate(self.ids, m.timing.start_timeout_s, now_s=monotonic())
+        self.shares = StepBarrier(m.timing.agent_timeout_s, kinds=('share',))
+        self.actions = StepBarrier(m.timing.agent_timeout_s, kinds=('action',))
+        self.phase = None  # 'share' or 'action' once started
+        self.declared = [set() for _ in self.ids]
+        self.drop_count = 0
+        self.dropped: Counter = Counter()
+
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
+        self.pub_metrics = self.create_publisher(HexMetrics, topics.METRICS_HEX, qos.STEP)
+        self.pub_targets = self.create_publisher(PoseArray, topics.TARGETS, qos.LATCHED)
+        self.pub_obstacles = self.create_publisher(
+            MarkerArray, topics.HEX_OBSTACLES, qos.LATCHED
+        )
+        self.pub = {}
+        for i in self.ids:
+            ns = topics.agent_ns(i)
+            self.pub[i] = (
+                self.create_publisher(HexObservation, f'{ns}/{topics.HEX_OBSERVATION}', qos.STEP),
+                self.create_publisher(HexInbox, f'{ns}/{topics.HEX_INBOX}', qos.STEP),
+            )
+            self.create_subscription(
+                HexShare, f'{ns}/{topics.HEX_SHARE}', lambda msg, i=i: self._on_share(i, msg),
+                qos.STEP,
+            )
+            self.create_subscription(
+                HexAction, f'{ns}/{topics.HEX_ACTION}', lambda msg, i=i: self._on_action(i, msg),
+                qos.STEP,
+            )
+            self.create_subscription(
+                AgentState, f'{ns}/{topics.STATE}', lambda msg, i=i: self._on_agent_state(i, msg),
+                qos.STEP,
+            )
+        self.pub_targets.publish(sconv.hex_targets_msg(self.grid, list(w.targets), self.res))
+        self.pub_obstacles.publish(
+            sconv.obstacle_markers(self.grid, w.blocked.nonzero()[0], list(w.bases), self.res)
+        )
+        self.timer = self.create_timer(0.05, self._on_timer)
+        self.get_logger().info(
+            f'hex sim up: mission "{m.name}" seed {m.seed}, {self.n} agents, '
+            f'{self.grid.width}x{self.grid.height} hex cells, {int(w.blocked.sum())} obstacles, '
+            f'{len(w.targets)} targets'
+        )
+
+    @property
+    def started(self) -> bool:
+        return self.gate.state is Start.OPEN
+
+    def _drop(self, why: str) -> None:
+        self.drop_count += 1
+        self.dropped[why] += 1
+        self.get_logger().warning(
+            f'dropped input: {why} ({self.drop_count} dropped so far)',
+            throttle_duration_sec=WARN_PERIOD_S,
+        )
+
+    # ---- input ---------------------------------------------------------------------------
+    def _on_agent_state(self, i: int, msg: AgentState) -> None:
+        if msg.agent_id != i:
+            return self._drop(f'state on /agent_{i} claims agent {msg.agent_id}')
+        if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
+            self.get_logger().info(f'agent {i} ready ({len(self.gate.ready_ids)}/{self.n})')
+
+    def _on_share(self, i: int, msg: HexShare) -> None:
+        try:
+            share = hconv.share_from_msg(msg, self.grid, self.n)
+        except conv.ConversionError as exc:
+            return self._drop(f'share on /agent_{i}: {exc}')
+        if share.sender != i - 1:
+            return self._drop(f'share on /agent_{i} claims agent {msg.agent_id}')
+        self._add(self.shares, 'share', i, share.step, share)
+
+    def _on_action(self, i: int, msg: HexAction) -> None:
+        try:
+            action, found = hconv.action_from_msg(msg, self.grid, self.n)
+        except conv.ConversionError as exc:
+            return self._drop(f'action on /agent_{i}: {exc}')
+        if action.agent != i - 1:
+            return self._drop(f'action on /agent_{i} claims agent {msg.agent_id}')
+        self._add(self.actions, 'action', i, action.step, (action, found))
+
+    def _add(self, barrier: StepBarrier, kind: str, i: int, step: int, value) -> None:
+        drop = barrier.add(kind, i, step, value)
+        if drop is not None:
+            return self._drop(str(drop))
+        self._try_advance()
+
+    # ---- the steps -----------------------------------------------------------------------
+    def _matched(self) -> bool:
+        per_agent = all(
+            p.get_subscription_count() >= 1 + self.extra
+            for pubs in self.pub.values()
+            for p in pubs
+        )
+        return (
+            per_agent
+            and self.pub_status.get_subscription_count()
+            >= self.n + self.extra + self.status_extra
+        )
+
+    def _on_timer(self) -> None:
+        m = self.mission
+        if self.world.done or self.gate.state is Start.TIMED_OUT or self.done.done():
+            return
+        now = self.monotonic()
+        if not self.started:
+            start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
+            if start is Start.OPEN:
+                self.get_logger().info('all agents ready: mission starts')
+                self._begin_step()
+            elif start is Start.TIMED_OUT:
+                self.get_logger().error(
+                    f'the team did not come up within {m.timing.start_timeout_s} s '
+                    f'(ready: {list(self.gate.ready_ids)})'
+                )
+                self.done.set_result(False)
+            return
+        barrier = self.shares if self.phase == 'share' else self.actions
+        silent = barrier.silent(now)
+        if silent:
+            self.get_logger().error(
+                f'agent(s) {list(silent)} silent for {m.timing.agent_timeout_s} s at step '
+                f'{self.world.step} ({self.phase}): the mission fails'
+            )
+            self.shares.end()
+            self.actions.end()
+            self.done.set_result(False)
+
+    def _try_advance(self) -> None:
+        if self.phase == 'share' and self.shares.complete:
+            (shares,) = self.shares.take()
+            inboxes = self.world.route([shares[i] for i in self.ids])
+            self.phase = 'action'
+            self.actions.begin(self.world.step, self.ids, self.monotonic())
+            for i in self.ids:
+                self.pub[i][1].publish(hconv.inbox_msg(i - 1, self.world.step, inboxes[i - 1],
+                                                       self.dt))
+        elif self.phase == 'action' and self.actions.complete:
+            (actions,) = self.actions.take()
+            for i in self.ids:
+                self.declared[i - 1].update(actions[i][1])
+            self.world.apply([actions[i][0] for i in self.ids])
+            self._begin_step()
+
+    def _begin_step(self) -> None:
+        w = self.world
+        record = HexRecord(w.metrics(), w.score(self.declared))
+        clock = Clock()
+        clock.clock = conv.stamp(w.step, self.dt)
+        self.pub_clock.publish(clock)
+        self.pub_metrics.publish(sconv.metrics_msg(record, self.dt))
+        self.pub_status.publish(
+            sconv.hex_status_msg(record, self.grid, len(w.targets), w.done, self.res, self.dt)
+        )
+        if w.done:
+            self.phase = None
+            self.shares.end()
+            self.actions.end()
+            s = record.score
+            self.get_logger().info(
+                f'mission over at step {w.step}: {s.true_first} found on agent 1 map '
+                f'({s.false_first} falsely), {s.true_union} on any map; '
+                f'{record.metrics.fuel_outs} fuel-outs, {record.metrics.collision} collisions'
+            )
+            if self.get_parameter('exit_on_done').value:
+                self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+            return
+        self.phase = 'share'
+        self.shares.begin(w.step, self.ids, self.monotonic())
+        for i, (state, reading) in zip(self.ids, w.observe()):
+            self.pub[i][0].publish(hconv.observation_msg(state, reading, self.dt))
+
+
+def main(args=None) -> int:
+    return node_main.run(HexSimNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

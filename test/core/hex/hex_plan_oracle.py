@@ -1,0 +1,222 @@
+"""Brute-force oracles for the chapter 5 planner (core/hex/planner.py), written independently.
+
+Plain Python over ints and floats, one sequence at a time, readable rather than fast; no
+production function is called.  Shared with the production code are only the spec decisions
+it names: the tolerances ``TIE_RTOL`` and ``RANGE_RTOL``, ``NO_ACTION`` and the enums.
+
+* :func:`enumerate_plans` -- the DP (5-7)* as the recursion over actions F, L, R: every feasible
+  sequence of ``T`` actions with its value ``J = sum_k lam^k (-w_e zeta_plan + w_c g_c)``;
+* :func:`decide` -- the decision ladder of the planner's docstring (NORMAL / REFUEL / none);
+* :func:`refuel_choice` -- (5-8)-(5-11): ``min c_o + home[s']`` over the single actions;
+* :func:`home_costs` -- cost from every state to a base cell, by Bellman-Ford relaxation;
+* :func:`cells_within` -- cells reachable in at most ``r`` actions (a limited region).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from coopsearch_agent.core.hex.planner import NO_ACTION, RANGE_RTOL, TIE_RTOL, DecisionReason
+from coopsearch_agent.core.hex.types import HexMode
+
+SQRT3_2 = math.sqrt(3.0) / 2.0
+
+
+def centre(cell: int, width: int) -> tuple[float, float]:
+    """Centre of an odd-r cell: odd rows shifted half a cell east, rows sqrt(3)/2 apart."""
+    col, row = cell % width, cell // width
+    return col + 0.5 * (row % 2), row * SQRT3_2
+
+
+@dataclass
+class Problem:
+    """Everything one decision sees, as plain lists (cells flat, states 6 c + h)."""
+
+    width: int
+    succ: list  # succ[state][action] -> state or -1
+    s0: int
+    costs: list  # c_o of actions 0, 1, 2
+    fuel: float
+    region: list  # bool per cell
+    zeta: list
+    gc: list
+    w_e: float
+    w_c: float
+    lam: float
+    mu: float
+    horizon: int
+    teammates: list  # cells
+    comm_range: float
+    comm_constraint: str
+    home: list | None  # per state, or None (no fuel rule)
+    mu_f: float
+    t_ref: float
+    forbidden: list  # more cells never to enter
+
+
+def in_range(pb: Problem, cell: int) -> bool:
+    if pb.comm_constraint == 'none' or not pb.teammates or math.isinf(pb.comm_range):
+        return True
+    x, y = centre(cell, pb.width)
+    near = []
+    for mate in pb.teammates:
+        mx, my = centre(mate, pb.width)
+        near.append(math.hypot(x - mx, y - my) <= pb.comm_range * (1.0 + RANGE_RTOL))
+    return all(near) if pb.comm_constraint == 'all' else any(near)
+
+
+def may_enter(pb: Problem, state: int, use_region: bool, use_range: bool) -> bool:
+    """The constraints of one entered state, apart from fuel."""
+    if state == -1:
+        return False
+    cell = state // 6
+    if cell in pb.teammates or cell in pb.forbidden:
+        return False
+    if use_region and not pb.region[cell]:
+        return False
+    return not (use_range and not in_range(pb, cell))
+
+
+def enumerate_plans(pb: Problem, use_region=True, use_range=True, use_fuel=True) -> list:
+    """Every feasible sequence, in the order F < L < R with the first action first.
+
+    Returns
+    -------
+    list of (actions, states, J, scale)
+        ``scale`` is the sum of the stage terms' absolute values (the tie tolerance's unit).
+    """
+    found = []
+
+    def recurse(state, k, fuel, visits, actions, states, value, scale):
+        if k == pb.horizon:
+            found.append((tuple(actions), tuple(states), value, scale))
+            return
+        for a in (0, 1, 2):
+            nxt = pb.succ[state][a]
+            if not may_enter(pb, nxt, use_region, use_range):
+                continue
+            fuel_after = fuel - pb.costs[a]
+            if use_fuel and pb.home is not None:
+                if not pb.mu_f * pb.home[nxt] + pb.t_ref <= fuel_after:
+                    continue
+            cell = nxt // 6
+            seen = visits.get(cell, 0)  # earlier visits of this cell on this plan
+            z = pb.zeta[cell] * pb.mu**seen  # in-plan zeta before this visit's reduction
+            weight = pb.lam ** (k + 1)  # the (k+1)-th action enters this state
+            stage = weight * (-pb.w_e * z + pb.w_c * pb.gc[cell])
+            size = weight * (pb.w_e * z + pb.w_c * abs(pb.gc[cell]))
+            recurse(
+                nxt,
+                k + 1,
+                fuel_after,
+                {**visits, cell: seen + 1},
+                actions + [a],
+                states + [nxt],
+                value + stage,
+                scale + size,
+            )
+
+    recurse(pb.s0, 0, pb.fuel, {}, [], [], 0.0, 0.0)
+    return found
+
+
+def choose(plans: list):
+    """The first plan (in enumeration order) within the tie tolerance of the best value."""
+    best = min(p[2] for p in plans)
+    tol = TIE_RTOL * max(p[3] for p in plans)
+    for p in plans:
+        if p[2] <= best + tol:
+            return p
+    raise AssertionError('unreachable')
+
+
+def refuel_choice(pb: Problem) -> dict:
+    rungs = (
+        (True, True, DecisionReason.REFUEL),
+        (True, False, DecisionReason.REFUEL_RANGE_RELAXED),
+        (False, False, DecisionReason.REFUEL_REGION_RELAXED),
+    )
+    for use_region, use_range, reason in rungs:
+        candidates = []
+        for a in (0, 1, 2):
+            nxt = pb.succ[pb.s0][a]
+            if may_enter(pb, nxt, use_region, use_range):
+                cost = pb.costs[a] + pb.home[nxt]
+                if math.isfinite(cost):
+                    candidates.append((cost, a, nxt))
+        if candidates:
+            best = min(c[0] for c in candidates)
+            cost, a, nxt = next(c for c in candidates if c[0] == best)
+            return dict(
+                action=a,
+                mode=HexMode.REFUEL,
+                value=cost,
+                states=(nxt,),
+                actions=(a,),
+                n_feasible=len(candidates),
+                reason=reason,
+            )
+    return no_action(HexMode.REFUEL)
+
+
+def no_action(mode) -> dict:
+    return dict(
+        action=NO_ACTION,
+        mode=mode,
+        value=math.inf,
+        states=(),
+        actions=(),
+        n_feasible=0,
+        reason=DecisionReason.BOXED_IN,
+    )
+
+
+def decide(pb: Problem) -> dict:
+    """The planner's decision ladder, one rung at a time."""
+    rungs = (
+        (True, True, DecisionReason.DP),
+        (True, False, DecisionReason.DP_RANGE_RELAXED),
+        (False, False, DecisionReason.DP_REGION_RELAXED),
+    )
+    for use_region, use_range, reason in rungs:
+        plans = enumerate_plans(pb, use_region, use_range, use_fuel=True)
+        if plans:
+            actions, states, value, _ = choose(plans)
+            return dict(
+                action=actions[0],
+                mode=HexMode.NORMAL,
+                value=value,
+                states=states,
+                actions=actions,
+                n_feasible=len(plans),
+                reason=reason,
+            )
+        if pb.home is not None and enumerate_plans(pb, use_region, use_range, use_fuel=False):
+            return refuel_choice(pb)
+    return no_action(HexMode.NORMAL)
+
+
+def home_costs(succ, costs, base_cell: int) -> list:
+    """Cost from every state to any heading of ``base_cell`` (Bellman-Ford; inf: unreachable)."""
+    home = [math.inf] * len(succ)
+    for h in range(6):
+        home[6 * base_cell + h] = 0.0
+    changed = True
+    while changed:
+        changed = False
+        for s, row in enumerate(succ):
+            for a, nxt in enumerate(row):
+                if nxt != -1 and costs[a] + home[nxt] < home[s]:
+                    home[s] = costs[a] + home[nxt]
+                    changed = True
+    return home
+
+
+def cells_within(succ, s0: int, r: int) -> set:
+    """Cells of the states reachable from ``s0`` in at most ``r`` actions (any heading)."""
+    frontier, seen = {s0}, {s0}
+    for _ in range(r):
+        frontier = {n for s in frontier for n in succ[s] if n != -1} - seen
+        seen |= frontier
+    return {s // 6 for s in seen}
