@@ -116,6 +116,25 @@ def check_grid(width, height) -> HexGrid:
     return HexGrid(int(width), int(height))
 
 
+def check_hex_grid(grid) -> HexGrid:
+    """``grid`` itself if it is a :class:`HexGrid`."""
+    if not isinstance(grid, HexGrid):
+        raise ValueError(f'grid must be a HexGrid, got {type(grid).__name__}')
+    return grid
+
+
+def check_cell_list(cells, grid: HexGrid, name: str) -> np.ndarray:
+    """Validate flat cell indices (any number, repeats allowed) and return them as int64."""
+    c = np.atleast_1d(np.asarray(cells if cells is not None else []))
+    if c.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if c.ndim != 1 or c.dtype.kind not in 'iu':
+        raise ValueError(f'{name} must be a 1-d integer array of cells, got {c.dtype} {c.shape}')
+    if c.min() < 0 or c.max() >= grid.n_cells:
+        raise ValueError(f'{name} must be cells in [0, {grid.n_cells - 1}], got {c.tolist()}')
+    return c.astype(np.int64)
+
+
 def check_mask(mask, grid: HexGrid, name: str = 'blocked') -> np.ndarray:
     """Validate a per-cell boolean mask (flat ``(n_cells,)`` or ``(height, width)``)."""
     m = np.asarray(mask)

@@ -49,7 +49,7 @@ from scipy.special import erfc
 from coopsearch_agent.core.belief.found import FOUND_THRESHOLD
 from coopsearch_agent.core.belief.unknown import UnknownNumberModel
 from coopsearch_agent.core.coverage.density import gauss_kernel_1d_norm
-from coopsearch_agent.core.hex.grid import ROW_HEIGHT, HexGrid
+from coopsearch_agent.core.hex.grid import ROW_HEIGHT, HexGrid, check_cell_list, check_hex_grid
 from coopsearch_agent.core.sensors import BernoulliSensor
 from coopsearch_agent.core.types import readonly
 
@@ -85,21 +85,6 @@ RESYNC_EVERY = 1000
 # ----------------------------------------------------------------------------- validation
 
 
-def _check_grid(grid) -> HexGrid:
-    if not isinstance(grid, HexGrid):
-        raise ValueError(f'grid must be a HexGrid, got {type(grid).__name__}')
-    return grid
-
-
-def _check_cells(cells, grid: HexGrid, name: str) -> np.ndarray:
-    c = np.atleast_1d(np.asarray(cells))
-    if c.size == 0:
-        return np.zeros(0, dtype=np.int64)
-    if c.ndim != 1 or c.dtype.kind not in 'iu':
-        raise ValueError(f'{name} must be a 1-d integer array of cells, got {c.dtype} {c.shape}')
-    if c.min() < 0 or c.max() >= grid.n_cells:
-        raise ValueError(f'{name} must be cells in [0, {grid.n_cells - 1}], got {c.tolist()}')
-    return c.astype(np.int64)
 
 
 def _check_map(values, grid: HexGrid, name: str, lo=0.0, hi=np.inf) -> np.ndarray:
@@ -151,7 +136,7 @@ class HexProbabilityMap:
     """
 
     def __init__(self, grid, gamma, epsilon, prior=0.5, threshold=FOUND_THRESHOLD):
-        self.grid = _check_grid(grid)
+        self.grid = check_hex_grid(grid)
         sensor = BernoulliSensor(gamma, epsilon)
         if sensor.gamma == 1.0 and sensor.epsilon == 0.0:
             raise ValueError('gamma/epsilon: a perfect sensor (1, 0) is not supported')
@@ -189,7 +174,7 @@ class HexProbabilityMap:
         ValueError
             On bad cells or outcomes; the map is then unchanged.
         """
-        cells = _check_cells(cells, self.grid, 'cells')
+        cells = check_cell_list(cells, self.grid, 'cells')
         out = np.atleast_1d(np.asarray(outcomes))
         if out.shape != cells.shape:
             raise ValueError(f'outcomes must have shape {cells.shape} like cells, got {out.shape}')
@@ -353,7 +338,7 @@ class CoverageDensity:
     """
 
     def __init__(self, grid, sigma, p=None, truncate=TRUNCATE_SIGMAS):
-        self.grid = _check_grid(grid)
+        self.grid = check_hex_grid(grid)
         self.sigma = _check_positive(sigma, 'sigma')
         truncate = _check_positive(truncate, 'truncate')
         self.radius = max(truncate * self.sigma, 2.0 * HEX_CIRCUMRADIUS)
@@ -466,8 +451,8 @@ def coverage_cost(grid, owner, agent_cells, phi) -> tuple[float, np.ndarray]:
     per_agent : (n,) ndarray
         ``H_i`` of each agent (read-only); ``H = per_agent.sum()``.
     """
-    grid = _check_grid(grid)
-    cells = _check_cells(agent_cells, grid, 'agent_cells')
+    grid = check_hex_grid(grid)
+    cells = check_cell_list(agent_cells, grid, 'agent_cells')
     own = np.asarray(owner)
     if own.shape not in ((grid.n_cells,), grid.shape) or own.dtype.kind not in 'iu':
         raise ValueError(

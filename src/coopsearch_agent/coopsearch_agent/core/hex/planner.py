@@ -72,7 +72,14 @@ import numpy as np
 from scipy.signal import fftconvolve
 
 from coopsearch_agent.core.hex.graph import NO_STATE
-from coopsearch_agent.core.hex.grid import N_HEADINGS, ROW_HEIGHT, HexGrid, check_mask
+from coopsearch_agent.core.hex.grid import (
+    N_HEADINGS,
+    ROW_HEIGHT,
+    HexGrid,
+    check_cell_list,
+    check_hex_grid,
+    check_mask,
+)
 from coopsearch_agent.core.hex.types import HexMode
 from coopsearch_agent.core.types import readonly
 
@@ -142,11 +149,6 @@ class HexDecision(NamedTuple):
 # ----------------------------------------------------------------------------- validation
 
 
-def _check_grid(grid) -> HexGrid:
-    if not isinstance(grid, HexGrid):
-        raise ValueError(f'grid must be a HexGrid, got {type(grid).__name__}')
-    return grid
-
 
 def _check_succ(succ, grid: HexGrid) -> np.ndarray:
     s = np.asarray(succ)
@@ -202,16 +204,6 @@ def _check_vector(values, grid: HexGrid, name: str, *, finite=True) -> np.ndarra
     return v
 
 
-def _check_cells(cells, grid: HexGrid, name: str) -> np.ndarray:
-    c = np.atleast_1d(np.asarray(cells if cells is not None else [], dtype=None))
-    if c.size == 0:
-        return np.zeros(0, dtype=np.int64)
-    if c.ndim != 1 or c.dtype.kind not in 'iu':
-        raise ValueError(f'{name} must be a 1-d integer array of cells, got {c.dtype} {c.shape}')
-    if c.min() < 0 or c.max() >= grid.n_cells:
-        raise ValueError(f'{name} must be cells in [0, {grid.n_cells - 1}], got {c.tolist()}')
-    return c.astype(np.int64)
-
 
 def _check_home(home, grid: HexGrid):
     if home is None:
@@ -251,14 +243,14 @@ class _Common(NamedTuple):
 
 
 def _common(grid, succ, s0, costs, region, home, teammates, forbidden, comm_range, constraint):
-    grid = _check_grid(grid)
+    grid = check_hex_grid(grid)
     succ = _check_succ(succ, grid)
     s0 = _check_state(s0, grid)
     costs = _check_costs(costs)
     region = check_mask(region, grid, 'region')
     home = _check_home(home, grid)
-    mates = _check_cells(teammates, grid, 'teammates')
-    extra = _check_cells(forbidden, grid, 'forbidden')
+    mates = check_cell_list(teammates, grid, 'teammates')
+    extra = check_cell_list(forbidden, grid, 'forbidden')
     comm_range, constraint = _check_comm(comm_range, constraint)
     forb = np.zeros(grid.n_cells, dtype=bool)
     forb[mates] = True
@@ -369,7 +361,7 @@ def _check_region_cells(region_cells, grid: HexGrid) -> np.ndarray:
     if r.dtype == bool:
         return check_mask(r, grid, 'region_cells')
     mask = np.zeros(grid.n_cells, dtype=bool)
-    mask[_check_cells(r, grid, 'region_cells')] = True
+    mask[check_cell_list(r, grid, 'region_cells')] = True
     return mask
 
 
@@ -392,7 +384,7 @@ def coverage_terms(grid, region_cells, phi, normalised=False) -> np.ndarray:
         ``g_c(c) = sum_{q in V} |q - c| phi(q)`` [cells x density] (or its ``/ M_V``), >= 0;
         all 0 when ``M_V`` vanishes (an empty ``V`` or ``phi = 0`` on it).
     """
-    grid = _check_grid(grid)
+    grid = check_hex_grid(grid)
     v = _check_region_cells(region_cells, grid)
     phi = _check_vector(phi, grid, 'phi')
     if phi.min() < 0.0:
