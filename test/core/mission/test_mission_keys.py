@@ -314,7 +314,7 @@ def test_regions_are_region_tuples_of_ints():
 
 ALLOWED = {
     '': "['agents', 'belief', 'comms', 'coverage', 'grid', 'hex', 'name', 'planner', 'record', "
-    "'seed', 'sensor', 'steps', 'targets', 'timing']",
+    "'seed', 'sensor', 'steps', 'targets', 'timing', 'vorsearch']",
     'grid': "['height', 'resolution_m', 'width']",
     'targets': "['count', 'positions', 'prior_mass', 'region_size', 'regions', 'types', "
     "'virtual', 'virtual_mass']",

@@ -415,6 +415,53 @@ class HexConfig(Section):
     refuel_cost: Float = Field(1.0e6, gt=0)  # a refuelling agent's off-path edge cost (L1902)
 
 
+class VorSearchConfig(Section):
+    """Chapter 6: Voronoi-based continuous search with limited-range sensors (spec 3).
+
+    The domain ``Q = [0, width_m] x [0, height_m]`` is a grid of ``cell_m`` squares (the cell
+    integrals of L2309); ``agents.count`` double integrators start per ``starts`` (O6-5) with
+    zero velocity (O6-10).  The open choices O6-1, O6-3 .. O6-6 and O6-8 of the spec are keys
+    here; O6-2 (E as a cell sum), O6-7 (clamp at the walls), O6-9 (the collision clip) and
+    O6-10 (sense before control) are fixed as the spec recommends.
+    """
+
+    enabled: Bool = False  # true: this is a chapter 6 mission
+    width_m: Float = Field(10.0, gt=0)  # domain side along x [m] (L2311)
+    height_m: Float = Field(10.0, gt=0)  # domain side along y [m] (L2311)
+    cell_m: Float = Field(0.1, gt=0)  # cell side [m]: 100 x 100 cells (L2311)
+    r_o_m: Float = Field(0.5, gt=0)  # safety radius r_o [m] (L2311)
+    r_gamma_m: Float = Field(1.0, gt=0)  # sensing radius r_gamma [m] (L2311)
+    # r_gamma' of U_ij in (6-35), in (r_o, r_gamma] (L2266); 0 = r_gamma
+    r_gamma_prime_m: Float = Field(0.0, ge=0)
+    gamma0: Float = Field(0.9, gt=0.5, le=1)  # sensor rate at the agent (6-1), mu0 = 0.8 /m^2
+    phi_star: Float = Field(0.1, ge=0)  # accepted uncertainty per cell (6-23) (L2313)
+    k_c: Float = Field(0.5, gt=0)  # (6-34) gain on M' (p - C') [1/(s^2 phi m^2)] (L2313)
+    k_p: Float = Field(2.5, gt=0)  # (6-34) damping [1/s]
+    k_u: Float = Field(0.5, ge=0)  # (6-34) gain on the potential [m^2/s^2]; 0: point masses
+    k_c_prime: Float = Field(0.5, gt=0)  # (6-35) gain on (p - q*) [1/s^2] (E42)
+    k_p_prime: Float = Field(2.5, gt=0)  # (6-35) damping [1/s]
+    k_u_prime: Float = Field(0.5, ge=0)  # (6-35) gain on the potential [m^2/s^2]
+    u_max: Float = Field(0.5, gt=0)  # |u| bound [m/s^2], the vector is scaled (L2361)
+    mass_scale: Float = Field(10.0, gt=0)  # M' = mass_scale sum phi A_c (O6-1, E44)
+    u_tol: Float = Field(0.01, gt=0)  # |u| below this counts as u = 0 [m/s^2] (O6-4)
+    v_tol: Float = Field(0.01, gt=0)  # |v| below this counts as stopped [m/s] (O6-4)
+    e_tol: Float = Field(0.0, ge=0)  # e below this counts as 0 [phi m^2] (O6-4)
+    latch: Bool = True  # the latched switch of spec 3.3; false: as printed (E41)
+    conflict: _choice('random', 'priority') = 'random'  # conflict resolution (O6-6)
+    # prior: 'uniform' (scenario 1) or 'gaussians' (scenario 2, O6-3)
+    scenario: _choice('uniform', 'gaussians') = 'uniform'
+    sigma_m: Float = Field(1.5, gt=0)  # width of the scenario 2 Gaussians [m] (L2357)
+    n_centres: Int = Field(3, ge=1, le=1000)  # scenario 2 centres, uniform in Q (O6-3)
+    total: Float = Field(10000.0, gt=0)  # sum of phi over the cells, both scenarios (L2315)
+    # 'random' (pairs > 2 r_o), 'corner' (1.1 m grid) or 'corner_spaced' (>= 2 r_gamma), O6-5
+    starts: _choice('random', 'corner', 'corner_spaced') = 'random'
+    corner_m: Float = Field(0.5, ge=0)  # first corner start at (corner_m, corner_m) [m]
+    corner_spacing_m: Float = Field(1.1, gt=0)  # 'corner': grid spacing [m], > 2 r_o
+    spaced_spacing_m: Float = Field(2.2, gt=0)  # 'corner_spaced': along the walls, >= 2 r_gamma
+    cap_s: Float = Field(400.0, gt=0)  # mission cap [s]; the run stops earlier at E = 0 (O6-8)
+    dt_s: Float = Field(0.1, gt=0)  # control and scan period [s] (L2309, L2313)
+
+
 class Mission(BaseModel):
     """A whole, consistent mission; build it with :func:`parse_mission` or :func:`replace`."""
 
@@ -434,6 +481,7 @@ class Mission(BaseModel):
     timing: TimingConfig = Field(default_factory=TimingConfig)
     coverage: CoverageConfig = Field(default_factory=CoverageConfig)
     hex: HexConfig = Field(default_factory=HexConfig)
+    vorsearch: VorSearchConfig = Field(default_factory=VorSearchConfig)
 
     @model_validator(mode='after')
     def _consistent(self) -> Mission:
@@ -494,12 +542,14 @@ def replace(m: Mission, /, **changes) -> Mission:
 
 def to_dict(m: Mission) -> dict:
     """The mission as plain YAML-ready data (the inverse of :func:`parse_mission`).  Sections of
-    a chapter the mission is not (no service team, no hex grid) are left out."""
+    a chapter the mission is not (no service team, no hex grid, no chapter 6) are left out."""
     exclude = set()
     if m.coverage.service_count == 0:
         exclude.add('coverage')
     if not m.hex.enabled:
         exclude.add('hex')
+    if not m.vorsearch.enabled:
+        exclude.add('vorsearch')
     return m.model_dump(mode='json', by_alias=True, exclude=exclude or None)
 
 
@@ -649,6 +699,7 @@ def _check_consistency(m: Mission) -> None:
     _check_scenario(m)
     _check_coverage(m)
     _check_hex(m)
+    _check_vorsearch(m)
     s = m.sensor
     if s.model != 'categorical' and not s.gamma > s.epsilon:
         raise MissionError(
@@ -871,6 +922,106 @@ def _check_hex(m: Mission) -> None:
             f'hex.region_actions: a {m.planner.T}-step plan must fit in the limited range (E33); '
             f'must be 0 or >= planner.T = {m.planner.T}, got {x.region_actions}'
         )
+
+
+#: Chapter 6 grids above this many cells are refused (a 1 cm grid of 10 m is 1e6 cells).
+VORSEARCH_MAX_CELLS = 10**8
+
+
+def _whole(value: float, unit: float) -> bool:
+    """True when ``value`` is a whole number of ``unit`` (to 1e-9 of one)."""
+    k = value / unit
+    return abs(k - round(k)) <= 1e-9 and round(k) >= 1
+
+
+def corner_layout(kind: str, n: int, corner_m: float, spacing_m: float) -> list:
+    """The corner starts of O6-5, ``[(x, y), ...]`` [m] for ``n`` agents.
+
+    ``'corner'``: a grid of ``ceil(sqrt(n))`` columns from ``(corner_m, corner_m)`` at
+    ``spacing_m``, filled row by row.  ``'corner_spaced'``: the corner, then alternately along
+    the x wall and the y wall at ``spacing_m`` (agents 1, 3, ... on ``y = corner_m``, 2, 4, ...
+    on ``x = corner_m``).
+    """
+    if kind == 'corner':
+        cols = math.ceil(math.sqrt(n))
+        return [
+            (corner_m + spacing_m * (k % cols), corner_m + spacing_m * (k // cols))
+            for k in range(n)
+        ]
+    out = [(corner_m, corner_m)]
+    for k in range(1, n):
+        step = spacing_m * ((k + 1) // 2)
+        out.append((corner_m + step, corner_m) if k % 2 else (corner_m, corner_m + step))
+    return out
+
+
+def _check_vorsearch(m: Mission) -> None:
+    x = m.vorsearch
+    if not x.enabled:
+        return
+    if m.hex.enabled or m.coverage.service_count:
+        raise MissionError(
+            'vorsearch.enabled: a chapter 6 mission is one continuous team; hex.enabled must be '
+            'false and coverage.service_count 0'
+        )
+    for key in ('width_m', 'height_m'):
+        value = getattr(x, key)
+        if not _whole(value, x.cell_m):
+            raise MissionError(
+                f'vorsearch.{key}: must be a whole number of vorsearch.cell_m = {x.cell_m:g} m, '
+                f'got {value!r}'
+            )
+    cells = round(x.width_m / x.cell_m) * round(x.height_m / x.cell_m)
+    if cells > VORSEARCH_MAX_CELLS:
+        raise MissionError(
+            f'vorsearch.cell_m: the grid must have at most {VORSEARCH_MAX_CELLS} cells, got '
+            f'{cells}'
+        )
+    if not x.r_gamma_m > x.r_o_m:
+        raise MissionError(
+            f'vorsearch.r_gamma_m: the potential (6-32) needs r_gamma > r_o; must be in '
+            f'(vorsearch.r_o_m = {x.r_o_m:g}, inf) [m], got {x.r_gamma_m!r}'
+        )
+    if x.r_gamma_m < x.cell_m:
+        raise MissionError(
+            f'vorsearch.r_gamma_m: a sensing disc must hold a cell centre; must be >= '
+            f'vorsearch.cell_m = {x.cell_m:g} [m], got {x.r_gamma_m!r}'
+        )
+    if x.r_gamma_prime_m and not x.r_o_m < x.r_gamma_prime_m <= x.r_gamma_m:
+        raise MissionError(
+            f'vorsearch.r_gamma_prime_m: must be 0 (= r_gamma) or in (vorsearch.r_o_m = '
+            f'{x.r_o_m:g}, vorsearch.r_gamma_m = {x.r_gamma_m:g}] [m] (L2266), got '
+            f'{x.r_gamma_prime_m!r}'
+        )
+    if not x.u_tol < x.u_max:
+        raise MissionError(
+            f'vorsearch.u_tol: a saturated command must not count as u = 0; must be in '
+            f'(0, vorsearch.u_max = {x.u_max:g}) [m/s^2], got {x.u_tol!r}'
+        )
+    if not _ticks(x.cap_s, x.dt_s):
+        raise MissionError(
+            f'vorsearch.cap_s: must be a whole number of vorsearch.dt_s = {x.dt_s:g} s, got '
+            f'{x.cap_s!r}'
+        )
+    if x.starts == 'corner' and not x.corner_spacing_m > 2.0 * x.r_o_m:
+        raise MissionError(
+            f"vorsearch.corner_spacing_m: 'corner' starts must be safe; must be in "
+            f'(2 vorsearch.r_o_m = {2.0 * x.r_o_m:g}, inf) [m], got {x.corner_spacing_m!r}'
+        )
+    if x.starts == 'corner_spaced' and x.spaced_spacing_m < 2.0 * x.r_gamma_m:
+        raise MissionError(
+            f"vorsearch.spaced_spacing_m: 'corner_spaced' starts are outside the potential's "
+            f'reach; must be in [2 vorsearch.r_gamma_m = {2.0 * x.r_gamma_m:g}, inf) [m], got '
+            f'{x.spaced_spacing_m!r}'
+        )
+    if x.starts != 'random':
+        spacing = x.corner_spacing_m if x.starts == 'corner' else x.spaced_spacing_m
+        far = max(max(p) for p in corner_layout(x.starts, m.agents.count, x.corner_m, spacing))
+        if far > min(x.width_m, x.height_m):
+            raise MissionError(
+                f'agents.count: {m.agents.count} {x.starts!r} starts reach {far:g} m, outside '
+                f'the {x.width_m:g} x {x.height_m:g} m domain'
+            )
 
 
 def coverage_decisions(m: Mission) -> int:
