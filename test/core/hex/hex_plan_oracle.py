@@ -132,6 +132,16 @@ def choose(plans: list):
 
 
 def refuel_choice(pb: Problem) -> dict:
+    # the actions that bring the agent strictly closer to home compete alone when one of them
+    # stays in the region
+    allowed = []
+    for a in (0, 1, 2):
+        nxt = pb.succ[pb.s0][a]
+        if may_enter(pb, nxt, False, False) and math.isfinite(pb.costs[a] + pb.home[nxt]):
+            allowed.append(a)
+    closer = [a for a in allowed if pb.home[pb.succ[pb.s0][a]] < pb.home[pb.s0]]
+    if any(pb.region[pb.succ[pb.s0][a] // 6] for a in closer):
+        allowed = closer
     rungs = (
         (True, True, DecisionReason.REFUEL),
         (True, False, DecisionReason.REFUEL_RANGE_RELAXED),
@@ -139,7 +149,7 @@ def refuel_choice(pb: Problem) -> dict:
     )
     for use_region, use_range, reason in rungs:
         candidates = []
-        for a in (0, 1, 2):
+        for a in allowed:
             nxt = pb.succ[pb.s0][a]
             if may_enter(pb, nxt, use_region, use_range):
                 cost = pb.costs[a] + pb.home[nxt]

@@ -358,7 +358,9 @@ def test_refuel_drops_range_then_region():
     s0 = state(40, 3)  # heading west, towards the base
     common = dict(costs=action_model('A').cost, home=home)
     free = P.refuel_step(succ, s0, grid=grid, region=np.ones(81, bool), **common)
-    assert free.reason == R.REFUEL and free.n_feasible == 3
+    # only F brings it closer to home, and then only actions that do compete (no turning on
+    # the spot while the way home is open)
+    assert free.reason == R.REFUEL and free.n_feasible == 1
     # teammate 4 cells east, R = 1: no successor in range
     d = P.refuel_step(
         succ,

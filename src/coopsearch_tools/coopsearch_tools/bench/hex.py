@@ -1,4 +1,4 @@
-"""``coopsearch bench hex``: time of one chapter 5 turn-rate Voronoi partition.
+"""``coopsearch bench hex``: time of one chapter 5 partition and of one full decision.
 
 Measures, in one run on this machine, :func:`coopsearch_agent.core.hex.partition.partition`
 (model A, (5-12) with ``vor_w_e = 0, vor_w_f = 1``: O5-6; no limited range; ties to the lowest
@@ -15,12 +15,25 @@ id) on hex grids of ``--sizes`` with ``--teams`` agents, every size with every t
 
 The map is S2-like (O5-2): ``--obstacles`` of the cells blocked at random, agents in distinct
 free cells with random headings, a few seeded layouts cycled.  Every ``partition`` figure is
-the median of repeated timings (:func:`coopsearch_tools.bench.timing.median_time`).
+the median of repeated timings (:func:`coopsearch_tools.bench.timing.median_time`).  The
+default sizes and teams (30, 50, 100 cells a side; 3, 5, 10 agents) give the partition's growth
+with the grid and with the team.
+
+* ``decision`` (``--decisions WxH:N ...``): :meth:`HexAgentCore.decide` of agent 1 of an
+  ``N``-agent team, after every agent sensed (spec 2.4 steps 2-6: fuse, age, partition with the
+  limited range, density, the DP (5-5)-(5-7)* with its fuel and range rules), on a resolved
+  ``hex.structure: scattered`` mission (10 % obstacles) whose bases, where the team starts, are
+  distinct random cells.  ``decide_ms``: the teammates' shares carry no new obstacle (the usual
+  step); ``decide_new_obstacle_ms``: one share brings a new obstacle, so the agent also rebuilds
+  its graph, its way-home costs and the partition's cache.  Each timed call decides on its own
+  copy of the sensed agent (copies made outside the timed interval); ``same_decisions`` says
+  whether every copy decided alike (the command exits 1 if not).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import heapq
 import json
 import os
@@ -39,8 +52,11 @@ from coopsearch_tools.bench.timing import median_time
 #: Goal on the project's 2-core machine: a partition of 100 x 100 cells, 10 agents (6e4
 #: states) within one step's budget.
 GOAL_SIZE, GOAL_TEAM, GOAL_MS = (100, 100), 10, 20.0
-DEFAULT_SIZES = ((30, 30), (100, 100))
-DEFAULT_TEAMS = (3, 10)
+DEFAULT_SIZES = ((30, 30), (50, 50), (100, 100))
+DEFAULT_TEAMS = (3, 5, 10)
+#: Spec 2.7's budget of a full chapter 5 decision (partition + DP), 100 x 100 cells, 10 agents.
+DECISION_GOAL_MS = 50.0
+DEFAULT_DECISIONS = ((30, 30, 3), (100, 100, 10))
 #: Seeded layouts per configuration (cycled by the timing loop), and the timing budget.
 N_LAYOUTS = 4
 MEASURE_S = 0.3
@@ -205,12 +221,136 @@ def bench_partition(
     return rows
 
 
+def decision_team(width: int, height: int, n_agents: int, seed: int):
+    """A sensed chapter 5 team: ``(world, cores, inboxes)`` at step 0.
+
+    A resolved ``scattered`` mission (10 % obstacles, O5-2) of ``width x height`` hex cells
+    whose ``n_agents`` bases (the start cells) are distinct random cells drawn from ``seed``;
+    every agent has sensed step 0 and the channel has delivered its inbox.
+    """
+    from coopsearch_agent.core.hex.agent import HexAgentCore, hex_params
+    from coopsearch_agent.core.mission.schema import parse_mission
+    from coopsearch_agent.core.mission.world import resolve
+    from coopsearch_sim.core.hex_world import HexWorld
+
+    grid = HexGrid(int(width), int(height))
+    if not 1 <= n_agents <= grid.n_cells // 2:
+        raise ValueError(f'teams: {n_agents} agents do not fit in {grid.n_cells // 2} cells')
+    rng = np.random.default_rng([seed, grid.width, grid.height, n_agents, 1])
+    cells = rng.choice(grid.n_cells, n_agents, replace=False)
+    raw = {
+        'name': 'bench-hex-decision',
+        'seed': seed,
+        'steps': 10,
+        'grid': {'width': grid.width, 'height': grid.height},
+        'targets': {'count': 4, 'region_size': 1},
+        'agents': {'count': n_agents},
+        'sensor': {'model': 'bernoulli', 'gamma': 0.9, 'epsilon': 0.1, 'footprint': 1},
+        'belief': {'scenario': 1},
+        'planner': {'kind': 'dp', 'T': 4},
+        'hex': {
+            'enabled': True,
+            'structure': 'scattered',
+            'obstacle_fraction': OBSTACLE_FRACTION,
+            'structure_seed': seed,
+            'bases': [[int(c % grid.width), int(c // grid.width)] for c in cells],
+        },
+    }
+    m = resolve(parse_mission(raw))
+    world = HexWorld(m)
+    params = hex_params(m)
+    cores = [HexAgentCore(params, i) for i in range(n_agents)]
+    shares = [c.sense(state, reading) for c, (state, reading) in zip(cores, world.observe())]
+    return world, cores, world.route(shares)
+
+
+def _decision_key(d) -> tuple:
+    return (int(d.action.action), int(d.action.mode), d.plan, d.value, d.region.tobytes())
+
+
+def _time_decisions(core, inbox, repeats: int):
+    """Median [ms] of ``decide(inbox)`` on ``repeats`` copies of ``core``, and whether every
+    copy decided alike; also the first decision."""
+    copies = [(copy.deepcopy(core),) for _ in range(repeats)]
+    decisions = []
+    ms, _ = _median_ms(
+        lambda c: decisions.append(c.decide(inbox)),
+        copies,
+        min_repeats=repeats,
+        max_repeats=repeats,
+        min_time_s=0.0,
+    )
+    same = len({_decision_key(d) for d in decisions}) == 1
+    return ms, same, decisions[0]
+
+
+def bench_decision(configs=DEFAULT_DECISIONS, repeats: int = MIN_REPS, seed: int = 0) -> list:
+    """One row per ``(width, height, n_agents)``: agent 1's full decision (module docstring).
+
+    Returns
+    -------
+    list of dict
+        ``width, height, n_agents, n_states, decide_ms, decide_new_obstacle_ms, repeats,
+        same_decisions, mode, reason, action, region_size``.
+    """
+    if repeats < 1:
+        raise ValueError(f'repeats must be >= 1, got {repeats}')
+    rows = []
+    for width, height, n_agents in configs:
+        world, cores, inboxes = decision_team(width, height, n_agents, seed)
+        me = cores[0]
+        steady = [sh._replace(obstacles=()) for sh in inboxes[0]]
+        # a free cell nobody stands on and nobody knows yet, as a teammate's new obstacle
+        known = me.blocked.copy()
+        for sh in inboxes[0]:
+            known[list(sh.obstacles)] = True
+        free = np.flatnonzero(~world.blocked & ~known)
+        free = free[~np.isin(free, world.cell)]
+        news = [sh._replace(obstacles=()) for sh in inboxes[0]]
+        if news:
+            news[0] = news[0]._replace(obstacles=(int(free[len(free) // 2]),))
+        ms, same, d = _time_decisions(me, steady, repeats)
+        new_ms, same_new, _ = _time_decisions(me, news, repeats)
+        grid = world.grid
+        rows.append(
+            {
+                'width': grid.width,
+                'height': grid.height,
+                'n_agents': int(n_agents),
+                'n_states': grid.n_states,
+                'obstacle_fraction': OBSTACLE_FRACTION,
+                'decide_ms': ms,
+                'decide_new_obstacle_ms': new_ms if news else None,
+                'repeats': repeats,
+                'same_decisions': same and same_new,
+                'mode': d.action.mode.name,
+                'reason': d.reason,
+                'action': d.action.action.name,
+                'region_size': int((d.region == 0).sum()),
+            }
+        )
+        print(
+            f'  hex decision {grid.width}x{grid.height}, {n_agents} agents: {ms:.2f} ms',
+            file=sys.stderr,
+            flush=True,
+        )
+    return rows
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (positive_int(v) for v in text.lower().split('x'))
     except (ValueError, argparse.ArgumentTypeError):
         raise argparse.ArgumentTypeError(f'expected WIDTHxHEIGHT, got {text!r}') from None
     return w, h
+
+
+def _decision(text: str) -> tuple[int, int, int]:
+    try:
+        size, n = text.lower().split(':')
+        return (*_size(size), positive_int(n))
+    except (ValueError, argparse.ArgumentTypeError):
+        raise argparse.ArgumentTypeError(f'expected WIDTHxHEIGHT:AGENTS, got {text!r}') from None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -223,17 +363,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=_size,
         nargs='+',
         default=list(DEFAULT_SIZES),
-        help='hex grids WIDTHxHEIGHT (default 30x30 100x100)',
+        help='hex grids WIDTHxHEIGHT of the partition (default 30x30 50x50 100x100)',
     )
     parser.add_argument(
         '--teams',
         type=positive_int,
         nargs='+',
         default=list(DEFAULT_TEAMS),
-        help='agent counts (default 3 10)',
+        help='agent counts of the partition (default 3 5 10)',
     )
     parser.add_argument(
-        '--repeats', type=positive_int, default=MIN_REPS, help='least timed partition calls'
+        '--decisions',
+        type=_decision,
+        nargs='*',
+        default=list(DEFAULT_DECISIONS),
+        help='full decisions to time, WIDTHxHEIGHT:AGENTS (default 30x30:3 100x100:10; '
+        'none: skip)',
+    )
+    parser.add_argument(
+        '--repeats',
+        type=positive_int,
+        default=MIN_REPS,
+        help='least timed partition calls; timed decisions (each on its own copy)',
     )
     parser.add_argument(
         '--ref-repeats',
@@ -248,14 +399,22 @@ def run(args) -> dict:
     """Measure every configuration; returns the JSON-able results."""
     load_before = os.getloadavg()[0]  # a shared machine: say how busy it was
     rows = bench_partition(args.sizes, args.teams, args.repeats, args.ref_repeats, args.seed)
-    goal = [
-        r for r in rows if (r['width'], r['height']) == GOAL_SIZE and r['n_agents'] == GOAL_TEAM
-    ]
+    decisions = bench_decision(args.decisions, args.repeats, args.seed)
+
+    def at_goal(table):
+        return [
+            r
+            for r in table
+            if (r['width'], r['height']) == GOAL_SIZE and r['n_agents'] == GOAL_TEAM
+        ]
+
+    goal, goal_decision = at_goal(rows), at_goal(decisions)
     return {
         'benchmark': 'hex',
         'configuration': {
             'sizes': [list(s) for s in args.sizes],
             'teams': list(args.teams),
+            'decisions': [list(d) for d in args.decisions],
             'repeats': args.repeats,
             'ref_repeats': args.ref_repeats,
             'seed': args.seed,
@@ -275,9 +434,35 @@ def run(args) -> dict:
         'goals': {
             f'{GOAL_SIZE[0]}x{GOAL_SIZE[1]}_{GOAL_TEAM}_agents_ms<={GOAL_MS:g}': (
                 None if not goal else goal[0]['partition_ms'] <= GOAL_MS
-            )
+            ),
+            f'decision_{GOAL_SIZE[0]}x{GOAL_SIZE[1]}_{GOAL_TEAM}_agents_ms<='
+            f'{DECISION_GOAL_MS:g}': (
+                None if not goal_decision else goal_decision[0]['decide_ms'] <= DECISION_GOAL_MS
+            ),
         },
         'rows': rows,
+        'growth': growth(rows),
+        'decisions': decisions,
+    }
+
+
+def growth(rows) -> dict:
+    """The partition's median time [ms] by grid (rows, ascending cells) and team (columns,
+    ascending), and the ratio of the largest to the smallest of each: how the cost grows."""
+    sizes = sorted({(r['width'], r['height']) for r in rows}, key=lambda s: s[0] * s[1])
+    teams = sorted({r['n_agents'] for r in rows})
+    ms = {(r['width'], r['height'], r['n_agents']): r['partition_ms'] for r in rows}
+    table = [[ms.get((w, h, n)) for n in teams] for w, h in sizes]
+
+    def ratio(a, b):
+        return None if a is None or b is None else a / b
+
+    return {
+        'sizes': [list(s) for s in sizes],
+        'teams': teams,
+        'partition_ms': table,
+        'size_ratio': [ratio(table[-1][j], table[0][j]) for j in range(len(teams))],
+        'team_ratio': [ratio(row[-1], row[0]) for row in table],
     }
 
 
@@ -304,6 +489,35 @@ def format_table(results: dict) -> str:
             f"{_fmt(r['reference_ms'], '.0f')} | {_fmt(r['speedup'], '.0f')} | "
             f"{same_text[r['same_owners']]} |"
         )
+    g = results['growth']
+    if len(g['sizes']) > 1 or len(g['teams']) > 1:
+        lines += [
+            '',
+            'Partition [ms, median] by grid (rows) and team (columns)',
+            '',
+            '| grid | ' + ' | '.join(f'{n} agents' for n in g['teams']) + ' |',
+            '|------|' + '---:|' * len(g['teams']),
+        ]
+        for (w, h), row in zip(g['sizes'], g['partition_ms']):
+            lines.append(f'| {w}x{h} | ' + ' | '.join(_fmt(v) for v in row) + ' |')
+    if results['decisions']:
+        lines += [
+            '',
+            'Full decision of agent 1 (HexAgentCore.decide after sense: fuse, age, partition, '
+            'density, DP), 10 % obstacles (ms, median)',
+            '',
+            '| grid | agents | states | decide [ms] | with a new obstacle [ms] | repeats | '
+            'decision | same decisions |',
+            '|------|-------:|-------:|------------:|-------------------------:|--------:|'
+            '---|---|',
+        ]
+        for r in results['decisions']:
+            lines.append(
+                f"| {r['width']}x{r['height']} | {r['n_agents']} | {r['n_states']} | "
+                f"{r['decide_ms']:.2f} | {_fmt(r['decide_new_obstacle_ms'])} | {r['repeats']} | "
+                f"{r['mode']} {r['action']} ({r['reason']}) | "
+                f"{'yes' if r['same_decisions'] else 'NO'} |"
+            )
     lines += ['', 'Goals: ' + ', '.join(f'{k}: {v}' for k, v in results['goals'].items())]
     return '\n'.join(lines)
 
@@ -321,6 +535,9 @@ def main(args) -> int:
         args.json.write_text(json.dumps(results, indent=1) + '\n')
     if any(r['same_owners'] is False for r in results['rows']):
         print('coopsearch bench hex: partition and the reference disagree', file=sys.stderr)
+        return 1
+    if any(not r['same_decisions'] for r in results['decisions']):
+        print('coopsearch bench hex: copies of one agent decided differently', file=sys.stderr)
         return 1
     return 0
 

@@ -233,6 +233,7 @@ class HexAgentCore:
         states = np.array([st for _, st, _ in team], dtype=np.int64)
         cells = states // N_HEADINGS
         me = idx.index(self.agent)
+        refuelling = np.array([mode == HexMode.REFUEL for _, _, mode in team])
         part = _partition.partition(
             self.p.grid,
             self.blocked,
@@ -243,7 +244,7 @@ class HexAgentCore:
             w_f=self.p.vor_w_f,
             ties=self.p.ties,
             region_actions=self.p.region_actions,
-            refuelling=np.array([mode == HexMode.REFUEL for _, _, mode in team]),
+            refuelling=refuelling,
             refuel_cost=self.p.refuel_cost,
             home=np.array([self.p.bases[a] for a in idx]),
             graph=self._graph,
@@ -309,6 +310,8 @@ class HexAgentCore:
             )
             if d.mode == HexMode.NORMAL or not p.refuelling:
                 return self._choice(d, HexMode.NORMAL)
+            if s.cell == self.base:  # REFUEL begins at the base: start refuelling, pay nothing
+                return _Choice(HexActionKind.STAY, HexMode.REFUEL, stay, 0.0, 'at the base')
         return self._choice(_planner.refuel_step(self.succ, s0, home=self._home, **common),
                             HexMode.REFUEL)
 
@@ -323,10 +326,20 @@ class HexAgentCore:
     # ---- the team and the maps ----
 
     def _team(self):
-        """``[(agent index, state, mode)]`` of every agent this one knows of, by index."""
+        """``[(agent index, state, mode)]`` of every agent this one knows of, by index.
+
+        Two agents are never in one cell, so a teammate last heard of in this agent's cell, or
+        in the cell of a teammate heard of more recently (ties: the lower index), has left it
+        (its share came late, ``comms.delay``, or its later ones were lost): it is left out of
+        the team, which would otherwise put two generators in one cell.
+        """
         s = self.state
         team = {self.agent: (s.cell * N_HEADINGS + s.heading, self.mode)}
-        for a, m in self.known.items():
+        taken = {s.cell}
+        for a, m in sorted(self.known.items(), key=lambda am: (-am[1].step, am[0])):
+            if m.cell in taken:
+                continue
+            taken.add(m.cell)
             team[a] = (m.cell * N_HEADINGS + m.heading, m.mode)
         return [(a, st, mode) for a, (st, mode) in sorted(team.items())]
 

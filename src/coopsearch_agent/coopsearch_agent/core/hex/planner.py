@@ -50,6 +50,13 @@ only (5-10)/(5-11), else neither (still never into blocked or teammates' cells),
 finite ``home[s']``.  Why ``c_o + home[s']`` rather than the literal ``min home[s']`` of (5-8):
 with exact costs it is exactly "follow the shortest path to the base" (L1914), whereas ``home[s']``
 alone can prefer a move whose successor ties a turn's and so take a path 0.5 longer.
+When some candidate in the region brings the agent strictly closer (``home[s'] <
+home[s0]``), only such candidates compete: an in-place turn keeps region and range, so without
+this rule a REFUEL agent whose way home leaves the range turns on the spot until its fuel runs
+out, although (5-10)/(5-11) would take it home.  Otherwise (a teammate stands on the way, or the
+next cell of the way is in another agent's region) the ladder is as above, and the agent waits
+by turning in its own cell rather than leave its region (which keeps two agents from entering
+one cell at once).
 
 **Coverage term** (:func:`coverage_terms`, (5-4) without ``lam^k``): for every cell ``c``,
 ``g_c(c) = sum_{q in V} |q - c| phi(q)`` with ``V`` the agent's unlimited cell (O5-8), or
@@ -310,6 +317,9 @@ def _refuel_choice(c: _Common) -> HexDecision:
     ok &= ~c.forbidden[cell]
     to_home = c.costs + c.home[safe]
     ok &= np.isfinite(to_home)
+    closer = ok & (c.home[safe] < c.home[c.s0])
+    if (closer & c.region[cell]).any():  # progress first (module docstring)
+        ok = closer
     rungs = (
         (c.region[cell] & _in_range(c, cell), DecisionReason.REFUEL),
         (c.region[cell], DecisionReason.REFUEL_RANGE_RELAXED),
