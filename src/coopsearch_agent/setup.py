@@ -26,6 +26,7 @@ setup(
             'service_node = coopsearch_agent.service_node:main',
             'wmr_node = coopsearch_agent.wmr_node:main',
             'hex_agent_node = coopsearch_agent.hex_agent_node:main',
+            'vorsearch_agent_node = coopsearch_agent.vorsearch_agent_node:main',
         ],
     },
 )

@@ -25,6 +25,9 @@ set(msg_files
   "msg/HexAction.msg"
   "msg/HexStatus.msg"
   "msg/HexMetrics.msg"
+  "msg/VorSearchStatus.msg"
+  "msg/VorSearchMetrics.msg"
+  "msg/VorSearchPrior.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

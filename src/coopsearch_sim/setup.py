@@ -26,6 +26,7 @@ setup(
             'sim_node = coopsearch_sim.sim_node:main',
             'coverage_sim_node = coopsearch_sim.coverage_sim_node:main',
             'hex_sim_node = coopsearch_sim.hex_sim_node:main',
+            'vorsearch_sim_node = coopsearch_sim.vorsearch_sim_node:main',
         ],
     },
 )

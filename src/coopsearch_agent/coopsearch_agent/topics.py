@@ -31,6 +31,14 @@ HEX_REGIONS = 'hex/regions'  # visualization_msgs/MarkerArray agent -> RViz / Fo
 METRICS_HEX = '/metrics/hex'  # coopsearch_msgs/HexMetrics     sim (ground truth)
 HEX_OBSTACLES = '/mission/obstacles'  # visualization_msgs/MarkerArray sim (truth, latched)
 
+# chapter 6: the continuous team (odom, accel_cmd and state as the service team's, so that a
+# wmr_node can sit between an agent and the simulator)
+VORSEARCH_TICK = 'vorsearch/tick'  # coopsearch_msgs/CoverageTick   sim -> agent (teammates' poses)
+VORSEARCH_STATUS = 'vorsearch/status'  # coopsearch_msgs/VorSearchStatus agent -> tools
+VORSEARCH_MARKERS = 'vorsearch/markers'  # visualization_msgs/MarkerArray agent -> RViz (its cell)
+VORSEARCH_PRIOR = '/vorsearch/prior'  # coopsearch_msgs/VorSearchPrior  sim -> agents (latched)
+METRICS_VORSEARCH = '/metrics/vorsearch'  # coopsearch_msgs/VorSearchMetrics sim (ground truth)
+
 CLOCK = '/clock'  # rosgraph_msgs/Clock            sim
 STATUS = '/mission/status'  # coopsearch_msgs/MissionStatus  sim
 TARGETS = '/mission/targets'  # geometry_msgs/PoseArray        sim (ground truth, latched)
@@ -62,6 +70,14 @@ HEX_TOPICS = {
     HEX_STATUS: ('coopsearch_msgs/msg/HexStatus', 'step'),
     HEX_REGIONS: ('visualization_msgs/msg/MarkerArray', 'latched'),
     STATE: ('coopsearch_msgs/msg/AgentState', 'step'),
+}
+VORSEARCH_TOPICS = {
+    ODOM: ('nav_msgs/msg/Odometry', 'step'),
+    VORSEARCH_TICK: ('coopsearch_msgs/msg/CoverageTick', 'step'),
+    ACCEL_CMD: ('geometry_msgs/msg/AccelStamped', 'step'),
+    STATE: ('coopsearch_msgs/msg/AgentState', 'step'),
+    VORSEARCH_STATUS: ('coopsearch_msgs/msg/VorSearchStatus', 'step'),
+    VORSEARCH_MARKERS: ('visualization_msgs/msg/MarkerArray', 'latched'),
 }
 WMR_TOPICS = {CMD_VEL: ('geometry_msgs/msg/TwistStamped', 'command')}
 GLOBAL_TOPICS = {
@@ -109,4 +125,16 @@ def hex_topics(mission) -> dict:
             out[f'{agent_ns(i)}/{rel}'] = spec
     out[METRICS_HEX] = ('coopsearch_msgs/msg/HexMetrics', 'step')
     out[HEX_OBSTACLES] = ('visualization_msgs/msg/MarkerArray', 'latched')
+    return out
+
+
+def vorsearch_topics(mission) -> dict:
+    """Every topic of a chapter 6 mission: the agents', the mission's (no targets: chapter 6
+    searches for uncertainty), the prior and the metrics."""
+    out = {name: spec for name, spec in GLOBAL_TOPICS.items() if name != TARGETS}
+    for i in range(1, mission.agents.count + 1):
+        for rel, spec in VORSEARCH_TOPICS.items():
+            out[f'{agent_ns(i)}/{rel}'] = spec
+    out[METRICS_VORSEARCH] = ('coopsearch_msgs/msg/VorSearchMetrics', 'step')
+    out[VORSEARCH_PRIOR] = ('coopsearch_msgs/msg/VorSearchPrior', 'latched')
     return out

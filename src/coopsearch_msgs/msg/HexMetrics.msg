@@ -26,5 +26,5 @@ uint32 shares_refused           # shares of a wrong sender or step, never sent
 uint32[] agent_ids              # 1-based, ascending; the arrays below in the same order
 uint32[] cells                  # flat hex cells (row * width + col)
 uint8[] headings                # 0..5
-float64[] fuel
-uint32[] refuel_left
+float64[] fuel                  # each agent's fuel (the simulator's, authoritative)
+uint32[] refuel_left            # steps still to wait at the base (0: not refuelling)

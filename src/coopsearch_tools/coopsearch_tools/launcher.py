@@ -81,8 +81,9 @@ class NodeSpec:
 
 def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscribers=0) -> list:
     """Every node of a mission, in start order: the recorder (when recording), the simulator
-    (``coverage_sim_node`` for a chapter 4 mission, ``hex_sim_node`` for chapter 5), one
-    ``agent_node`` (``hex_agent_node``) per search agent, and per service agent a
+    (``coverage_sim_node`` for a chapter 4 mission, ``hex_sim_node`` for chapter 5,
+    ``vorsearch_sim_node`` for chapter 6), one ``agent_node`` (``hex_agent_node``,
+    ``vorsearch_agent_node``) per search agent, and per service agent a
     ``service_node`` plus, for a wheeled robot, a ``wmr_node`` in the same
     namespace (lockstep, reliable odometry, the mission's DFL limits).  ``coopsearch launch``
     and the ROS 2 launch file ``mission.launch.py`` both start these."""
@@ -104,6 +105,8 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscriber
     agent = 'agent_node'
     if mission.hex.enabled:
         sim, agent = 'hex_sim_node', 'hex_agent_node'
+    if mission.vorsearch.enabled:
+        sim, agent = 'vorsearch_sim_node', 'vorsearch_agent_node'
     # the launcher's own progress display listens to /mission/status (status_subscribers)
     sim_params = {'mission_file': config, 'extra_subscribers': extra}
     if status_subscribers:
@@ -153,6 +156,13 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscriber
                 )
             )
     return nodes
+
+
+def mission_steps(mission: Mission) -> int:
+    """The most steps a mission runs: ``steps``, or a chapter 6 mission's cap in steps."""
+    if mission.vorsearch.enabled:
+        return int(round(mission.vorsearch.cap_s / mission.vorsearch.dt_s))
+    return mission.steps
 
 
 def process_specs(
@@ -353,7 +363,7 @@ def launch(
     mission = resolve(load_mission(mission_path))  # validated before anything starts
     t = mission.timing
     if timeout_s is None:
-        timeout_s = t.start_timeout_s + mission.steps * t.agent_timeout_s
+        timeout_s = t.start_timeout_s + mission_steps(mission) * t.agent_timeout_s
     elif not 0 < timeout_s < math.inf:
         raise ValueError(f'timeout_s must be in (0, inf) [s], got {timeout_s}')
     domain_id = default_domain_id() if domain_id is None else domain_id
@@ -374,7 +384,7 @@ def launch(
     env = ros_env(domain_id)
     specs = process_specs(mission, config_path, bag_dir.resolve() if bag_dir else None)
     group = ProcessGroup(env, logs)
-    progress = Progress(mission.steps, stream)
+    progress = Progress(mission_steps(mission), stream)
     t0 = time.perf_counter()
     status = 1
     codes = {}
@@ -473,6 +483,18 @@ def launch(
                 'domain_id': domain_id,
                 'exit_codes': codes,
             }
+            if mission.vorsearch.enabled:
+                from coopsearch_tools.vorsearch_outputs import vorsearch_outputs_from_bag
+
+                summary = vorsearch_outputs_from_bag(mission, bag_dir, out, extra)
+                stream.write(
+                    f'launch: {summary["t_final_s"]:g} s: E = {summary["error_final"]:.6g} '
+                    f'({summary["error_fraction_final"]:.2%} of E0), smallest distance '
+                    f'{summary["min_distance"]} m, {summary["clamps"]} wall clamps, wall time '
+                    f'{wall:.1f} s\n'
+                    f'launch: results in {out}/ (steps.csv, agents.csv, metrics.json, bag/)\n'
+                )
+                return 0
             if mission.hex.enabled:
                 from coopsearch_tools.hex_outputs import hex_outputs_from_bag
 

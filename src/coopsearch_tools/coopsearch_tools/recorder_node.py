@@ -153,6 +153,8 @@ class RecorderNode(Node):
             mission = load_mission(mission_file)
             if mission.hex.enabled:
                 every = cs_topics.hex_topics(mission)
+            elif mission.vorsearch.enabled:
+                every = cs_topics.vorsearch_topics(mission)
             elif mission.coverage.service_count:
                 every = cs_topics.coverage_topics(mission)
             else:

@@ -28,6 +28,8 @@ def main(args) -> int:
     mission = resolve(load_mission(args.mission))
     if mission.hex.enabled:
         return _hex(mission, args.out)
+    if mission.vorsearch.enabled:
+        return _vorsearch(mission, args.out)
     if mission.coverage.service_count:
         return _coverage(mission, args.out)
     result = run_mission(mission, progress=Progress(mission.steps))
@@ -89,5 +91,36 @@ def _hex(mission, out: pathlib.Path) -> int:
         f'targets found on agent 1 map ({summary["found_false_final"]} falsely), '
         f'{summary["fuel_outs"]} fuel-outs, {summary["refuel_entries"]} REFUEL entries, wall '
         f'time {result.wall_time_s:.2f} s; results in {out}/'
+    )
+    return 0
+
+
+def _vorsearch(mission, out: pathlib.Path) -> int:
+    """A chapter 6 mission: the continuous team (`vorsearch_runner`)."""
+    from tqdm import tqdm
+
+    from coopsearch_agent.mission_io import dump_mission
+    from coopsearch_tools.vorsearch_outputs import run_extra, write_vorsearch_outputs
+    from coopsearch_tools.vorsearch_runner import run_vorsearch
+
+    x = mission.vorsearch
+    steps = round(x.cap_s / x.dt_s)
+    with tqdm(total=steps, desc='vorsearch', unit='step', mininterval=2.0) as bar:
+        result = run_vorsearch(mission, progress=lambda rec: bar.update(1 if rec.step else 0))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'config.yaml').write_text(dump_mission(mission))
+    summary = write_vorsearch_outputs(
+        out,
+        result.records,
+        result.agent_records,
+        mission.agents.count,
+        x.dt_s,
+        {'mode': 'run', 'wall_time_s': result.wall_time_s, **run_extra(mission)},
+    )
+    print(
+        f'run: {summary["t_final_s"]:g} s, E = {summary["error_final"]:.6g} '
+        f'({summary["error_fraction_final"]:.2%} of E0 = {summary["e0"]:.6g}), smallest distance '
+        f'{summary["min_distance"]} m, {summary["clamps"]} wall clamps, wall time '
+        f'{result.wall_time_s:.2f} s; results in {out}/'
     )
     return 0

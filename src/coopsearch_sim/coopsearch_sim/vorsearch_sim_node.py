@@ -1,0 +1,259 @@
+"""The chapter 6 simulator node: the continuous world's truth (poses, the reference density,
+walls, spacing) and the team's clock.
+
+Before the start it publishes the mission's prior density on ``/vorsearch/prior`` (latched).
+Lockstep, per control step k (spec 3.3, the in-process runner's order):
+
+1. scan the reference density from the true positions of step k (6-5) and publish its truth
+   (``/metrics/vorsearch``: E, the smallest pairwise distance, collisions, the wall clamps of
+   the move into k, every pose), ``/mission/status`` and ``/clock``; stop when ``E = 0`` or at
+   the cap ``vorsearch.cap_s``;
+2. publish every agent's ``odom`` and ``vorsearch/tick`` (every teammate's position);
+3. wait for every agent's ``accel_cmd`` of step k (:class:`CommandBarrier`), integrate the
+   double integrators exactly over the step, clamp to the walls (O6-7) and go to k + 1.
+
+All world logic is :class:`~coopsearch_sim.core.vorsearch_world.VorSearchWorld`; this node
+converts, checks and publishes.  An agent silent for ``timing.agent_timeout_s`` ends the mission
+as failed: a team with a robot that no longer moves is not the mission's team, and its result
+would not be the in-process run's.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+
+from coopsearch_agent import conversions as conv
+from coopsearch_agent import coverage_conversions as cconv
+from coopsearch_agent import node_main, qos, topics
+from coopsearch_agent import vorsearch_conversions as vconv
+from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
+from coopsearch_agent.mission_io import load_mission
+from coopsearch_msgs.msg import (
+    AgentState,
+    CoverageTick,
+    MissionStatus,
+    VorSearchMetrics,
+    VorSearchPrior,
+)
+from coopsearch_sim import vorsearch_conversions as sconv
+from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
+
+#: Seconds between throttled warnings about dropped input.
+WARN_PERIOD_S = 5.0
+#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
+LINGER_S = 1.0
+
+
+class VorSearchSimNode(Node):
+    """``monotonic``: the clock of the start and agent timeouts [s] (tests pass a fake one)."""
+
+    def __init__(self, *, monotonic=time.monotonic, **kwargs):
+        super().__init__('vorsearch_sim', **kwargs)
+        mission_file = node_main.declare_value(self, 'mission_file', '', 'chapter 6 mission YAML')
+        self.extra = node_main.declare_int(
+            self,
+            'extra_subscribers',
+            0,
+            0,
+            16,
+            'subscribers besides the agents (e.g. a recorder) to wait for before the start',
+        )
+        self.status_extra = node_main.declare_int(
+            self,
+            'status_subscribers',
+            0,
+            0,
+            16,
+            "subscribers of /mission/status only (the launcher's progress display) to wait for",
+        )
+        node_main.declare_value(
+            self, 'exit_on_done', True, 'shut the node down when the mission ends', read_only=False
+        )
+        if not mission_file:
+            raise ValueError(
+                'parameter mission_file is required (-p mission_file:=missions/ch6_demo.yaml)'
+            )
+        self.mission = m = load_mission(mission_file)
+        if not m.vorsearch.enabled:
+            raise ValueError(
+                f'mission_file: {mission_file} is not a chapter 6 mission (vorsearch.enabled)'
+            )
+        if m.timing.mode != 'lockstep':
+            raise ValueError('timing.mode: a chapter 6 mission runs in lockstep')
+        self.setup = s = vorsearch_setup(m)
+        self.world = s.world()
+        self.ids = s.ids
+        self.dt_ns = cconv.dt_ns(m.vorsearch.dt_s)
+        self.done = Future()
+        self.monotonic = monotonic
+        self.gate = StartGate(self.ids, m.timing.start_timeout_s, now_s=monotonic())
+        self.commands = CommandBarrier(m.timing.agent_timeout_s)
+        self.phase = 'starting'  # then 'commands' while a step waits, 'over' at the end
+        self.clamps = 0  # coordinates clamped by the last move (O6-7)
+        self.clamps_total = 0
+        self.drop_count = 0
+        self.dropped: Counter = Counter()
+
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
+        self.pub_metrics = self.create_publisher(
+            VorSearchMetrics, topics.METRICS_VORSEARCH, qos.STEP
+        )
+        self.pub_prior = self.create_publisher(VorSearchPrior, topics.VORSEARCH_PRIOR, qos.LATCHED)
+        self.pub_odom, self.pub_tick = {}, {}
+        for i in self.ids:
+            ns = topics.agent_ns(i)
+            self.pub_odom[i] = self.create_publisher(Odometry, f'{ns}/{topics.ODOM}', qos.STEP)
+            self.pub_tick[i] = self.create_publisher(
+                CoverageTick, f'{ns}/{topics.VORSEARCH_TICK}', qos.STEP
+            )
+            self.create_subscription(
+                AgentState,
+                f'{ns}/{topics.STATE}',
+                lambda msg, i=i: self._on_agent_state(i, msg),
+                qos.STEP,
+            )
+            self.create_subscription(
+                AccelStamped,
+                f'{ns}/{topics.ACCEL_CMD}',
+                lambda msg, i=i: self._on_accel(i, msg),
+                qos.STEP,
+            )
+        p = s.params
+        self.pub_prior.publish(
+            vconv.prior_msg(s.phi0, p.grid, p.phi_star, s.scenario, s.centres)
+        )
+        self.timer = self.create_timer(0.05, self._on_timer)
+        x = m.vorsearch
+        self.get_logger().info(
+            f'vorsearch sim up: mission "{m.name}" seed {m.seed}, {len(self.ids)} agents, '
+            f'{x.width_m:g} x {x.height_m:g} m ({p.grid.cols} x {p.grid.rows} cells), scenario '
+            f'{x.scenario}, E0 = {self.world.e0:.6g}, cap {x.cap_s:g} s in steps of {x.dt_s:g} s'
+        )
+
+    @property
+    def started(self) -> bool:
+        return self.gate.state is Start.OPEN
+
+    def _drop(self, why: str) -> None:
+        self.drop_count += 1
+        self.dropped[why] += 1
+        self.get_logger().warning(
+            f'dropped input: {why} ({self.drop_count} dropped so far)',
+            throttle_duration_sec=WARN_PERIOD_S,
+        )
+
+    # ---- input ----------------------------------------------------------------------------
+    def _on_agent_state(self, i: int, msg: AgentState) -> None:
+        if msg.agent_id != i:
+            return self._drop(f'state on /agent_{i} claims agent {msg.agent_id}')
+        if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
+            self.get_logger().info(f'agent {i} ready ({len(self.gate.ready_ids)}/{len(self.ids)})')
+
+    def _on_accel(self, i: int, msg: AccelStamped) -> None:
+        try:
+            stamp_ns, u = sconv.accel_value(msg)
+        except conv.ConversionError as exc:
+            return self._drop(f'accel_cmd on /agent_{i}: {exc}')
+        drop = self.commands.add(i, stamp_ns, u)
+        if drop is not None:
+            return self._drop(str(drop))
+        if self.phase == 'commands' and self.commands.complete:
+            self._integrate()
+
+    # ---- the steps ------------------------------------------------------------------------
+    def _matched(self) -> bool:
+        per_agent = all(
+            self.pub_odom[i].get_subscription_count() >= 1 + self.extra
+            and self.pub_tick[i].get_subscription_count() >= 1 + self.extra
+            for i in self.ids
+        )
+        return (
+            per_agent
+            and self.pub_status.get_subscription_count()
+            >= len(self.ids) + self.extra + self.status_extra
+        )
+
+    def _on_timer(self) -> None:
+        m = self.mission
+        if self.phase == 'over' or self.gate.state is Start.TIMED_OUT or self.done.done():
+            return
+        now = self.monotonic()
+        if not self.started:
+            start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
+            if start is Start.OPEN:
+                self.get_logger().info('all agents ready: mission starts')
+                self._begin_step()
+            elif start is Start.TIMED_OUT:
+                self.get_logger().error(
+                    f'the team did not come up within {m.timing.start_timeout_s} s '
+                    f'(ready: {list(self.gate.ready_ids)})'
+                )
+                self.done.set_result(False)
+            return
+        silent = self.commands.silent(now)
+        if silent:
+            self.get_logger().error(
+                f'agent(s) {list(silent)} silent for {m.timing.agent_timeout_s} s at step '
+                f'{self.world.step}: the mission fails'
+            )
+            self.phase = 'over'
+            self.commands.end()
+            self.done.set_result(False)
+
+    def _begin_step(self) -> None:
+        w = self.world
+        scan = w.sense()
+        rec = scan_record(w, scan, self.clamps, self.clamps_total, self.setup.steps)
+        stamp = w.step * self.dt_ns
+        clock = Clock()
+        clock.clock = cconv.ns_to_time(stamp)
+        self.pub_clock.publish(clock)
+        self.pub_metrics.publish(sconv.metrics_msg(stamp, rec))
+        self.pub_status.publish(sconv.status_msg(stamp, rec))
+        if rec.done:
+            return self._finish(rec)
+        p, v = w.positions, w.velocities
+        for k, i in enumerate(self.ids):
+            self.pub_odom[i].publish(sconv.odom_msg(stamp, p[k], v[k]))
+            mates = [j for j in range(len(self.ids)) if j != k]
+            self.pub_tick[i].publish(
+                sconv.tick_msg(stamp, w.step, [self.ids[j] for j in mates], p[mates])
+            )
+        self.phase = 'commands'
+        self.commands.begin(w.step, stamp, self.dt_ns, {i: 1 for i in self.ids}, self.monotonic())
+
+    def _integrate(self) -> None:
+        got = self.commands.take()
+        u = np.array([got[i][0] for i in self.ids], dtype=float)
+        self.clamps = self.world.advance(u)
+        self.clamps_total += self.clamps
+        self._begin_step()
+
+    def _finish(self, rec) -> None:
+        self.phase = 'over'
+        self.commands.end()
+        self.get_logger().info(
+            f'mission over at {self.world.step * self.mission.vorsearch.dt_s:g} s (step '
+            f'{rec.step}): E = {rec.error:.6g} ({rec.error / rec.error0 if rec.error0 else 0:.3%}'
+            f' of E0), smallest distance {rec.min_distance:.4g} m, {rec.clamps_total} wall '
+            f'clamps'
+        )
+        if self.get_parameter('exit_on_done').value:
+            self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+
+
+def main(args=None) -> int:
+    return node_main.run(VorSearchSimNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
