@@ -22,10 +22,11 @@ from visualization_msgs.msg import Marker
 
 from coopsearch_agent import coverage_conversions as cconv
 from coopsearch_agent import vorsearch_conversions as vconv
+from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.conversions import ConversionError
 from coopsearch_agent.core.coverage.voronoi import GridSpec
 from coopsearch_agent.core.mission.schema import parse_mission
-from coopsearch_agent.core.vorsearch.agent import VorSearchAgentCore
+from coopsearch_agent.core.vorsearch.agent import VorSearchAgentCore, vorsearch_params
 from coopsearch_agent.core.vorsearch.control import Mode
 from coopsearch_msgs.msg import MissionStatus
 from coopsearch_sim import vorsearch_conversions as sconv
@@ -89,17 +90,44 @@ def test_the_agents_conflict_stream_is_the_worlds():
 # ----------------------------------------------------------------------------- odometry, tick
 
 
+def _odom_world(kinds):
+    prm = vorsearch_params(parse_mission({'vorsearch': {'enabled': True}}).vorsearch)
+    pos = [[1.0 + 3.0 * k, 2.0] for k in range(len(kinds))]
+    return vw.VorSearchWorld(prm, vw.uniform_density(prm.grid, 1.0), pos, kinds=kinds)
+
+
 @settings(max_examples=200, deadline=None)
 @given(F64, F64, F64, F64)
 def test_the_runner_reads_odometry_as_the_node_does_byte_for_byte(x, y, vx, vy):
-    msg = sconv.odom_msg(3 * DT_NS, (x, y), (vx, vy))
+    world = _odom_world(['double_integrator'])
+    world.positions[0], world.velocities[0] = (x, y), (vx, vy)
+    msg = cconv.odom_msg(3 * DT_NS, *world.odometry(0))
+    # the simulator's double-integrator odometry (yaw 0) is the message the world describes
+    assert msg == sconv.odom_msg(3 * DT_NS, (x, y), (vx, vy))
     view = cconv.odom_view(msg)
-    p, v = vrun.odometry_view(np.array([x, y]), np.array([vx, vy]))
-    assert view.stamp_ns == 3 * DT_NS and view.yaw == 0.0
+    p, v, yaw = vrun.odometry_view(world, 0)
+    assert view.stamp_ns == 3 * DT_NS and view.yaw == yaw == 0.0
     assert view.position.tobytes() == p.tobytes() == _bits(x, y)
     assert view.velocity.tobytes() == v.tobytes()
     # a double integrator's twist is its map-frame velocity (yaw 0): only a -0.0 may turn +0.0
     assert np.array_equal(v, [vx, vy])
+
+
+@settings(max_examples=200, deadline=None)
+@given(XY, XY, st.floats(-10.0, 10.0), st.floats(-0.5, 0.5))
+def test_a_wheeled_robots_odometry_reads_as_its_agent_and_wmr_node_read_it(x, y, theta, speed):
+    """The unicycle's heading crosses a quaternion, which changes its bits: the runner must see
+    the yaw the agent node (cconv.odom_view) and the wmr_node (wconv.odom_from_msg) see."""
+    world = _odom_world(['double_integrator', 'unicycle'])
+    world.positions[1], world.theta[1], world.speed[1] = (x, y), theta, speed
+    msg = cconv.odom_msg(5 * DT_NS, *world.odometry(1))
+    view, wmr = cconv.odom_view(msg), wconv.odom_from_msg(msg)
+    p, v, yaw = vrun.odometry_view(world, 1)
+    assert view.position.tobytes() == p.tobytes() == _bits(x, y)
+    assert view.velocity.tobytes() == v.tobytes()
+    assert yaw == view.yaw == wmr.yaw and wmr.v == speed
+    # the body-frame twist is the forward speed: the map-frame velocity runs along the heading
+    assert v == pytest.approx([speed * math.cos(theta), speed * math.sin(theta)], abs=1e-15)
 
 
 @settings(max_examples=60, deadline=None)

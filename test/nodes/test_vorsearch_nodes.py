@@ -20,12 +20,15 @@ from visualization_msgs.msg import MarkerArray
 from coopsearch_agent import coverage_conversions as cconv
 from coopsearch_agent import qos, topics
 from coopsearch_agent import vorsearch_conversions as vconv
+from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core import frames
 from coopsearch_agent.core.control.dfl import DflController
 from coopsearch_agent.core.coverage.voronoi import GridSpec
+from coopsearch_agent.core.mission.schema import WMR_LOCKSTEP_MAX_SUBSTEPS
 from coopsearch_agent.core.vorsearch.agent import VorSearchAgentCore
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_agent.vorsearch_agent_node import VorSearchAgentNode
+from coopsearch_agent.wmr_node import MAX_SUBSTEPS as WMR_MAX_SUBSTEPS
 from coopsearch_agent.wmr_node import PARAMETERS as WMR_PARAMETERS
 from coopsearch_agent.wmr_node import WmrNode
 from coopsearch_msgs.msg import (
@@ -41,7 +44,7 @@ from coopsearch_sim.core.plant import unicycle_step
 from coopsearch_sim.vorsearch_mission import vorsearch_setup
 from coopsearch_sim.vorsearch_sim_node import VorSearchSimNode
 from coopsearch_tools.vorsearch_outputs import records_from_metrics
-from coopsearch_tools.vorsearch_runner import run_vorsearch
+from coopsearch_tools.vorsearch_runner import run_vorsearch, wmr_controller
 
 pytestmark = pytest.mark.node
 
@@ -342,13 +345,19 @@ class FakeClock:
 
 
 class FakeAgent:
-    def __init__(self, ros, i):
+    """An agent's side of the simulator's protocol; a wheeled one also plays its wmr_node (the
+    second reader of its odometry, the writer of its cmd_vel)."""
+
+    def __init__(self, ros, i, wheeled=False):
         self.i = i
         n = self.node = ros.node(f'fake_vorsearch_agent_{i}', namespace=f'/agent_{i}')
         self.state = n.create_publisher(AgentState, topics.STATE, qos.STEP)
         self.accel = n.create_publisher(AccelStamped, topics.ACCEL_CMD, qos.STEP)
         self.odom, self.ticks, self.status = [], [], []
         n.create_subscription(Odometry, topics.ODOM, self.odom.append, qos.STEP)
+        if wheeled:
+            self.cmd_vel = n.create_publisher(TwistStamped, topics.CMD_VEL, qos.COMMAND)
+            n.create_subscription(Odometry, topics.ODOM, lambda msg: None, qos.STEP)
         n.create_subscription(CoverageTick, topics.VORSEARCH_TICK, self.ticks.append, qos.STEP)
         n.create_subscription(MissionStatus, topics.STATUS, self.status.append, qos.STEP)
 
@@ -356,7 +365,7 @@ class FakeAgent:
         self.state.publish(AgentState(agent_id=self.i, mode=AgentState.MODE_READY))
 
 
-def start_sim(ros, mission_file, clock):
+def start_sim(ros, mission_file, clock, wheeled=()):
     sim = ros.add(
         VorSearchSimNode(
             context=ros.context,
@@ -370,7 +379,7 @@ def start_sim(ros, mission_file, clock):
                                 qos.STEP)  # fmt: skip
     watcher.create_subscription(VorSearchPrior, topics.VORSEARCH_PRIOR, priors.append,
                                 qos.LATCHED)  # fmt: skip
-    agents = [FakeAgent(ros, i) for i in (1, 2, 3)]
+    agents = [FakeAgent(ros, i, i in wheeled) for i in (1, 2, 3)]
     wait_for(lambda: all(a.node.count_publishers(topics.ODOM) for a in agents) and priors, 10,
              ros.spin, 'discovery and the prior')  # fmt: skip
     for a in agents:
@@ -444,3 +453,72 @@ def test_a_silent_agent_fails_the_mission(ros, ch6_mission):
     clock.now = 5.1
     wait_for(lambda: sim.done.done(), 10, ros.spin, 'the watchdog')
     assert sim.done.result() is False and len(metrics) == 1
+
+
+# ----------------------------------------------------------------------------- wheeled robots
+
+SUBSTEPS = 4
+
+
+@pytest.fixture
+def ch6_wheeled(tmp_path):
+    """Agents 1 and 3 unicycles behind their wmr_nodes, agent 2 a double integrator."""
+    path = tmp_path / 'ch6_wmr.yaml'
+    path.write_text(
+        yaml.safe_dump(
+            {
+                'name': 'ch6-wmr-node-test',
+                'seed': 11,
+                'agents': {'count': 3},
+                'timing': {'agent_timeout_s': 5.0},
+                'vorsearch': {'enabled': True, 'width_m': 2.0, 'height_m': 2.0, 'total': 400.0,
+                              'cap_s': CAP_S,
+                              'kinds': ['unicycle', 'double_integrator', 'unicycle'],
+                              'wmr': {'substeps': SUBSTEPS}},
+            }
+        )
+    )  # fmt: skip
+    return path
+
+
+def test_the_sim_node_steps_wheeled_robots_as_the_in_process_run(ros, ch6_wheeled):
+    """The fake wmr_nodes step their own DflController on the yaw each robot's Odometry
+    carries and send its substeps on cmd_vel; the simulator must wait for all of them and
+    integrate them as the in-process run does, bit for bit."""
+    sim, agents, metrics, _ = start_sim(ros, ch6_wheeled, FakeClock(), wheeled=(1, 3))
+    team = Team(ch6_wheeled)
+    want = run_vorsearch(team.m)
+    n_steps = len(want.records) - 1
+    dfl = {i: wmr_controller(team.m.vorsearch.wmr) for i in (1, 3)}
+    h_ns = DT_NS // SUBSTEPS
+    for k in range(n_steps):
+        wait_for(lambda: all(len(a.odom) > k and len(a.ticks) > k for a in agents), 10,
+                 ros.spin, f'the inputs of step {k}')  # fmt: skip
+        outs = [team.command(a.i, a.odom[k], a.ticks[k]) for a in agents]
+        if k == 0:  # a wheeled robot's odometry: its heading (facing the centre), at rest
+            p = team.setup.positions[0]
+            odom = wconv.odom_from_msg(agents[0].odom[0])
+            assert odom.yaw == pytest.approx(math.atan2(1.0 - p[1], 1.0 - p[0]), abs=1e-12)
+            assert odom.v == 0.0
+        if k == 1:  # a broken substep is dropped, and never counts for the step
+            agents[0].cmd_vel.publish(wconv.twist_stamped_msg(k * DT_NS, math.nan, 0.0))
+            wait_for(lambda: sim.drop_count == 1, 10, ros.spin, 'the NaN substep')
+        for a, out in zip(agents, outs):
+            if a.i not in dfl:
+                a.accel.publish(cconv.accel_msg(k * DT_NS, out.command))
+                continue
+            cmds = dfl[a.i].step(out.command, wconv.odom_from_msg(a.odom[k]).yaw, 0.1)
+            for j, (v, w) in enumerate(cmds):
+                if k == 0 and a.i == 3 and j == SUBSTEPS - 1:
+                    _spin(ros)
+                    assert sim.world.step == 0 and len(metrics) == 1  # one substep missing
+                a.cmd_vel.publish(wconv.twist_stamped_msg(k * DT_NS + j * h_ns, v, w))
+    wait_for(lambda: len(metrics) == n_steps + 1, 10, ros.spin, 'the last metrics')
+    assert records_from_metrics(metrics) == want.records
+    assert want.records[-1].clamps_total > 0  # the wall rule was exercised
+    assert [k for k in sim.dropped if k.startswith('cmd_vel on /agent_1:') and 'not finite' in k]
+    assert sim.drop_count == 1 and sim.phase == 'over'
+
+
+def test_the_schemas_substep_bound_is_the_wmr_nodes():
+    assert WMR_LOCKSTEP_MAX_SUBSTEPS == WMR_MAX_SUBSTEPS

@@ -6,23 +6,29 @@ own in-process loop (:func:`coopsearch_sim.core.vorsearch_world.simulate_config`
 experiments, without any round trip) is an independent oracle: on the same mission both must
 give the same scans, poses, commands, modes and clamps bit for bit.  The outputs are checked
 against that oracle's numbers (times to fractions of E0, saturated share, mode switches) and
-against the spec's invariants (E non-increasing, |u| <= u_max)."""
+against the spec's invariants (E non-increasing, |u| <= u_max).
+
+Wheeled robots (vorsearch.kinds): the agents' commands go through the DFL compensator, whose
+job is to make a unicycle a double integrator; the oracle is a double integrator driven open
+loop by the same commands, which the unicycles must follow to first order in the substep."""
 
 import csv
 import io
 import json
 import math
+import pathlib
 
 import numpy as np
 import pytest
 import yaml
 
-from coopsearch_agent.core.mission.schema import parse_mission
-from coopsearch_agent.mission_io import dump_mission
+from coopsearch_agent.core.control.dfl import DflController
+from coopsearch_agent.core.mission.schema import parse_mission, replace
+from coopsearch_agent.mission_io import dump_mission, load_mission
 from coopsearch_sim.core.vorsearch_world import simulate_config
 from coopsearch_tools import cli
 from coopsearch_tools import vorsearch_outputs as vout
-from coopsearch_tools.vorsearch_runner import run_vorsearch
+from coopsearch_tools.vorsearch_runner import run_vorsearch, wmr_controller
 
 
 def mission(seed=1, n=3, **keys):
@@ -132,3 +138,87 @@ def test_coopsearch_run_dispatches_a_chapter_6_mission(tmp_path, capsys):
     assert yaml.safe_load((out / 'config.yaml').read_text())['vorsearch']['enabled'] is True
     rows = (out / 'steps.csv').read_text().splitlines()
     assert len(rows) == 1 + 21  # header, scans 0..20
+
+
+# ----------------------------------------------------------------------------- wheeled robots
+
+MISSIONS = pathlib.Path(__file__).resolve().parents[2] / 'missions'
+
+
+def wheeled(seed=3, cap_s=3.0, **wmr):
+    """Three unicycles in the 3 x 3 m room of missions/ch6_wmr.yaml."""
+    return mission(seed=seed, width_m=3.0, height_m=3.0, total=900.0, cap_s=cap_s,
+                   kinds=['unicycle'] * 3, wmr=wmr)  # fmt: skip
+
+
+def dfl_tracking_error(m):
+    """Largest gap [m] between the unicycles' positions and a double integrator driven open loop
+    by the same commands (the agents' records), from the start at the DFL's initial velocity
+    ``xi0`` along the heading each robot starts with (facing the room's centre); every agent's
+    smallest speed on the way [m/s]; the run."""
+    run = run_vorsearch(m)
+    recs = run.records
+    p = np.array([recs[0].x, recs[0].y]).T
+    th0 = np.arctan2(1.5 - p[:, 1], 1.5 - p[:, 0])
+    v = m.vorsearch.wmr.xi0 * np.column_stack([np.cos(th0), np.sin(th0)])
+    u = np.zeros((len(recs) - 1, 3, 2))
+    for r in run.agent_records:
+        u[r.step, r.agent_id - 1] = (r.ux, r.uy)
+    gap, slowest = 0.0, np.inf
+    for k in range(len(recs) - 1):
+        p, v = p + 0.1 * v + 0.005 * u[k], v + 0.1 * u[k]  # (4-9), exact
+        gap = max(gap, float(np.abs(p - np.array([recs[k + 1].x, recs[k + 1].y]).T).max()))
+        slowest = min(slowest, float(np.sqrt((v * v).sum(axis=1)).min()))
+    return gap, slowest, run
+
+
+def test_the_dfl_chain_makes_the_unicycles_double_integrators():
+    # (4-16)* is exact while no limit is active and |xi| > xi_min; its only error is the Euler
+    # step of xi, first order in dt / substeps (core/control/dfl.py).  Wide limits, 3 s, seed 3:
+    # the robots travel about 0.9 m, never touch a wall and never slow below 0.05 m/s.
+    gap10, slowest, run = dfl_tracking_error(wheeled(substeps=10, v_max=5.0, w_max=100.0))
+    gap100, _, _ = dfl_tracking_error(wheeled(substeps=100, v_max=5.0, w_max=100.0))
+    assert run.records[-1].clamps_total == 0 and slowest > 0.02  # the preconditions
+    travel = max(abs(a - b) for a, b in zip(run.records[-1].x, run.records[0].x))
+    assert travel > 0.5
+    assert 1e-4 < gap10 < 0.03  # 1.6 cm measured
+    assert gap100 < gap10 / 5  # first order: 1.6 mm measured
+    # (with the mission's own limits the start saturates w: from xi0 = 0.05 m/s, w = u_perp /
+    # xi0 reaches 10 rad/s > w_max = 3, and the gap is 9 cm after 1 s: limits, not the chain)
+
+
+def test_a_wheeled_team_clears_the_room_within_its_walls():
+    m = load_mission(MISSIONS / 'ch6_wmr.yaml')
+    assert m.vorsearch.kinds == ('unicycle',) * 3 and m.agents.count == 3
+    run = run_vorsearch(m)
+    recs = run.records
+    xy = np.array([[r.x, r.y] for r in recs])  # (K, 2, n)
+    v = np.hypot([r.vx for r in recs], [r.vy for r in recs])
+    assert recs[-1].error == 0.0 and recs[-1].step < round(m.vorsearch.cap_s / 0.1)
+    assert all(a.error >= b.error for a, b in zip(recs, recs[1:]))  # spec 3.3 invariant
+    assert np.all((xy >= 0.0) & (xy <= 3.0))  # the walls hold
+    assert recs[-1].clamps_total > 0 and np.any((xy == 0.0) | (xy == 3.0))  # and were hit
+    assert np.all(v <= m.vorsearch.wmr.v_max + 1e-12)  # the speed is the DFL's, clipped
+    paths = np.sqrt((np.diff(xy, axis=0) ** 2).sum(axis=1)).sum(axis=0)
+    assert np.all(paths > 1.0)  # every robot moved (1.6 to 3.9 m)
+    assert max(math.hypot(r.ux, r.uy) for r in run.agent_records) <= 0.5 + 1e-12
+    assert min(r.min_distance for r in recs) > 2 * m.vorsearch.r_o_m
+    # the same team as double integrators: other paths (the plant is not bypassed), about the
+    # same time to clear the room (39.4 s against 35.2 s)
+    points = run_vorsearch(replace(m, vorsearch={'kinds': []}))
+    assert points.records[-1].error == 0.0
+    assert [r.x for r in points.records[:20]] != [r.x for r in recs[:20]]
+    assert recs[-1].step < 1.5 * points.records[-1].step
+
+
+def test_the_runners_controller_is_the_wmr_nodes_with_the_missions_limits():
+    w = wheeled(xi0=0.1, xi_min=0.03, v_max=0.4, w_max=2.0, cmd_timeout_s=0.5, substeps=7)
+    dfl = wmr_controller(w.vorsearch.wmr)
+    assert (dfl.xi, dfl.substeps) == (0.1, 7)
+    ref = DflController(xi0=0.1, xi_min=0.03, v_max=0.4, w_max=2.0, cmd_timeout_s=0.5,
+                        substeps=7)  # fmt: skip
+    for k in range(5):
+        u, th = (0.3 * (-1) ** k, 0.2), 0.4 * k
+        assert np.array_equal(dfl.step(u, th, 0.1), ref.step(u, th, 0.1))
+    with pytest.raises(ValueError, match='config must be a WmrConfig'):
+        wmr_controller(w.vorsearch)

@@ -129,12 +129,17 @@ def hex_topics(mission) -> dict:
 
 
 def vorsearch_topics(mission) -> dict:
-    """Every topic of a chapter 6 mission: the agents', the mission's (no targets: chapter 6
-    searches for uncertainty), the prior and the metrics."""
+    """Every topic of a chapter 6 mission: the agents' (and the wheeled robots' cmd_vel), the
+    mission's (no targets: chapter 6 searches for uncertainty), the prior and the metrics."""
     out = {name: spec for name, spec in GLOBAL_TOPICS.items() if name != TARGETS}
-    for i in range(1, mission.agents.count + 1):
+    x = mission.vorsearch
+    kinds = x.kinds or ('double_integrator',) * mission.agents.count
+    for i, kind in enumerate(kinds, 1):
         for rel, spec in VORSEARCH_TOPICS.items():
             out[f'{agent_ns(i)}/{rel}'] = spec
+        if kind == 'unicycle':
+            for rel, spec in WMR_TOPICS.items():
+                out[f'{agent_ns(i)}/{rel}'] = spec
     out[METRICS_VORSEARCH] = ('coopsearch_msgs/msg/VorSearchMetrics', 'step')
     out[VORSEARCH_PRIOR] = ('coopsearch_msgs/msg/VorSearchPrior', 'latched')
     return out

@@ -39,6 +39,9 @@ class VorSearchSetup:
         The cap in control steps (``cap_s / dt_s``); scans are ``0 .. steps`` at most.
     scenario : str
     seed : int
+    kinds : tuple of str
+        Per agent ``'double_integrator'`` or ``'unicycle'`` (``vorsearch.kinds``; all double
+        integrators when the mission gives none).
     """
 
     params: VorSearchParams
@@ -49,10 +52,16 @@ class VorSearchSetup:
     steps: int
     scenario: str
     seed: int
+    kinds: tuple = ()
+
+    @property
+    def unicycles(self) -> tuple:
+        """The ids of the wheeled robots, ascending."""
+        return tuple(i for i, k in zip(self.ids, self.kinds) if k == vw.UNICYCLE)
 
     def world(self) -> vw.VorSearchWorld:
-        """A fresh world at the start of the mission."""
-        return vw.VorSearchWorld(self.params, self.phi0, self.positions)
+        """A fresh world at the start of the mission (unicycles at rest, facing the centre)."""
+        return vw.VorSearchWorld(self.params, self.phi0, self.positions, kinds=self.kinds)
 
 
 def vorsearch_setup(mission: Mission) -> VorSearchSetup:
@@ -88,6 +97,7 @@ def vorsearch_setup(mission: Mission) -> VorSearchSetup:
         steps=int(round(x.cap_s / params.dt_s)),
         scenario=x.scenario,
         seed=seed,
+        kinds=tuple(x.kinds) if x.kinds else (vw.DOUBLE_INTEGRATOR,) * n,
     )
 
 
@@ -110,7 +120,8 @@ class ScanRecord:
     done : bool
         ``E = 0`` or the cap: no command follows.
     x, y, vx, vy : tuple of float
-        Positions [m] and velocities [m/s] of agents ``1 .. n``, frame ``map``.
+        Positions [m] and velocities [m/s] of agents ``1 .. n``, frame ``map`` (a unicycle's
+        velocity is its speed along its heading).
     """
 
     step: int

@@ -8,9 +8,12 @@ Lockstep, per control step k (spec 3.3, the in-process runner's order):
    (``/metrics/vorsearch``: E, the smallest pairwise distance, collisions, the wall clamps of
    the move into k, every pose), ``/mission/status`` and ``/clock``; stop when ``E = 0`` or at
    the cap ``vorsearch.cap_s``;
-2. publish every agent's ``odom`` and ``vorsearch/tick`` (every teammate's position);
-3. wait for every agent's ``accel_cmd`` of step k (:class:`CommandBarrier`), integrate the
-   double integrators exactly over the step, clamp to the walls (O6-7) and go to k + 1.
+2. publish every agent's ``odom`` (a wheeled robot's with its heading and forward speed) and
+   ``vorsearch/tick`` (every teammate's position);
+3. wait for every agent's commands of step k (:class:`CommandBarrier`): a double integrator's
+   ``accel_cmd``, a wheeled robot's ``vorsearch.wmr.substeps`` ``cmd_vel`` substeps from the
+   ``wmr_node`` between it and its agent (chapter 4's protocol); integrate them exactly over
+   the step, clamp to the walls (O6-7) and go to k + 1.
 
 All world logic is :class:`~coopsearch_sim.core.vorsearch_world.VorSearchWorld`; this node
 converts, checks and publishes.  An agent silent for ``timing.agent_timeout_s`` ends the mission
@@ -24,7 +27,7 @@ import time
 from collections import Counter
 
 import numpy as np
-from geometry_msgs.msg import AccelStamped
+from geometry_msgs.msg import AccelStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.task import Future
@@ -34,6 +37,7 @@ from coopsearch_agent import conversions as conv
 from coopsearch_agent import coverage_conversions as cconv
 from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent import vorsearch_conversions as vconv
+from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_msgs.msg import (
@@ -96,6 +100,9 @@ class VorSearchSimNode(Node):
         self.monotonic = monotonic
         self.gate = StartGate(self.ids, m.timing.start_timeout_s, now_s=monotonic())
         self.commands = CommandBarrier(m.timing.agent_timeout_s)
+        self.wheeled = set(s.unicycles)
+        #: commands per agent and step: a wheeled robot's DFL substeps, else one accel_cmd
+        self.expected = {i: m.vorsearch.wmr.substeps if i in self.wheeled else 1 for i in self.ids}
         self.phase = 'starting'  # then 'commands' while a step waits, 'over' at the end
         self.clamps = 0  # coordinates clamped by the last move (O6-7)
         self.clamps_total = 0
@@ -121,12 +128,20 @@ class VorSearchSimNode(Node):
                 lambda msg, i=i: self._on_agent_state(i, msg),
                 qos.STEP,
             )
-            self.create_subscription(
-                AccelStamped,
-                f'{ns}/{topics.ACCEL_CMD}',
-                lambda msg, i=i: self._on_accel(i, msg),
-                qos.STEP,
-            )
+            if i in self.wheeled:
+                self.create_subscription(
+                    TwistStamped,
+                    f'{ns}/{topics.CMD_VEL}',
+                    lambda msg, i=i: self._on_cmd_vel(i, msg),
+                    qos.COMMAND,
+                )
+            else:
+                self.create_subscription(
+                    AccelStamped,
+                    f'{ns}/{topics.ACCEL_CMD}',
+                    lambda msg, i=i: self._on_accel(i, msg),
+                    qos.STEP,
+                )
         p = s.params
         self.pub_prior.publish(
             vconv.prior_msg(s.phi0, p.grid, p.phi_star, s.scenario, s.centres)
@@ -137,6 +152,7 @@ class VorSearchSimNode(Node):
             f'vorsearch sim up: mission "{m.name}" seed {m.seed}, {len(self.ids)} agents, '
             f'{x.width_m:g} x {x.height_m:g} m ({p.grid.cols} x {p.grid.rows} cells), scenario '
             f'{x.scenario}, E0 = {self.world.e0:.6g}, cap {x.cap_s:g} s in steps of {x.dt_s:g} s'
+            f'; wheeled robots: {sorted(self.wheeled) or "none"}'
         )
 
     @property
@@ -163,7 +179,17 @@ class VorSearchSimNode(Node):
             stamp_ns, u = sconv.accel_value(msg)
         except conv.ConversionError as exc:
             return self._drop(f'accel_cmd on /agent_{i}: {exc}')
-        drop = self.commands.add(i, stamp_ns, u)
+        self._add_command(i, stamp_ns, u)
+
+    def _on_cmd_vel(self, i: int, msg: TwistStamped) -> None:
+        try:
+            stamp_ns, v, w = wconv.twist_from_msg(msg)
+        except conv.ConversionError as exc:
+            return self._drop(f'cmd_vel on /agent_{i}: {exc}')
+        self._add_command(i, stamp_ns, (v, w))
+
+    def _add_command(self, i: int, stamp_ns: int, value) -> None:
+        drop = self.commands.add(i, stamp_ns, value)
         if drop is not None:
             return self._drop(str(drop))
         if self.phase == 'commands' and self.commands.complete:
@@ -171,13 +197,22 @@ class VorSearchSimNode(Node):
 
     # ---- the steps ------------------------------------------------------------------------
     def _matched(self) -> bool:
+        # a wheeled robot's odometry has two readers: its agent and its wmr_node
         per_agent = all(
-            self.pub_odom[i].get_subscription_count() >= 1 + self.extra
+            self.pub_odom[i].get_subscription_count()
+            >= (2 if i in self.wheeled else 1) + self.extra
             and self.pub_tick[i].get_subscription_count() >= 1 + self.extra
             for i in self.ids
         )
+        # and its cmd_vel a writer (the wmr_node) and, besides us, the extra readers (the
+        # recorder: a volatile command sent before it is there is lost from the bag)
+        drivers = all(
+            self.count_publishers(name) >= 1 and self.count_subscribers(name) >= 1 + self.extra
+            for name in (f'{topics.agent_ns(i)}/{topics.CMD_VEL}' for i in self.wheeled)
+        )
         return (
             per_agent
+            and drivers
             and self.pub_status.get_subscription_count()
             >= len(self.ids) + self.extra + self.status_extra
         )
@@ -221,20 +256,26 @@ class VorSearchSimNode(Node):
         self.pub_status.publish(sconv.status_msg(stamp, rec))
         if rec.done:
             return self._finish(rec)
-        p, v = w.positions, w.velocities
+        p = w.positions
         for k, i in enumerate(self.ids):
-            self.pub_odom[i].publish(sconv.odom_msg(stamp, p[k], v[k]))
+            self.pub_odom[i].publish(cconv.odom_msg(stamp, *w.odometry(k)))
             mates = [j for j in range(len(self.ids)) if j != k]
             self.pub_tick[i].publish(
                 sconv.tick_msg(stamp, w.step, [self.ids[j] for j in mates], p[mates])
             )
         self.phase = 'commands'
-        self.commands.begin(w.step, stamp, self.dt_ns, {i: 1 for i in self.ids}, self.monotonic())
+        self.commands.begin(w.step, stamp, self.dt_ns, self.expected, self.monotonic())
 
     def _integrate(self) -> None:
         got = self.commands.take()
-        u = np.array([got[i][0] for i in self.ids], dtype=float)
-        self.clamps = self.world.advance(u)
+        u = np.zeros((len(self.ids), 2))
+        twists = {}
+        for k, i in enumerate(self.ids):
+            if i in self.wheeled:
+                twists[k] = np.array(got[i], dtype=float)
+            else:
+                u[k] = got[i][0]
+        self.clamps = self.world.advance(u, twists)
         self.clamps_total += self.clamps
         self._begin_step()
 

@@ -84,9 +84,25 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscriber
     (``coverage_sim_node`` for a chapter 4 mission, ``hex_sim_node`` for chapter 5,
     ``vorsearch_sim_node`` for chapter 6), one ``agent_node`` (``hex_agent_node``,
     ``vorsearch_agent_node``) per search agent, and per service agent a
-    ``service_node`` plus, for a wheeled robot, a ``wmr_node`` in the same
-    namespace (lockstep, reliable odometry, the mission's DFL limits).  ``coopsearch launch``
+    ``service_node``; beside every wheeled robot's agent (a chapter 4 service agent or a
+    chapter 6 agent of kind ``unicycle``) a ``wmr_node`` in the same namespace (lockstep,
+    reliable odometry, the mission's DFL limits and control period).  ``coopsearch launch``
     and the ROS 2 launch file ``mission.launch.py`` both start these."""
+
+    def wmr_node(j: int, w, dt_s: float) -> NodeSpec:
+        params = {
+            'xi0': w.xi0,
+            'xi_min': w.xi_min,
+            'v_max': w.v_max,
+            'w_max': w.w_max,
+            'cmd_timeout_s': w.cmd_timeout_s,
+            'substeps': w.substeps,
+            'dt_s': dt_s,
+            'mode': 'lockstep',
+            'odom_reliability': 'reliable',
+        }
+        return NodeSpec(f'wmr_{j}', 'coopsearch_agent', 'wmr_node', f'agent_{j}', params)
+
     extra = 1 if bag_dir is not None else 0
     config = str(config_path)
     nodes = []
@@ -112,6 +128,8 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscriber
     if status_subscribers:
         sim_params['status_subscribers'] = status_subscribers
     nodes.append(NodeSpec('sim', 'coopsearch_sim', sim, '', sim_params))
+    x = mission.vorsearch
+    wheeled = {i for i, k in enumerate(x.kinds, 1) if k == 'unicycle'} if x.enabled else set()
     for i in range(1, mission.agents.count + 1):
         nodes.append(
             NodeSpec(
@@ -122,6 +140,8 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscriber
                 {'agent_id': i, 'mission_file': config, 'extra_subscribers': extra},
             )
         )
+        if i in wheeled:
+            nodes.append(wmr_node(i, x.wmr, x.dt_s))
     kinds = c.kinds or ('double_integrator',) * c.service_count
     for k, kind in enumerate(kinds):
         j = mission.agents.count + 1 + k
@@ -135,26 +155,7 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscriber
             )
         )
         if kind == 'unicycle':
-            w = c.wmr
-            nodes.append(
-                NodeSpec(
-                    f'wmr_{j}',
-                    'coopsearch_agent',
-                    'wmr_node',
-                    f'agent_{j}',
-                    {
-                        'xi0': w.xi0,
-                        'xi_min': w.xi_min,
-                        'v_max': w.v_max,
-                        'w_max': w.w_max,
-                        'cmd_timeout_s': w.cmd_timeout_s,
-                        'substeps': w.substeps,
-                        'dt_s': c.dt_s,
-                        'mode': 'lockstep',
-                        'odom_reliability': 'reliable',
-                    },
-                )
-            )
+            nodes.append(wmr_node(j, c.wmr, c.dt_s))
     return nodes
 
 

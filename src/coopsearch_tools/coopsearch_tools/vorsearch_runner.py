@@ -5,10 +5,15 @@ Per step ``k``: the world scans from the true positions (:meth:`VorSearchWorld.s
 truth is recorded (:func:`~coopsearch_sim.vorsearch_mission.scan_record`, what the simulator
 node publishes on ``/metrics/vorsearch``); the run stops at ``E = 0`` or the cap; every agent
 reads its position and velocity as the node reads them from its ``Odometry`` (the quaternion
-round trip of its yaw 0 and the body-to-map rotation of its twist, :func:`odometry_view`),
-takes every teammate's position (``vorsearch/tick``: float64, exact) and computes its command
-(:meth:`VorSearchAgentCore.step`, float64 on ``accel_cmd``: exact); the world integrates them
-all and clamps to the walls.  So a lockstep launch of the same mission writes the same files.
+round trip of its yaw, 0 for a double integrator, and the body-to-map rotation of its twist:
+chapter 4's :func:`~coopsearch_tools.coverage_runner.odometry_view`), takes every teammate's
+position (``vorsearch/tick``: float64, exact) and computes its command
+(:meth:`VorSearchAgentCore.step`, float64 on ``accel_cmd``: exact).  A wheeled robot's command
+then goes through its own :class:`DflController` (:func:`wmr_controller`: the ``wmr_node``'s
+core with the mission's limits), stepped with the yaw its odometry carries, as ``wmr_node``
+pairs ``accel_cmd`` and ``odom`` of one stamp in lockstep; its ``substeps`` (v, w) rows are
+what the simulator receives on ``cmd_vel`` (float64: exact).  The world integrates them all and
+clamps to the walls.  So a lockstep launch of the same mission writes the same files.
 """
 
 from __future__ import annotations
@@ -18,11 +23,12 @@ import time
 
 import numpy as np
 
-from coopsearch_agent.core import frames
-from coopsearch_agent.core.mission.schema import Mission
+from coopsearch_agent.core.control.dfl import DflController
+from coopsearch_agent.core.mission.schema import Mission, WmrConfig
 from coopsearch_agent.core.vorsearch.agent import VorSearchAgentCore
-from coopsearch_sim.core.vorsearch_world import STREAM_CONFLICT
+from coopsearch_sim.core.vorsearch_world import STREAM_CONFLICT, UNICYCLE
 from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
+from coopsearch_tools import coverage_runner
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,12 +87,21 @@ class VorSearchResult:
     wall_time_s: float
 
 
-def odometry_view(position, velocity) -> tuple:
-    """``(position, map-frame velocity)`` as an agent node reads a double integrator's
-    Odometry: the pose's yaw 0 through its quaternion, the twist rotated body to map."""
-    yaw = frames.yaw_round_trip(0.0)
-    vx, vy = frames.body_to_map(float(velocity[0]), float(velocity[1]), yaw)
-    return np.array([float(position[0]), float(position[1])], dtype=float), np.array([vx, vy])
+def odometry_view(world, k: int) -> tuple:
+    """``(position, map-frame velocity, yaw)`` of agent ``k`` (0-based) as its agent node and
+    its ``wmr_node`` read them from the simulator's Odometry: chapter 4's reader
+    (:func:`coopsearch_tools.coverage_runner.odometry_view`: the yaw through its quaternion,
+    the twist rotated body to map) on :meth:`VorSearchWorld.odometry`."""
+    return coverage_runner.odometry_view(world, k)
+
+
+def wmr_controller(config: WmrConfig) -> DflController:
+    """A wheeled robot's DFL compensator with the limits of ``config`` (``vorsearch.wmr``): the
+    core ``wmr_node`` builds from the parameters the launcher gives it (lockstep: ``substeps``
+    per call)."""
+    if not isinstance(config, WmrConfig):
+        raise ValueError(f'config must be a WmrConfig, got {type(config).__name__}')
+    return DflController(**config.model_dump())
 
 
 def run_vorsearch(mission: Mission, progress=None) -> VorSearchResult:
@@ -95,14 +110,17 @@ def run_vorsearch(mission: Mission, progress=None) -> VorSearchResult:
     t0 = time.perf_counter()
     s = vorsearch_setup(mission)
     world = s.world()
+    dt_s = s.params.dt_s
 
     def rng(i):
         return np.random.default_rng([s.seed, STREAM_CONFLICT, i])
 
-    agents = [
-        VorSearchAgentCore(i, s.params, s.phi0, rng(i))
-        for i in s.ids
-    ]
+    agents = [VorSearchAgentCore(i, s.params, s.phi0, rng(i)) for i in s.ids]
+    wmrs = {
+        k: wmr_controller(mission.vorsearch.wmr)
+        for k, kind in enumerate(s.kinds)
+        if kind == UNICYCLE
+    }
     records, agent_records = [], []
     clamps = total = 0
     while True:
@@ -112,15 +130,19 @@ def run_vorsearch(mission: Mission, progress=None) -> VorSearchResult:
             progress(rec)
         if rec.done:
             break
-        p, v = world.positions, world.velocities
+        p = world.positions
         u = np.zeros_like(p)
+        twists = {}
         for k, (i, core) in enumerate(zip(s.ids, agents)):
-            pos, vel = odometry_view(p[k], v[k])
+            pos, vel, yaw = odometry_view(world, k)
             mates = {s.ids[j]: p[j].copy() for j in range(len(s.ids)) if j != k}
             out = core.step(pos, vel, mates)
             agent_records.append(agent_record(i, out))
-            u[k] = out.command
-        clamps = world.advance(u)
+            if k in wmrs:
+                twists[k] = wmrs[k].step(out.command, yaw, dt_s)
+            else:
+                u[k] = out.command
+        clamps = world.advance(u, twists)
         total += clamps
     return VorSearchResult(
         mission=mission,

@@ -1,6 +1,7 @@
 """The chapter 6 section of the mission file (vorsearch): its defaults (the thesis's values and
 the spec's O6 choices, written out by hand), every branch of _check_vorsearch with its message,
-a few of the keys' own ranges, to_dict, and the corner layouts."""
+a few of the keys' own ranges, to_dict, the corner layouts, and the wheeled robots' keys
+(kinds, wmr: chapter 4's DFL section)."""
 
 import pytest
 
@@ -42,7 +43,33 @@ def test_defaults_are_the_thesis_and_the_spec():
         2.2,
     )  # O6-5
     assert (x.cap_s, x.dt_s) == (400.0, 0.1)  # O6-8, L2309
+    assert x.kinds == ()  # every agent a double integrator
+    w = x.wmr  # chapter 4's DFL defaults (O4-10)
+    assert (w.xi0, w.xi_min, w.v_max, w.w_max, w.cmd_timeout_s, w.substeps) == (
+        0.05,
+        0.02,
+        0.5,
+        3.0,
+        0.3,
+        10,
+    )
     assert parse_mission({}).vorsearch.enabled is False
+
+
+def test_wheeled_robots_take_kinds_and_the_dfl_limits():
+    m = parse_mission(
+        {
+            'agents': {'count': 3},
+            **_with(kinds=['unicycle', 'double_integrator', 'unicycle'], wmr={'substeps': 4}),
+        }
+    )
+    assert m.vorsearch.kinds == ('unicycle', 'double_integrator', 'unicycle')
+    assert m.vorsearch.wmr.substeps == 4 and m.vorsearch.wmr.v_max == 0.5
+    d = to_dict(m)
+    assert d['vorsearch']['kinds'] == ['unicycle', 'double_integrator', 'unicycle']
+    assert d['vorsearch']['wmr']['substeps'] == 4
+    assert parse_mission(d) == m
+    assert 'vorsearch' not in to_dict(parse_mission({'vorsearch': {'kinds': ['unicycle']}}))
 
 
 def test_to_dict_leaves_the_section_out_unless_enabled():
@@ -132,6 +159,28 @@ REFUSED = [
         "agents.count: 4 'corner_spaced' starts reach 4.9 m, outside the 4 x 4 m domain",
         id='corner-does-not-fit',
     ),
+    pytest.param(
+        {**_with(kinds=['unicycle', 'unicycle']), 'agents': {'count': 3}},
+        'vorsearch.kinds: 2 given for agents.count = 3',
+        id='kinds-count',
+    ),
+    pytest.param(
+        _with(wmr={'xi0': 0.6}),
+        'vorsearch.wmr.xi0: must be in (0, vorsearch.wmr.v_max = 0.5], got 0.6',
+        id='wmr-xi0-above-v-max',
+    ),
+    pytest.param(
+        _with(wmr={'cmd_timeout_s': 0.05}),
+        'vorsearch.wmr.cmd_timeout_s: every command would time out; must be in '
+        '[vorsearch.dt_s = 0.1, inf) [s], got 0.05',
+        id='wmr-timeout-below-dt',
+    ),
+    pytest.param(
+        _with(wmr={'substeps': 101}),
+        "vorsearch.wmr.substeps: a lockstep batch must fit the wmr_node's command queue; must "
+        'be in [1, 100], got 101',
+        id='wmr-substeps-queue',
+    ),
 ]
 
 
@@ -164,6 +213,25 @@ def test_a_disabled_section_is_not_checked():
         ),
         pytest.param('latch', 1, 'vorsearch.latch: expected true or false, got 1', id='latch'),
         pytest.param('n_centres', 0, 'vorsearch.n_centres: must be in [1, 1000], got 0', id='n-c'),
+        pytest.param(
+            'kinds',
+            ['unicycle', 'quadrotor'],
+            "vorsearch.kinds: expected a list of 'double_integrator' or 'unicycle', got "
+            "['unicycle', 'quadrotor']",
+            id='kinds',
+        ),
+        pytest.param(
+            'wmr',
+            {'substeps': 0},
+            'vorsearch.wmr.substeps: must be in [1, 1000], got 0',
+            id='wmr-substeps',
+        ),
+        pytest.param(
+            'wmr',
+            {'w_max': 0},
+            'vorsearch.wmr.w_max: must be in (0, inf), got 0.0',
+            id='wmr-w-max',
+        ),
     ],
 )
 def test_key_ranges(key, value, message):

@@ -1,18 +1,37 @@
 """The continuous world of a chapter 6 mission and the in-process runner (spec 3.3-3.5).
 
-The world owns the truth: the agents' positions and velocities (double integrators, exact
-zero-order hold, :func:`coopsearch_sim.core.plant.double_integrator_step`) and the REFERENCE
-uncertainty ``phi``, scanned from the true positions every step with the agents' own update
-(:func:`coopsearch_agent.core.vorsearch.sensing.sense`; no stochastic sensor in chapter 6: the
-update depends only on poses).  Per step ``n`` (O6-10: sense before control):
+The world owns the truth: the agents' poses (double integrators, exact zero-order hold,
+:func:`coopsearch_sim.core.plant.double_integrator_step`; or wheeled robots, unicycles integrated
+exactly along one arc per DFL substep, :func:`coopsearch_sim.core.plant.unicycle_step`, as
+chapter 4's) and the REFERENCE uncertainty ``phi``, scanned from the true positions every step
+with the agents' own update (:func:`coopsearch_agent.core.vorsearch.sensing.sense`; no
+stochastic sensor in chapter 6: the update depends only on poses).  Per step ``n`` (O6-10:
+sense before control):
 
 1. :meth:`VorSearchWorld.sense`: ``phi <- phi min_i (1 - mu(., p_i(n)))`` (6-5), then the
    metrics at ``t = n dt``: ``E = sum_cells max(0, phi - phi*)`` (O6-2), the minimum pairwise
    distance and the pairs at ``d <= 2 r_o`` (collisions, O6-9);
 2. the agents compute their commands from the positions of step ``n``;
-3. :meth:`VorSearchWorld.advance`: ``p+ = p + dt v + dt^2/2 u``, ``v+ = v + dt u``, then the
-   walls (O6-7): a coordinate outside ``Q = [0, W] x [0, H]`` is clamped onto the wall and its
-   outward velocity component zeroed; each clamped coordinate counts once.
+3. :meth:`VorSearchWorld.advance`: ``p+ = p + dt v + dt^2/2 u``, ``v+ = v + dt u`` (a
+   unicycle: its ``(v, w)`` substeps, each held over ``dt / substeps``), then the walls (O6-7):
+   a coordinate outside ``Q = [0, W] x [0, H]`` is clamped onto the wall and its outward
+   velocity component zeroed; each clamped coordinate counts once.
+
+Wheeled robots (issue 10; ``kinds``).  A unicycle's state is its pose ``(x, y, theta)``; its
+forward speed ``v`` is an input, the ``v`` of the last substep its DFL compensator commanded
+(what wheel odometry reports); its map-frame velocity, in :attr:`VorSearchWorld.velocities`,
+is ``v (cos theta, sin theta)``.  It starts at rest facing the domain's centre (chapter 4's
+rule).  The wall rule, at the end of the step as for a double integrator: each coordinate
+outside ``Q`` is clamped onto the wall (and counted); heading and speed are KEPT.  Zeroing the
+"outward velocity" means, for a unicycle, zeroing its speed, whose state ``xi`` lives in the
+compensator (``wmr_node``, or the runner's :class:`~coopsearch_agent.core.control.dfl.
+DflController`), not in the plant: the simulator cannot reset it (``wmr_node`` resyncs ``xi``
+from odometry only when asked, and resyncing every step would drop the last Euler substep of
+``xi`` each period), so zeroing only the REPORTED speed hides the push from the agent's damping
+term ``-k_p v`` while the compensator keeps driving at ``xi``: with ``u = 0`` (a clean cell) a
+robot then presses into a corner for the rest of the mission (missions/ch6_wmr.yaml, seed 5:
+517 clamps, against 86 with the speed kept; seed 3 did not reach ``E = 0`` in 60 s).  Kept, the
+outward speed is damped by the agent's own law and the robot turns off the wall.
 
 The run stops when ``E = 0`` after a scan or at the cap (O6-8).
 
@@ -61,6 +80,10 @@ MAX_START_DRAWS = 10000
 
 SCENARIOS = ('uniform', 'gaussians')
 STARTS = ('random', 'corner', 'corner_spaced')
+#: The plants of :class:`VorSearchWorld` (the mission's ``vorsearch.kinds``).
+DOUBLE_INTEGRATOR = 'double_integrator'
+UNICYCLE = 'unicycle'
+KINDS = (DOUBLE_INTEGRATOR, UNICYCLE)
 
 
 # ----------------------------------------------------------------------------- set-up
@@ -179,10 +202,17 @@ class VorSearchWorld:
     positions : (n, 2) array_like
         Start positions [m], inside ``Q``.
     velocities : (n, 2) array_like, optional
-        Start velocities [m/s]; 0 by default (O6-10).
+        Start velocities [m/s]; 0 by default (O6-10).  A unicycle's row must be 0 (it starts
+        at rest).
+    kinds : sequence of str, optional
+        Per agent :data:`DOUBLE_INTEGRATOR` or :data:`UNICYCLE`; all double integrators by
+        default.
+    headings : (n,) array_like, optional
+        Start headings [rad] of the unicycles (ignored for the double integrators, whose
+        heading is 0); by default each unicycle faces the domain's centre.
     """
 
-    def __init__(self, params, phi0, positions, velocities=None):
+    def __init__(self, params, phi0, positions, velocities=None, *, kinds=None, headings=None):
         if not isinstance(params, VorSearchParams):
             raise ValueError(f'params must be VorSearchParams, got {type(params).__name__}')
         self.params = params
@@ -199,6 +229,24 @@ class VorSearchWorld:
             if v.shape != p.shape or not np.all(np.isfinite(v)):
                 raise ValueError(f'velocities must be finite with shape {p.shape}')
             self.velocities = v.copy()
+        n = len(p)
+        kinds = (DOUBLE_INTEGRATOR,) * n if kinds is None or len(kinds) == 0 else tuple(kinds)
+        if len(kinds) != n or not all(k in KINDS for k in kinds):
+            raise ValueError(f'kinds must give one of {list(KINDS)} for each of the {n} agents')
+        self.kinds = kinds
+        self._uni = np.array([k == UNICYCLE for k in kinds], dtype=bool)
+        if np.any(self.velocities[self._uni] != 0.0):
+            raise ValueError('velocities: a unicycle starts at rest (its row must be 0)')
+        if headings is None:
+            centre = np.array([w, h]) / 2.0
+            headings = np.arctan2(centre[1] - p[:, 1], centre[0] - p[:, 0])
+        th = np.asarray(headings, dtype=float)
+        if th.shape != (n,) or not np.all(np.isfinite(th)):
+            raise ValueError(f'headings must be finite with shape ({n},) [rad]')
+        #: Headings [rad] (0 for the double integrators) and the unicycles' forward speeds
+        #: [m/s] (0 for the double integrators).
+        self.theta = np.where(self._uni, plant.wrap_angle(th), 0.0)
+        self.speed = np.zeros(n)
         self.step = 0
         self.e0 = _sen.total_error(self.phi, params.phi_star)
         self._mu0 = params.mu0
@@ -225,20 +273,64 @@ class VorSearchWorld:
             phi_min=float(self.phi.min()),
         )
 
-    def advance(self, commands) -> int:
-        """Integrate every agent over one step under held ``commands`` ((n, 2) [m/s^2]), clamp
-        to the walls (O6-7); returns the number of clamped coordinates."""
+    def odometry(self, k: int) -> tuple:
+        """What agent ``k``'s (0-based) odometry reports: ``(x, y, yaw, vx_body, vy_body)``
+        (the contract of chapter 4's ``CoverageWorld.odometry``).  A double integrator has yaw
+        0 (its body frame is the map frame); a unicycle moves along its heading at ``v``."""
+        if self._uni[k]:
+            p = self.positions[k]
+            return float(p[0]), float(p[1]), float(self.theta[k]), float(self.speed[k]), 0.0
+        p, v = self.positions[k], self.velocities[k]
+        return float(p[0]), float(p[1]), 0.0, float(v[0]), float(v[1])
+
+    def advance(self, commands, twists=None) -> int:
+        """Integrate every agent over one step, clamp to the walls (O6-7); returns the number
+        of clamped coordinates.
+
+        Parameters
+        ----------
+        commands : (n, 2) array_like
+            Accelerations held over the step [m/s^2] (the unicycles' rows are not used).
+        twists : mapping, optional
+            ``{k: (substeps, 2)}`` for every unicycle ``k`` (0-based): rows ``(v [m/s],
+            w [rad/s])``, each held over ``dt / substeps``.  Not needed without unicycles.
+        """
         u = np.asarray(commands, dtype=float)
         if u.shape != self.positions.shape or not np.all(np.isfinite(u)):
             raise ValueError(f'commands must be finite with shape {self.positions.shape}')
         p, v = plant.double_integrator_step(self.positions, self.velocities, u, self.params.dt_s)
+        uni = np.flatnonzero(self._uni)
+        speed, theta = self.speed.copy(), self.theta.copy()
+        for k in uni:
+            cmds = self._twist(twists, int(k))
+            h = self.params.dt_s / len(cmds)
+            x, y, th = self.positions[k, 0], self.positions[k, 1], self.theta[k]
+            for vk, wk in cmds:
+                x, y, th = plant.unicycle_step(x, y, th, vk, wk, h)
+            p[k] = (float(x), float(y))
+            theta[k], speed[k] = float(th), float(cmds[-1, 0])
+            v[k] = speed[k] * np.array([math.cos(theta[k]), math.sin(theta[k])])
         hi = np.array([self.params.width_m, self.params.height_m])
         low, high = p < 0.0, p > hi
         p = np.clip(p, 0.0, hi)
-        v = np.where((low & (v < 0.0)) | (high & (v > 0.0)), 0.0, v)
+        out = (low & (v < 0.0)) | (high & (v > 0.0))
+        if len(uni):  # a unicycle's speed is its wheels', kept at a wall (module docstring)
+            out &= ~self._uni[:, None]
+        v = np.where(out, 0.0, v)
         self.positions, self.velocities = p, v
+        self.theta, self.speed = theta, speed
         self.step += 1
         return int(np.count_nonzero(low | high))
+
+    def _twist(self, twists, k: int) -> np.ndarray:
+        if twists is None or k not in twists:
+            raise ValueError(f'twists must give the (v, w) substeps of unicycle {k}')
+        cmds = np.asarray(twists[k], dtype=float)
+        if cmds.ndim != 2 or cmds.shape[1] != 2 or len(cmds) < 1 or not np.all(np.isfinite(cmds)):
+            raise ValueError(
+                f'twists[{k}] must be finite (substeps, 2) rows of (v, w), got shape {cmds.shape}'
+            )
+        return cmds
 
 
 # ----------------------------------------------------------------------------- the runner

@@ -419,10 +419,12 @@ class VorSearchConfig(Section):
     """Chapter 6: Voronoi-based continuous search with limited-range sensors (spec 3).
 
     The domain ``Q = [0, width_m] x [0, height_m]`` is a grid of ``cell_m`` squares (the cell
-    integrals of L2309); ``agents.count`` double integrators start per ``starts`` (O6-5) with
-    zero velocity (O6-10).  The open choices O6-1, O6-3 .. O6-6 and O6-8 of the spec are keys
-    here; O6-2 (E as a cell sum), O6-7 (clamp at the walls), O6-9 (the collision clip) and
-    O6-10 (sense before control) are fixed as the spec recommends.
+    integrals of L2309); ``agents.count`` agents start per ``starts`` (O6-5) at rest (O6-10),
+    each a double integrator or, per ``kinds``, a wheeled robot (unicycle) driven through the
+    DFL compensator (4-16)* of chapter 4 with the limits ``wmr`` (a ``wmr_node`` per robot in a
+    launch).  The open choices O6-1, O6-3 .. O6-6 and O6-8 of the spec are keys here; O6-2 (E
+    as a cell sum), O6-7 (clamp at the walls), O6-9 (the collision clip) and O6-10 (sense
+    before control) are fixed as the spec recommends.
     """
 
     enabled: Bool = False  # true: this is a chapter 6 mission
@@ -460,6 +462,8 @@ class VorSearchConfig(Section):
     spaced_spacing_m: Float = Field(2.2, gt=0)  # 'corner_spaced': along the walls, >= 2 r_gamma
     cap_s: Float = Field(400.0, gt=0)  # mission cap [s]; the run stops earlier at E = 0 (O6-8)
     dt_s: Float = Field(0.1, gt=0)  # control and scan period [s] (L2309, L2313)
+    kinds: Kinds = ()  # per agent: 'double_integrator' (default) or 'unicycle' (issue 10)
+    wmr: WmrConfig = Field(default_factory=WmrConfig)  # the unicycles' DFL compensator
 
 
 class Mission(BaseModel):
@@ -926,6 +930,10 @@ def _check_hex(m: Mission) -> None:
 
 #: Chapter 6 grids above this many cells are refused (a 1 cm grid of 10 m is 1e6 cells).
 VORSEARCH_MAX_CELLS = 10**8
+#: Most DFL substeps of a chapter 6 wheeled robot: the ``wmr_node`` publishes a lockstep
+#: command period's substeps at once into a queue of ``qos.COMMAND_DEPTH`` (= its
+#: ``MAX_SUBSTEPS``, 100; a test checks the two agree).
+WMR_LOCKSTEP_MAX_SUBSTEPS = 100
 
 
 def _whole(value: float, unit: float) -> bool:
@@ -1013,6 +1021,25 @@ def _check_vorsearch(m: Mission) -> None:
             f"vorsearch.spaced_spacing_m: 'corner_spaced' starts are outside the potential's "
             f'reach; must be in [2 vorsearch.r_gamma_m = {2.0 * x.r_gamma_m:g}, inf) [m], got '
             f'{x.spaced_spacing_m!r}'
+        )
+    if x.kinds and len(x.kinds) != m.agents.count:
+        raise MissionError(
+            f'vorsearch.kinds: {len(x.kinds)} given for agents.count = {m.agents.count}'
+        )
+    if x.wmr.xi0 > x.wmr.v_max:
+        raise MissionError(
+            f'vorsearch.wmr.xi0: must be in (0, vorsearch.wmr.v_max = {x.wmr.v_max:g}], '
+            f'got {x.wmr.xi0!r}'
+        )
+    if x.wmr.cmd_timeout_s < x.dt_s:
+        raise MissionError(
+            f'vorsearch.wmr.cmd_timeout_s: every command would time out; must be in '
+            f'[vorsearch.dt_s = {x.dt_s:g}, inf) [s], got {x.wmr.cmd_timeout_s!r}'
+        )
+    if x.wmr.substeps > WMR_LOCKSTEP_MAX_SUBSTEPS:
+        raise MissionError(
+            f"vorsearch.wmr.substeps: a lockstep batch must fit the wmr_node's command queue; "
+            f'must be in [1, {WMR_LOCKSTEP_MAX_SUBSTEPS}], got {x.wmr.substeps}'
         )
     if x.starts != 'random':
         spacing = x.corner_spacing_m if x.starts == 'corner' else x.spaced_spacing_m
