@@ -18,6 +18,7 @@ BENCHES = {
     'mission': 'coopsearch_tools.bench.mission',
     'coverage': 'coopsearch_tools.bench.coverage',
     'hex': 'coopsearch_tools.bench.hex',
+    'continuous': 'coopsearch_tools.bench.continuous',
 }
 
 
