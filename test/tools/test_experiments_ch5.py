@@ -359,3 +359,14 @@ def test_the_cases_figure_is_drawn_and_its_panels_say_what_the_captions_claim(tm
     # Fig 5-6 b: weighting moves uncertainty to agent 1 (in certain territory)
     assert p['d'].uncertainty[0] > p['e'].uncertainty[0]
     assert 'True' in p['e'].note  # w_e = 0 is the partition without zeta
+
+
+def test_the_grid_option_is_checked_before_anything_runs(capsys):
+    from coopsearch_tools.verbs.experiment import grid_size
+
+    assert grid_size('20x20') == (20, 20) and grid_size('30X12') == (30, 12)
+    with pytest.raises(SystemExit) as exc:
+        cli.main(['experiment', 'ch5-comm', '--grid', '0x3'])
+    assert exc.value.code == 2 and 'must be WxH' in capsys.readouterr().err
+    with pytest.raises(SystemExit, match='--grid: only for'):
+        cli.main(['experiment', 'ch3-geometric', '--grid', '20x20'])
