@@ -52,3 +52,32 @@ def declare_value(node, name: str, default, description: str, read_only: bool = 
 
     descriptor = ParameterDescriptor(description=description, read_only=read_only)
     return node.declare_parameter(name, default, descriptor).value
+
+
+def declare_sim_parameters(node, what: str, example: str) -> tuple[str, int, int]:
+    """The parameters every lockstep simulator node shares; returns ``(mission_file,
+    extra_subscribers, status_subscribers)``.  ``what`` names the mission kind and ``example``
+    a mission file for the error when ``mission_file`` is missing."""
+    mission_file = declare_value(node, 'mission_file', '', f'{what} mission YAML')
+    extra = declare_int(
+        node,
+        'extra_subscribers',
+        0,
+        0,
+        16,
+        'subscribers besides the agents (e.g. a recorder) to wait for before the start',
+    )
+    status_extra = declare_int(
+        node,
+        'status_subscribers',
+        0,
+        0,
+        16,
+        "subscribers of /mission/status only (the launcher's progress display) to wait for",
+    )
+    declare_value(
+        node, 'exit_on_done', True, 'shut the node down when the mission ends', read_only=False
+    )
+    if not mission_file:
+        raise ValueError(f'parameter mission_file is required (-p mission_file:={example})')
+    return mission_file, extra, status_extra

@@ -52,30 +52,9 @@ class HexSimNode(Node):
 
     def __init__(self, *, monotonic=time.monotonic, **kwargs):
         super().__init__('hex_sim', **kwargs)
-        mission_file = node_main.declare_value(self, 'mission_file', '', 'chapter 5 mission YAML')
-        self.extra = node_main.declare_int(
-            self,
-            'extra_subscribers',
-            0,
-            0,
-            16,
-            'subscribers besides the agents (e.g. a recorder) to wait for before the start',
+        mission_file, self.extra, self.status_extra = node_main.declare_sim_parameters(
+            self, 'chapter 5', 'missions/ch5_refuel.yaml'
         )
-        self.status_extra = node_main.declare_int(
-            self,
-            'status_subscribers',
-            0,
-            0,
-            16,
-            "subscribers of /mission/status only (the launcher's progress display) to wait for",
-        )
-        node_main.declare_value(
-            self, 'exit_on_done', True, 'shut the node down when the mission ends', read_only=False
-        )
-        if not mission_file:
-            raise ValueError(
-                'parameter mission_file is required (-p mission_file:=missions/ch5_refuel.yaml)'
-            )
         mission = load_mission(mission_file)
         if not mission.hex.enabled:
             raise ValueError(f'mission_file: {mission_file} is not a chapter 5 mission (hex)')

@@ -61,30 +61,9 @@ class VorSearchSimNode(Node):
 
     def __init__(self, *, monotonic=time.monotonic, **kwargs):
         super().__init__('vorsearch_sim', **kwargs)
-        mission_file = node_main.declare_value(self, 'mission_file', '', 'chapter 6 mission YAML')
-        self.extra = node_main.declare_int(
-            self,
-            'extra_subscribers',
-            0,
-            0,
-            16,
-            'subscribers besides the agents (e.g. a recorder) to wait for before the start',
+        mission_file, self.extra, self.status_extra = node_main.declare_sim_parameters(
+            self, 'chapter 6', 'missions/ch6_demo.yaml'
         )
-        self.status_extra = node_main.declare_int(
-            self,
-            'status_subscribers',
-            0,
-            0,
-            16,
-            "subscribers of /mission/status only (the launcher's progress display) to wait for",
-        )
-        node_main.declare_value(
-            self, 'exit_on_done', True, 'shut the node down when the mission ends', read_only=False
-        )
-        if not mission_file:
-            raise ValueError(
-                'parameter mission_file is required (-p mission_file:=missions/ch6_demo.yaml)'
-            )
         self.mission = m = load_mission(mission_file)
         if not m.vorsearch.enabled:
             raise ValueError(
