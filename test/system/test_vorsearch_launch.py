@@ -30,19 +30,32 @@ MISSION = {
     'vorsearch': {'enabled': True, 'width_m': 2.0, 'height_m': 2.0, 'cell_m': 0.1,
                   'total': 400.0, 'cap_s': CAP_S},
 }  # fmt: skip
+#: The braking governor (beyond the thesis) where it has work: a heavy Gaussian (sigma 0.5 m)
+#: pulls three agents from a 1.1 m corner grid at 0.5 m/s^2 (E = 0 at 14.3 s, governed at 32 %
+#: of the commands, no collision, no clamp)
+MISSION_BRAKE = {
+    **MISSION,
+    'seed': 2,
+    'vorsearch': {'enabled': True, 'width_m': 3.0, 'height_m': 3.0, 'cell_m': 0.1,
+                  'total': 90000.0, 'scenario': 'gaussians', 'n_centres': 1, 'sigma_m': 0.5,
+                  'starts': 'corner', 'cap_s': CAP_S, 'safety': 'brake'},
+}  # fmt: skip
 #: metrics.json keys that say how the mission was driven, not what happened
 DRIVER_KEYS = {'mode', 'wall_time_s', 'bag_message_counts', 'domain_id', 'exit_codes'}
 
 
-@pytest.fixture(scope='module')
-def runs(tmp_path_factory):
+@pytest.fixture(scope='module', params=['none', 'brake'])
+def runs(request, tmp_path_factory):
+    """The thesis's law, and with the braking governor (its state, the teammates' last
+    positions, lives in the agent core of both drivers)."""
     tmp = tmp_path_factory.mktemp('vorsearch')
     mission = tmp / 'ch6_small.yaml'
-    mission.write_text(yaml.safe_dump(MISSION))
+    raw = MISSION_BRAKE if request.param == 'brake' else MISSION
+    mission.write_text(yaml.safe_dump(raw))
     launched, ran = tmp / 'launch', tmp / 'run'
     a = run_cli(['launch', str(mission), '--out', str(launched)], next_domain(), timeout=180)
     b = run_cli(['run', str(mission), '--out', str(ran)], next_domain(), timeout=120)
-    return dict(launch=a, run=b, launched=launched, ran=ran)
+    return dict(launch=a, run=b, launched=launched, ran=ran, safety=request.param)
 
 
 def _ok(runs):
@@ -64,9 +77,15 @@ def test_launch_equals_run_byte_for_byte(runs):
         k: v for k, v in mr.items() if k not in DRIVER_KEYS
     }
     # the mission did what this one is known to do: E reaches 0 before the cap, agents switched
-    # to PERTURB, hit the walls and never came within 2 r_o
+    # to PERTURB, never came within 2 r_o, and hit the walls (the thesis's law) or were
+    # governed (agents.csv, compared above, says at which steps) and kept off them
     assert ml['reached_zero'] and float(rows[-1]['error']) == 0.0
-    assert ml['mode_steps']['PERTURB'] > 0 and ml['clamps'] > 0 and ml['collision_scans'] == 0
+    assert ml['mode_steps']['PERTURB'] > 0 and ml['collision_scans'] == 0
+    assert ml['safety'] == runs['safety']
+    if runs['safety'] == 'brake':
+        assert ml['governed_fraction'] > 0.1 and ml['clamps'] == 0
+    else:
+        assert ml['governed_fraction'] == 0.0 and ml['clamps'] > 0
     assert set(ml['exit_codes'].values()) == {0}
     assert 'launch: ' in runs['launch'].stderr and 'E = 0 ' in runs['launch'].stderr
     assert not our_processes(str(launched))
@@ -93,8 +112,10 @@ def test_the_bag_holds_every_step_the_prior_and_the_markers(runs):
     msgs = read_topics(bag, ['/metrics/vorsearch', '/vorsearch/prior', *markers])
     assert [int(m.step) for _, m in msgs['/metrics/vorsearch']] == list(range(scans))
     prior = msgs['/vorsearch/prior'][0][1]
-    assert (prior.rows, prior.cols, prior.cell_m) == (20, 20, 0.1)
-    assert float(prior.phi.sum()) == pytest.approx(400.0)
+    x = (MISSION_BRAKE if runs['safety'] == 'brake' else MISSION)['vorsearch']
+    side = round(x['width_m'] / x['cell_m'])
+    assert (prior.rows, prior.cols, prior.cell_m) == (side, side, 0.1)
+    assert float(prior.phi.sum()) == pytest.approx(x['total'])
     # each agent's last markers are those of the last command, drawn around its position then
     last = rows[-2]
     for i, name in enumerate(markers, 1):

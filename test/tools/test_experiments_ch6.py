@@ -230,10 +230,12 @@ def test_acceptance_met_on_good_numbers():
     checks = ch6.acceptance(ch6.UNIFORM, _uniform())
     assert all(c['met'] for c in checks), _failing(checks)
     kinds = [c['check'] for c in checks]
-    assert sum('below 3 agents' in k for k in kinds) == 1
-    assert sum('E reaches 0' in k for k in kinds) == 2
-    assert sum(k.startswith('saturated steps') for k in kinds) == 2
-    assert sum(k.startswith('diagnostic') for k in kinds) == 2
+    # the full law's bars, and again for the braking governor (beyond the thesis)
+    assert sum('below 3 agents' in k for k in kinds) == 2
+    assert sum('E reaches 0' in k for k in kinds) == 4
+    assert sum(k.startswith('saturated steps') for k in kinds) == 4
+    assert sum(k.startswith('diagnostic') for k in kinds) == 4
+    assert sum(k.startswith('no run with min distance') for k in kinds) == 4
     assert sum('point mass' in k for k in kinds) == 2
     assert sum(k.startswith('invariant') for k in kinds) == 3
     faster = next(c for c in checks if 'below 3 agents' in c['check'])
@@ -244,6 +246,28 @@ def test_acceptance_met_on_good_numbers():
 
 F3, F5 = 'full law, 3 agents', 'full law, 5 agents'
 PM3 = 'point mass (k_u = 0), 3 agents'
+
+
+def test_the_governor_groups_collision_bar_counts_every_run_even_from_inside_the_band():
+    exp = ch6.GAUSSIAN
+    summary = {}
+    for group in exp.groups:
+        for n in exp.teams:
+            kw = {'t1': 100.0 if n == 3 else 70.0}
+            if group in exp.governed:  # a collision in a run that started inside the band
+                kw.update(close=1, outside_runs=0)
+            summary[ch6.label_of(group, n)] = _variant(n, **kw)
+    failing = _failing(ch6.acceptance(exp, summary))
+    distance = [(v, c) for v, c in failing if c.startswith('no run with min distance')]
+    assert sorted(distance) == sorted(
+        (ch6.label_of(g, n), 'no run with min distance <= 2 r_o (every run)')
+        for g in exp.governed
+        for n in exp.teams
+    )
+    # the thesis law's bar looks at the runs whose starts are outside the band only
+    checks = ch6.acceptance(exp, summary)
+    full = [c['check'] for c in checks if c['variant'] == F3 and 'min distance' in c['check']]
+    assert full == ['no run with min distance <= 2 r_o (runs whose starts are >= 2 r_gamma apart)']
 
 
 def _slower_after(t0):
@@ -307,7 +331,7 @@ def test_acceptance_counts_the_extra_runs_in_the_invariants_only():
         'invariant in every run: phi >= 0',
         'invariant in every run: |u| <= u_max + 1e-12',
     ]
-    assert checks[-1]['value'] == '209 of 210 runs'
+    assert checks[-1]['value'] == '309 of 310 runs'  # 3 groups x 2 teams x 50, and the 10
 
 
 def test_acceptance_gaussian_checks_distance_only_where_starts_are_outside_the_band():
@@ -315,9 +339,12 @@ def test_acceptance_gaussian_checks_distance_only_where_starts_are_outside_the_b
     summary = {}
     for group in exp.groups:
         for n in exp.teams:
-            # corner starts: every run inside the band, where collisions are allowed
-            corner = group != exp.spaced
+            # corner starts: every run inside the band, where the thesis law may collide (the
+            # governor's groups may not, from any start)
+            corner = group not in (exp.spaced, ch6.BRAKE_SPACED)
             kw = {'close': 3 if corner else 0, 'outside_runs': 0 if corner else 50}
+            if group in exp.governed:
+                kw['close'] = 0
             kw['t1'] = 100.0 if n == 3 else 70.0
             summary[ch6.label_of(group, n)] = _variant(n, **kw)
     checks = ch6.acceptance(exp, summary)
@@ -327,6 +354,10 @@ def test_acceptance_gaussian_checks_distance_only_where_starts_are_outside_the_b
         ('full law, 5 agents', None),
         (f'{ch6.SPACED}, 3 agents', True),
         (f'{ch6.SPACED}, 5 agents', True),
+        (f'{ch6.BRAKE}, 3 agents', True),
+        (f'{ch6.BRAKE}, 5 agents', True),
+        (f'{ch6.BRAKE_SPACED}, 3 agents', True),
+        (f'{ch6.BRAKE_SPACED}, 5 agents', True),
     ]
     assert all(c['met'] is not False for c in checks), _failing(checks)
     spaced5 = summary[f'{ch6.SPACED}, 5 agents']['distance']['starts_outside_band']

@@ -142,6 +142,8 @@ def status_msg(stamp_ns: int, agent_id: int, out, known_ids) -> VorSearchStatus:
         accel_norm=norm2(out.command),
         accel_raw_norm=norm2(out.command_raw),
         saturated=bool(out.saturated),
+        governed=bool(out.governed),
+        governor_infeasible=bool(out.infeasible),
         collisions=int(out.collisions),
         min_distance=float(out.min_distance),
     )

@@ -24,6 +24,8 @@ geometry_msgs/Vector3 accel     # the command sent on accel_cmd [m/s^2], frame m
 float64 accel_norm              # |accel| [m/s^2], <= vorsearch.u_max
 float64 accel_raw_norm          # |u| of the law before the saturation [m/s^2]
 bool saturated                  # the law exceeded u_max and was scaled to it (L2361)
+bool governed                   # vorsearch.safety 'brake': the braking governor replaced it
+bool governor_infeasible        # no command within u_max met every braking limit
 uint32 collisions               # known teammates at d <= 2 r_o (the potential's clip, O6-9)
 float64 min_distance            # to the nearest known teammate [m]; +inf when it knows none
 uint32[] known_ids              # the teammates whose positions it used this step, ascending

@@ -57,6 +57,8 @@ AGENT_COLUMNS = (
     'saturated',
     'collisions',
     'min_distance',
+    'governed',
+    'infeasible',
 )
 #: Fractions of E0 whose first time is reported (0: E = 0, every cell at or below phi*).
 FRACTIONS = (0.5, 0.1, 0.01, 0.0)
@@ -150,6 +152,8 @@ def agents_csv_text(agent_records) -> str:
                 r.saturated,
                 r.collisions,
                 r.min_distance,
+                r.governed,
+                r.infeasible,
             )
         )
     return buf.getvalue()
@@ -194,6 +198,8 @@ def vorsearch_summary(records, agent_records, n_agents: int, dt_s: float) -> dic
         'clamps': last.clamps_total,
         'saturated_fraction': sum(r.saturated for r in agent_records) / n_cmd if n_cmd else 0.0,
         'stalls': sum(r.stalled for r in agent_records),
+        'governed_fraction': sum(r.governed for r in agent_records) / n_cmd if n_cmd else 0.0,
+        'infeasible_steps': sum(r.infeasible for r in agent_records),
         'mean_u': u_sum / n_cmd if n_cmd else 0.0,
         'mean_v': v_sum / n_cmd if n_cmd else 0.0,
         'mode_switches': [
@@ -225,6 +231,7 @@ def run_extra(mission) -> dict:
         'scenario': x.scenario,
         'starts': x.starts,
         'mass_scale': x.mass_scale,
+        'safety': x.safety,
     }
 
 
@@ -284,6 +291,8 @@ def agent_records_from_status(messages) -> list:
             saturated=bool(msg.saturated),
             collisions=int(msg.collisions),
             min_distance=float(msg.min_distance),
+            governed=bool(msg.governed),
+            infeasible=bool(msg.governor_infeasible),
         )
         for msg in messages
     ]

@@ -53,6 +53,8 @@ class AgentStepRecord:
     saturated: bool
     collisions: int
     min_distance: float
+    governed: bool = False
+    infeasible: bool = False
 
 
 def agent_record(agent_id: int, out) -> AgentStepRecord:
@@ -74,6 +76,8 @@ def agent_record(agent_id: int, out) -> AgentStepRecord:
         saturated=bool(out.saturated),
         collisions=int(out.collisions),
         min_distance=float(out.min_distance),
+        governed=bool(out.governed),
+        infeasible=bool(out.infeasible),
     )
 
 

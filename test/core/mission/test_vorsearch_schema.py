@@ -35,6 +35,8 @@ def test_defaults_are_the_thesis_and_the_spec():
     assert x.u_max == 0.5 and x.mass_scale == 10.0  # L2361; O6-1 (E44)
     assert (x.u_tol, x.v_tol, x.e_tol, x.latch) == (0.01, 0.01, 0.0, True)  # O6-4
     assert x.conflict == 'random'  # O6-6
+    # beyond the thesis, off by default: the braking governor, a = 3 u_max / 8, 5 cm margin
+    assert (x.safety, x.brake_mps2, x.brake_margin_m) == ('none', 0.0, 0.05)
     assert (x.scenario, x.sigma_m, x.n_centres, x.total) == ('uniform', 1.5, 3, 10000.0)
     assert (x.starts, x.corner_m, x.corner_spacing_m, x.spaced_spacing_m) == (
         'random',
@@ -132,6 +134,12 @@ REFUSED = [
         id='r-gamma-prime-high',
     ),
     pytest.param(
+        _with(safety='brake', brake_mps2=0.2),
+        'vorsearch.brake_mps2: the governor is always feasible only up to 3/8 of the bound; '
+        'must be 0 (= 3 u_max / 8) or in (0, 3 vorsearch.u_max / 8 = 0.1875] [m/s^2], got 0.2',
+        id='brake-too-hard',
+    ),
+    pytest.param(
         _with(u_tol=0.5),
         'vorsearch.u_tol: a saturated command must not count as u = 0; must be in '
         '(0, vorsearch.u_max = 0.5) [m/s^2], got 0.5',
@@ -212,6 +220,18 @@ def test_a_disabled_section_is_not_checked():
             id='starts',
         ),
         pytest.param('latch', 1, 'vorsearch.latch: expected true or false, got 1', id='latch'),
+        pytest.param(
+            'safety',
+            'cbf',
+            "vorsearch.safety: must be one of ['none', 'brake'], got 'cbf'",
+            id='safety',
+        ),
+        pytest.param(
+            'brake_margin_m',
+            -0.1,
+            'vorsearch.brake_margin_m: must be in [0, inf), got -0.1',
+            id='brake-margin',
+        ),
         pytest.param('n_centres', 0, 'vorsearch.n_centres: must be in [1, 1000], got 0', id='n-c'),
         pytest.param(
             'kinds',

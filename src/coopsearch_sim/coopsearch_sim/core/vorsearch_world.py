@@ -358,6 +358,9 @@ class VorSearchRun:
     modes : (S, n) ndarray of int8
         :class:`~coopsearch_agent.core.vorsearch.control.Mode` values.
     saturated, stalled : (S, n) ndarray of bool
+    governed, infeasible : (S, n) ndarray of bool
+        The braking governor replaced the command / found no command within every limit
+        (``safety = 'brake'``; all False otherwise).
     clamps : (S,) ndarray of int64
         Wall clamps of each step (O6-7).
     positions : (K, n, 2) ndarray
@@ -383,6 +386,8 @@ class VorSearchRun:
     modes: np.ndarray
     saturated: np.ndarray
     stalled: np.ndarray
+    governed: np.ndarray
+    infeasible: np.ndarray
     clamps: np.ndarray
     positions: np.ndarray
     start_positions: np.ndarray
@@ -489,6 +494,7 @@ def simulate(
     ]
     scans, pos = [], []
     u_norm, v_norm, modes, sat, stalled, clamps = [], [], [], [], [], []
+    governed, infeasible = [], []
     while True:
         scan = world.sense()
         scans.append(scan)
@@ -506,6 +512,8 @@ def simulate(
         modes.append([int(o.mode) for o in outs])
         sat.append([o.saturated for o in outs])
         stalled.append([o.stalled for o in outs])
+        governed.append([o.governed for o in outs])
+        infeasible.append([o.infeasible for o in outs])
         clamps.append(world.advance(u))
 
     def col(name, dtype=float):
@@ -531,6 +539,8 @@ def simulate(
         modes=steps_array(modes, np.int8),
         saturated=steps_array(sat, bool),
         stalled=steps_array(stalled, bool),
+        governed=steps_array(governed, bool),
+        infeasible=steps_array(infeasible, bool),
         clamps=readonly(clamps, dtype=np.int64),
         positions=readonly(np.stack(pos)),
         start_positions=readonly(np.asarray(positions, dtype=float)),

@@ -14,6 +14,11 @@ Groups of variants (each with 3 and 5 agents):
 * the full law (6-34)-(6-36) at ``mass_scale = 10`` (O6-1), the thesis's gains (L2313);
 * the point-mass ablation (L2290): ``k_u = k_u' = 0`` (no collision avoidance in either law,
   collisions allowed and counted);
+* the braking governor (beyond the thesis, ``vorsearch.safety: brake``): the full law with
+  every command passed through the governor that keeps each agent's closing speed within what
+  it can stop in half the gap (:func:`coopsearch_agent.core.vorsearch.collision.braking_limits`),
+  with the same starts (and, in scenario 2, the spaced starts too); its bars are stated beside
+  the thesis law's;
 * the mass-scale sensitivity (E44): ``mass_scale`` 1 and 100 on the first
   ``sensitivity_runs`` seeds (10 by default: fewer runs, and said so in every output); its
   ``mass_scale = 10`` row is the full law's runs of the same seeds.
@@ -90,6 +95,9 @@ SENSITIVITY_RUNS = 10
 FULL = 'full law'
 POINT_MASS = 'point mass (k_u = 0)'
 SPACED = 'spaced corner starts (2.2 m)'
+BRAKE = 'braking governor'
+BRAKE_SPACED = 'braking governor, spaced corner starts'
+_BRAKE = {'vorsearch': {'safety': 'brake'}}
 
 _NOMINAL = 0  # control.Mode values as recorded in VorSearchRun.modes
 
@@ -142,6 +150,9 @@ class VorExperiment:
         The point-mass group.
     spaced : str or None
         A group whose starts are all at least ``2 r_gamma`` apart (scenario 2), or None.
+    governed : tuple of str
+        Groups run with the braking governor (beyond the thesis); the acceptance states the
+        bars for them too.
     sensitivity : mapping
         Group label -> overrides, run with ``sensitivity_runs`` seeds.
     snapshot_times_s : tuple of float
@@ -157,6 +168,7 @@ class VorExperiment:
     main: str
     ablation: str
     spaced: str | None
+    governed: tuple
     sensitivity: Mapping
     teams: tuple
     runs: int
@@ -170,6 +182,8 @@ class VorExperiment:
             object.__setattr__(self, name, types.MappingProxyType(dict(getattr(self, name))))
         if self.main not in self.groups or self.ablation not in self.groups:
             raise ValueError('main and ablation must be groups of the experiment')
+        if not set(self.governed) <= set(self.groups):
+            raise ValueError('governed must name groups of the experiment')
 
     @property
     def scenario(self) -> str:
@@ -186,10 +200,11 @@ UNIFORM = VorExperiment(
     name='ch6-uniform',
     title='Thesis 6.4 scenario 1, Figs 6-2 to 6-7: uniform prior, 3 vs 5 agents',
     mission_file='ch6_uniform.yaml',
-    groups={FULL: {}, POINT_MASS: _POINT_MASS},
+    groups={FULL: {}, POINT_MASS: _POINT_MASS, BRAKE: _BRAKE},
     main=FULL,
     ablation=POINT_MASS,
     spaced=None,
+    governed=(BRAKE,),
     sensitivity=_SENSITIVITY,
     teams=TEAMS,
     runs=50,
@@ -209,10 +224,13 @@ GAUSSIAN = VorExperiment(
         FULL: {},
         SPACED: {'vorsearch': {'starts': 'corner_spaced'}},
         POINT_MASS: _POINT_MASS,
+        BRAKE: _BRAKE,
+        BRAKE_SPACED: merge(_BRAKE, {'vorsearch': {'starts': 'corner_spaced'}}),
     },
     main=FULL,
     ablation=POINT_MASS,
     spaced=SPACED,
+    governed=(BRAKE, BRAKE_SPACED),
     sensitivity=_SENSITIVITY,
     teams=TEAMS,
     runs=50,
@@ -539,6 +557,9 @@ def run_one(job: tuple) -> dict:
         'starts': run.starts,
         'mass_scale': float(x.mass_scale),
         'k_u': float(x.k_u),
+        'safety': x.safety,
+        'governed_fraction': float(run.governed.mean()) if run.governed.size else 0.0,
+        'infeasible_steps': int(run.infeasible.sum()),
         'cap_s': float(x.cap_s),
         'e0': float(run.e0),
         'error_final': float(run.error[-1]),
@@ -684,6 +705,8 @@ def summarise_variant(rows: list, cap_s: float, dt_s: float, r_o_m: float) -> di
         'runs_with_clamps': sum(1 for r in rows if r['clamps']),
         'mode_switches_per_agent_mean': float(np.mean(switches)),
         'conflict_redraws': int(sum(r['conflict_redraws'] for r in rows)),
+        'governed_fraction': float(np.mean([r['governed_fraction'] for r in rows])),
+        'infeasible_steps': int(sum(r['infeasible_steps'] for r in rows)),
         'saturation': _sum_saturation(rows),
         'mean_u': float(np.mean([r['mean_u'] for r in rows])),
         'mean_v': float(np.mean([r['mean_v'] for r in rows])),
@@ -813,7 +836,7 @@ def acceptance(exp: VorExperiment, summary: Mapping, extra: Sequence = ()) -> li
     """
     checks = []
     lo, hi = exp.teams[0], exp.teams[-1]
-    bar_groups = [exp.main] + ([exp.spaced] if exp.spaced else [])
+    bar_groups = [exp.main] + ([exp.spaced] if exp.spaced else []) + list(exp.governed)
     for group in bar_groups:
         a, b = summary.get(label_of(group, hi)), summary.get(label_of(group, lo))
         if a is None or b is None:
@@ -876,7 +899,7 @@ def acceptance(exp: VorExperiment, summary: Mapping, extra: Sequence = ()) -> li
             if s is None:
                 continue
             d = s['distance']
-            if exp.scenario == 'uniform':
+            if exp.scenario == 'uniform' or group in exp.governed:
                 bad, runs, scope = d['all']['runs_at_or_below_2ro'], s['runs'], 'every run'
             else:
                 o = d['starts_outside_band']
@@ -1150,6 +1173,8 @@ def _row_cells(s: Mapping, cap_s: float) -> list:
         str(s['clamps']),
         f'{s["mode_switches_per_agent_mean"]:.1f}',
         str(s['conflict_redraws']),
+        f'{s["governed_fraction"]:.4f}',
+        str(s['infeasible_steps']),
     ]
 
 
@@ -1157,14 +1182,14 @@ _HEAD = (
     '| variant | runs | median t(E<=50 %) [s] | t(10 %) | t(1 %) | t(E=0) | runs at 0 | hit cap '
     '| min dist [m] | median run min [m] | runs <= 2 r_o | collision scans | saturated | '
     'at bound outside switch bursts | mean abs u | mean abs v | clamps | switches / agent | '
-    'redraws |'
+    'redraws | governed | governor infeasible |'
 )
 
 
 def table(exp: VorExperiment, summary: Mapping, sens: Mapping, paired: Mapping, checks: list,
           cap_s: float, sensitivity_runs: int) -> str:  # fmt: skip
     """The markdown table of the experiment."""
-    lines = [f'### {exp.title}', '', _HEAD, '|---' * 20 + '|']
+    lines = [f'### {exp.title}', '', _HEAD, '|---' * 22 + '|']
     for label, s in summary.items():
         if s['group'] in exp.groups:
             lines.append(f'| {label} | ' + ' | '.join(_row_cells(s, cap_s)) + ' |')

@@ -415,6 +415,12 @@ class HexConfig(Section):
     refuel_cost: Float = Field(1.0e6, gt=0)  # a refuelling agent's off-path edge cost (L1902)
 
 
+#: The braking governor's largest braking rate as a share of u_max: 1/2 (one pair can always
+#: brake when a <= u_max / 2) less 1/8 for the teammates' differenced velocities (error up to
+#: u_max dt / 2 on the closing speed; coopsearch_agent.core.vorsearch.collision.braking_limits).
+BRAKE_SHARE = 0.375
+
+
 class VorSearchConfig(Section):
     """Chapter 6: Voronoi-based continuous search with limited-range sensors (spec 3).
 
@@ -450,6 +456,11 @@ class VorSearchConfig(Section):
     e_tol: Float = Field(0.0, ge=0)  # e below this counts as 0 [phi m^2] (O6-4)
     latch: Bool = True  # the latched switch of spec 3.3; false: as printed (E41)
     conflict: _choice('random', 'priority') = 'random'  # conflict resolution (O6-6)
+    # beyond the thesis: 'brake' keeps every agent's closing speed within what it can stop in
+    # half the gap (the braking governor, docs/models.md); 'none': the thesis's law alone
+    safety: _choice('none', 'brake') = 'none'
+    brake_mps2: Float = Field(0.0, ge=0)  # the governor's braking a [m/s^2]; 0 = 3 u_max / 8
+    brake_margin_m: Float = Field(0.05, ge=0)  # gap it keeps beyond 2 r_o [m]
     # prior: 'uniform' (scenario 1) or 'gaussians' (scenario 2, O6-3)
     scenario: _choice('uniform', 'gaussians') = 'uniform'
     sigma_m: Float = Field(1.5, gt=0)  # width of the scenario 2 Gaussians [m] (L2357)
@@ -1005,6 +1016,12 @@ def _check_vorsearch(m: Mission) -> None:
         raise MissionError(
             f'vorsearch.u_tol: a saturated command must not count as u = 0; must be in '
             f'(0, vorsearch.u_max = {x.u_max:g}) [m/s^2], got {x.u_tol!r}'
+        )
+    if x.brake_mps2 > BRAKE_SHARE * x.u_max:
+        raise MissionError(
+            f'vorsearch.brake_mps2: the governor is always feasible only up to 3/8 of the bound; '
+            f'must be 0 (= 3 u_max / 8) or in (0, 3 vorsearch.u_max / 8 = '
+            f'{BRAKE_SHARE * x.u_max:g}] [m/s^2], got {x.brake_mps2!r}'
         )
     if not _ticks(x.cap_s, x.dt_s):
         raise MissionError(

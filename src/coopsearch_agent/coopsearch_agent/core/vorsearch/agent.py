@@ -30,13 +30,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from coopsearch_agent.core.coverage.voronoi import GridSpec
-from coopsearch_agent.core.mission.schema import Mission, VorSearchConfig
+from coopsearch_agent.core.mission.schema import BRAKE_SHARE, Mission, VorSearchConfig
 from coopsearch_agent.core.types import readonly
 from coopsearch_agent.core.vorsearch import collision as _col
 from coopsearch_agent.core.vorsearch import control as _ctl
 from coopsearch_agent.core.vorsearch import geometry as _geo
 from coopsearch_agent.core.vorsearch import sensing as _sen
 from coopsearch_agent.core.vorsearch.control import Mode
+
+#: The safety layers after the law (VorSearchParams.safety).
+SAFETY = ('none', 'brake')
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,13 @@ class VorSearchParams:
         O6-1.
     dt_s : float
         Step [s].
+    safety : str
+        ``'none'`` (the thesis's law) or ``'brake'`` (the braking governor after the law,
+        :func:`.collision.braking_limits` and :func:`.control.govern`; beyond the thesis).
+    brake_mps2, brake_margin_m : float
+        The governor's braking ``a`` [m/s^2], in (0, 3 u_max / 8] (one pair can always brake
+        when ``a <= u_max / 2``; ``u_max / 8`` covers the error of the teammates' differenced
+        velocities), and the gap it keeps beyond ``2 r_o`` [m], >= 0.
     """
 
     grid: GridSpec
@@ -70,6 +80,9 @@ class VorSearchParams:
     rule: _ctl.SwitchRule = _ctl.SwitchRule()
     mass_scale: float = 10.0
     dt_s: float = 0.1
+    safety: str = 'none'
+    brake_mps2: float = 0.1875
+    brake_margin_m: float = 0.05
 
     def __post_init__(self):
         _geo.check_grid(self.grid)
@@ -86,6 +99,15 @@ class VorSearchParams:
         _geo.check_positive(self.dt_s, 'dt_s')
         if not isinstance(self.gains, _ctl.Gains) or not isinstance(self.rule, _ctl.SwitchRule):
             raise ValueError('gains must be a Gains and rule a SwitchRule')
+        if self.safety not in SAFETY:
+            raise ValueError(f'safety must be one of {list(SAFETY)}, got {self.safety!r}')
+        a = _geo.check_positive(self.brake_mps2, 'brake_mps2')
+        if a > BRAKE_SHARE * self.rule.u_max:
+            raise ValueError(
+                f'brake_mps2 must be in (0, 3 u_max / 8 = {BRAKE_SHARE * self.rule.u_max:g}] '
+                f'[m/s^2], got {self.brake_mps2!r}'
+            )
+        _geo.check_nonnegative(self.brake_margin_m, 'brake_margin_m')
 
     @property
     def mu0(self) -> float:
@@ -119,6 +141,9 @@ def vorsearch_params(config) -> VorSearchParams:
         rule=_ctl.SwitchRule(x.u_tol, x.v_tol, x.e_tol, x.latch, x.conflict, x.u_max),
         mass_scale=x.mass_scale,
         dt_s=x.dt_s,
+        safety=x.safety,
+        brake_mps2=x.brake_mps2 or BRAKE_SHARE * x.u_max,
+        brake_margin_m=x.brake_margin_m,
     )
 
 
@@ -145,6 +170,11 @@ class VorSearchStep:
         Known teammates at ``d <= 2 r_o``.
     min_distance : float
         To the nearest known teammate [m] (inf when alone).
+    governed : bool
+        The braking governor replaced the law's saturated command (``safety = 'brake'``).
+    infeasible : bool
+        No command within ``u_max`` met every braking limit; the command minimises the
+        largest excess.
     """
 
     agent_id: int
@@ -158,6 +188,8 @@ class VorSearchStep:
     cell: _geo.LimitedCell
     collisions: int
     min_distance: float
+    governed: bool = False
+    infeasible: bool = False
 
     @property
     def mass(self) -> float:
@@ -214,6 +246,7 @@ class VorSearchAgentCore:
         self._rng = rng
         self._state = _ctl.LatchState()
         self._mu0 = params.mu0
+        self._heard: dict = {}  # teammates' positions at the last step (the governor's velocities)
         self.steps = 0
 
     @property
@@ -255,9 +288,19 @@ class VorSearchAgentCore:
         order = np.argsort(ids, kind='stable')
         pts = np.stack(pts)[order]
         k = int(np.flatnonzero(order == 0)[0])
-        return self._step(k, pts, v)
+        ids = [ids[j] for j in order]
+        heard = {i: pts[j] for j, i in enumerate(ids) if j != k}
+        vel = np.zeros_like(pts)
+        if self.params.safety == 'brake':
+            vel[k] = v
+            for j, i in enumerate(ids):  # a teammate heard at the last step: its mean velocity
+                if j != k and i in self._heard:
+                    vel[j] = (pts[j] - self._heard[i]) / self.params.dt_s
+        out = self._step(k, pts, v, vel)
+        self._heard = heard
+        return out
 
-    def _step(self, k: int, pts: np.ndarray, v: np.ndarray) -> VorSearchStep:
+    def _step(self, k: int, pts: np.ndarray, v: np.ndarray, vel: np.ndarray) -> VorSearchStep:
         prm = self.params
         self._phi = _sen._sense(self._phi, prm.grid, pts, self._mu0, prm.r_gamma_m)
         cell = _geo._limited_cell(
@@ -281,10 +324,24 @@ class VorSearchAgentCore:
             outranked,
         )
         self._state = cmd.state
+        u, governed, infeasible = cmd.u, False, False
+        if prm.safety == 'brake':
+            # a differenced velocity is the mean over the last step: off by <= u_max dt / 2
+            slack = 0.5 * prm.rule.u_max * prm.dt_s
+            normals, bounds = _col._braking_limits(
+                k, pts, vel, prm.r_o_m, prm.brake_margin_m, prm.brake_mps2, prm.dt_s, slack
+            )
+            walls, wall_bounds = _col._wall_limits(
+                pts[k], v, prm.width_m, prm.height_m, prm.brake_mps2, prm.dt_s
+            )
+            normals = np.concatenate([normals, walls])
+            bounds = np.concatenate([bounds, wall_bounds])
+            gov = _ctl._govern(np.asarray(u), normals, bounds, prm.rule.u_max)
+            u, governed, infeasible = gov.u, gov.changed, not gov.feasible
         out = VorSearchStep(
             agent_id=self.agent_id,
             step=self.steps,
-            command=cmd.u,
+            command=u,
             command_raw=cmd.u_raw,
             saturated=cmd.saturated,
             mode=cmd.mode,
@@ -293,6 +350,8 @@ class VorSearchAgentCore:
             cell=cell,
             collisions=rep.collisions,
             min_distance=rep.min_distance,
+            governed=governed,
+            infeasible=infeasible,
         )
         self.steps += 1
         return out

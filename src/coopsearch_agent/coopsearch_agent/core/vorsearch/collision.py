@@ -177,3 +177,134 @@ def team_potential(points, r_o_m, r_gamma_m) -> float:
     diff = pts[i] - pts[j]
     d = np.sqrt(diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1])
     return 2.0 * float(np.sum(pair_potential(d, r_o, rg)))
+
+
+# ----------------------------------------------------------------------------- braking limits
+
+
+def braking_limits(agent, points, velocities, r_o_m, margin_m, brake_mps2, dt_s, slack_mps=0.0):
+    """The braking governor's half-planes for agent ``agent`` (beyond the thesis: with
+    ``|u| <= u_max`` the potential (6-32) alone does not guarantee avoidance, spec 3.2, L2397).
+
+    For a pair ``(i, j)`` at distance ``d`` with ``n`` the unit vector from ``p_i`` to ``p_j``,
+    the closing speed ``c = (v_i - v_j) . n``, the gap ``s = d - (2 r_o + margin)`` and both
+    agents able to brake at ``a`` (``brake_mps2``), the pair can always stop within the gap
+    while ``c <= B(s) = 2 sqrt(a s)`` (the relative deceleration is ``2 a``).  That is the
+    invariant.  Over one zero-order-hold step the position moves by the mean of the two
+    velocities, so while both closing speeds stay below ``B(s)`` the gap falls by at most
+    ``dt B(s)``; the command keeps ``c' <= B(s_lo)``, ``s_lo = max(0, s - dt B(s))``, and each
+    agent takes half of the change: ``n . u_i <= (B(s_lo) - c) / (2 dt)`` (agent ``j`` mirrors
+    it).  The turning of ``n`` only lowers ``c`` (its term is ``-|v_perp|^2 / d``), so the
+    argument holds in the plane.  Feasible within ``|u| <= u_max`` for one pair whenever the
+    invariant held a step earlier and ``a <= u_max / 2`` (``B(s) - B(s_lo) <= 4 a dt``); at rest
+    it holds.  ``slack_mps`` is added to ``c``: the error of an estimated teammate velocity
+    (the agents hear positions only; :class:`.agent.VorSearchAgentCore` differences them).
+    ``margin`` absorbs the last step's ``a dt^2``.
+
+    Parameters
+    ----------
+    agent : int
+        Index into ``points``.
+    points, velocities : (n, 2) array_like
+        Positions [m] and velocities [m/s] of the agent and its known teammates.
+    r_o_m : float
+        Safety radius [m], > 0.
+    margin_m : float
+        Extra gap kept beyond ``2 r_o`` [m], >= 0.
+    brake_mps2 : float
+        ``a`` [m/s^2], > 0.
+    dt_s : float
+        Step [s], > 0.
+    slack_mps : float
+        Added to every closing speed [m/s], >= 0.
+
+    Returns
+    -------
+    normals : (n - 1, 2) ndarray
+        ``n_ij`` for every other agent (coincident agents: along x, the lower index towards
+        -x, as the potential pushes them).
+    bounds : (n - 1,) ndarray
+        ``beta_ij`` [m/s^2]: the command must keep ``normals @ u <= bounds``.
+    """
+    pts = check_points(points)
+    n = len(pts)
+    if isinstance(agent, (bool, np.bool_)) or not isinstance(agent, (int, np.integer)):
+        raise ValueError(f'agent must be an index in [0, {n}), got {agent!r}')
+    if not 0 <= agent < n:
+        raise ValueError(f'agent must be an index in [0, {n}), got {agent!r}')
+    v = np.asarray(velocities, dtype=float)
+    if v.shape != pts.shape or not np.all(np.isfinite(v)):
+        raise ValueError(
+            f'velocities must be finite and of the shape of points {pts.shape}, got '
+            f'{np.shape(velocities)}'
+        )
+    r_o = float(r_o_m)
+    if not (np.isfinite(r_o) and r_o > 0.0):
+        raise ValueError(f'r_o_m must be finite and > 0 [m], got {r_o_m!r}')
+    for value, name in ((margin_m, 'margin_m'), (slack_mps, 'slack_mps')):
+        if not (np.isfinite(float(value)) and float(value) >= 0.0):
+            raise ValueError(f'{name} must be finite and >= 0, got {value!r}')
+    for value, name in ((brake_mps2, 'brake_mps2'), (dt_s, 'dt_s')):
+        if not (np.isfinite(float(value)) and float(value) > 0.0):
+            raise ValueError(f'{name} must be finite and > 0, got {value!r}')
+    args = (r_o, float(margin_m), float(brake_mps2), float(dt_s), float(slack_mps))
+    return _braking_limits(int(agent), pts, v, *args)
+
+
+def _braking_limits(k, pts, vel, r_o, margin, a, dt, slack):
+    others = np.delete(np.arange(len(pts)), k)
+    if not len(others):
+        return np.zeros((0, 2)), np.zeros(0)
+    diff = pts[others] - pts[k]  # towards j
+    d = np.sqrt(diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1])
+    normals = np.empty_like(diff)
+    far = d >= COINCIDENT_M
+    normals[far] = diff[far] / d[far, None]
+    # coincident: i is pushed to -x when j has a higher index, so j lies towards +x
+    normals[~far] = np.stack([np.where(others[~far] > k, 1.0, -1.0), np.zeros((~far).sum())], 1)
+    s = np.maximum(0.0, d - (2.0 * r_o + margin))
+    s_lo = np.maximum(0.0, s - dt * 2.0 * np.sqrt(a * s))
+    rel = vel[k] - vel[others]
+    closing = rel[:, 0] * normals[:, 0] + rel[:, 1] * normals[:, 1] + slack
+    return normals, (2.0 * np.sqrt(a * s_lo) - closing) / (2.0 * dt)
+
+
+def wall_limits(position, velocity, width_m, height_m, brake_mps2, dt_s):
+    """The braking governor's half-planes for the four walls of ``Q = [0, W] x [0, H]``.
+
+    A wall stops an agent the way a teammate would not: the clamp of O6-7 zeroes the velocity
+    into it, and that jump can add to a pair's closing speed more than any command can take
+    away.  So the governor keeps each agent able to stop before every wall: with ``n`` the
+    outward normal, ``c = v . n`` and ``s`` the distance to the wall, the invariant is ``c <=
+    sqrt(2 a s)`` (the agent brakes alone), kept as in :func:`braking_limits` with ``s_lo =
+    max(0, s - dt sqrt(2 a s))`` and the whole change its own: ``n . u <= (sqrt(2 a s_lo) - c) /
+    dt``; always feasible when ``a <= u_max / 2``.
+
+    Returns
+    -------
+    normals : (4, 2) ndarray
+        Outward normals of the walls x = 0, x = W, y = 0, y = H.
+    bounds : (4,) ndarray
+        [m/s^2]: the command must keep ``normals @ u <= bounds``.
+    """
+    p = np.asarray(position, dtype=float)
+    v = np.asarray(velocity, dtype=float)
+    for a, name in ((p, 'position'), (v, 'velocity')):
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            raise ValueError(f'{name} must be a finite (2,) [x, y], got {a.shape}')
+    for value, name in ((width_m, 'width_m'), (height_m, 'height_m'), (brake_mps2, 'brake_mps2'),
+                        (dt_s, 'dt_s')):  # fmt: skip
+        if not (np.isfinite(float(value)) and float(value) > 0.0):
+            raise ValueError(f'{name} must be finite and > 0, got {value!r}')
+    args = (float(width_m), float(height_m), float(brake_mps2), float(dt_s))
+    return _wall_limits(p, v, *args)
+
+
+_WALLS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+
+
+def _wall_limits(p, v, width, height, a, dt):
+    s = np.maximum(0.0, np.array([p[0], width - p[0], p[1], height - p[1]]))
+    s_lo = np.maximum(0.0, s - dt * np.sqrt(2.0 * a * s))
+    closing = _WALLS @ v
+    return _WALLS.copy(), (np.sqrt(2.0 * a * s_lo) - closing) / dt

@@ -143,6 +143,142 @@ def _saturate(u: np.ndarray, u_max: float):
     return u * scale[..., None], over
 
 
+# ----------------------------------------------------------------------------- the governor
+
+#: Feasibility slack of the governor's half-planes and disc, relative to ``u_max``.
+GOVERN_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Governed:
+    """The governor's result.
+
+    Attributes
+    ----------
+    u : (2,) ndarray
+        The command [m/s^2], ``|u| <= u_max`` (read-only).
+    changed : bool
+        The law's command broke a half-plane and was replaced.
+    feasible : bool
+        Some command within ``|u| <= u_max`` meets every half-plane (else ``u`` minimises the
+        largest excess).
+    """
+
+    u: np.ndarray
+    changed: bool
+    feasible: bool
+
+
+def govern(u, normals, bounds, u_max) -> Governed:
+    """The command nearest to ``u`` that keeps ``normals @ u <= bounds`` and ``|u| <= u_max``
+    (the braking governor, :func:`.collision.braking_limits`; beyond the thesis).
+
+    A least-distance problem in the plane, solved exactly by enumeration: when ``u`` (inside
+    the disc) breaks a half-plane, the nearest feasible point lies on the boundary of the
+    feasible set, so it is the projection of ``u`` on one line, the meeting point of two lines,
+    or where a line meets the rim; the nearest feasible candidate is the answer.  When none is
+    feasible, the command of the disc with the smallest largest excess (exact, see
+    :func:`_least_excess`).
+
+    Parameters
+    ----------
+    u : (2,) array_like
+        The law's saturated command [m/s^2], ``|u| <= u_max``.
+    normals : (m, 2) array_like
+        Unit normals of the half-planes.
+    bounds : (m,) array_like
+        Their bounds [m/s^2].
+    u_max : float
+        > 0 [m/s^2].
+
+    Returns
+    -------
+    Governed
+    """
+    u = _vec(u, 'u').reshape(2)
+    nrm = np.asarray(normals, dtype=float).reshape(-1, 2)
+    bnd = np.asarray(bounds, dtype=float).reshape(-1)
+    if len(nrm) != len(bnd) or not (np.all(np.isfinite(nrm)) and np.all(np.isfinite(bnd))):
+        raise ValueError(
+            f'normals (m, 2) and bounds (m,) must be finite and agree, got {nrm.shape} and '
+            f'{bnd.shape}'
+        )
+    return _govern(u, nrm, bnd, _gain(u_max, 'u_max'))
+
+
+def _govern(u: np.ndarray, nrm: np.ndarray, bnd: np.ndarray, u_max: float) -> Governed:
+    tol = GOVERN_TOL * u_max
+    if not len(nrm) or np.all(nrm @ u <= bnd + tol):
+        return Governed(readonly(u), False, True)
+    cands = [np.zeros(2)]
+    for j in range(len(nrm)):
+        n, b = nrm[j], bnd[j]
+        proj = u - (n @ u - b) * n
+        if proj @ proj <= u_max * u_max:
+            cands.append(proj)
+        if abs(b) <= u_max:  # the line meets the rim at b n +- sqrt(u_max^2 - b^2) t
+            t = np.array([-n[1], n[0]])
+            h = np.sqrt(max(0.0, u_max * u_max - b * b))
+            cands += [b * n + h * t, b * n - h * t]
+        for i in range(j):
+            det = nrm[i, 0] * n[1] - nrm[i, 1] * n[0]
+            if abs(det) > 1e-12:
+                x = np.array(
+                    [(bnd[i] * n[1] - b * nrm[i, 1]) / det, (nrm[i, 0] * b - n[0] * bnd[i]) / det]
+                )
+                if x @ x <= u_max * u_max * (1.0 + 1e-12):
+                    cands.append(x)
+    pts = np.stack(cands)
+    excess = np.max(pts @ nrm.T - bnd[None, :], axis=1)
+    dist = np.sum((pts - u) ** 2, axis=1)
+    ok = excess <= tol
+    if np.any(ok):
+        best = np.flatnonzero(ok)[np.argmin(dist[ok])]
+        return Governed(readonly(_into_disc(pts[best], u_max)), True, True)
+    best = _least_excess(nrm, bnd, u_max)
+    return Governed(readonly(_into_disc(best, u_max)), True, False)
+
+
+def _rim_points(n: np.ndarray, b: float, u_max: float) -> list:
+    """Where the line ``n . x = b`` (``n`` not necessarily unit) meets the rim."""
+    nn = float(n @ n)
+    if nn <= 1e-24:
+        return []
+    foot = (b / nn) * n
+    h2 = u_max * u_max - float(foot @ foot)
+    if h2 < 0.0:
+        return []
+    t = np.array([-n[1], n[0]]) / np.sqrt(nn)
+    h = np.sqrt(h2)
+    return [foot + h * t, foot - h * t]
+
+
+def _least_excess(nrm: np.ndarray, bnd: np.ndarray, u_max: float) -> np.ndarray:
+    """The command of the disc with the smallest largest excess ``max_j (n_j . u - b_j)``,
+    exactly: the minimum of a convex piecewise-affine function on the disc is where one piece
+    meets the rim (``-u_max n_j``), where two equal pieces meet it, or where three are equal."""
+    m = len(nrm)
+    cands = [-u_max * nrm[j] for j in range(m)]
+    for j in range(m):
+        for i in range(j):
+            cands += _rim_points(nrm[i] - nrm[j], bnd[i] - bnd[j], u_max)
+            for k in range(i):
+                a = np.stack([nrm[i] - nrm[j], nrm[k] - nrm[j]])
+                if abs(np.linalg.det(a)) > 1e-12:
+                    x = np.linalg.solve(a, np.array([bnd[i] - bnd[j], bnd[k] - bnd[j]]))
+                    if x @ x <= u_max * u_max:
+                        cands.append(x)
+    pts = np.stack(cands)
+    excess = np.max(pts @ nrm.T - bnd[None, :], axis=1)
+    return pts[int(np.argmin(excess))]
+
+
+def _into_disc(x: np.ndarray, u_max: float) -> np.ndarray:
+    """``x`` scaled onto the disc when rounding left it just outside."""
+    r = float(np.sqrt(x @ x))
+    return x * (u_max / r) if r > u_max else x
+
+
 # ----------------------------------------------------------------------------- the switch
 
 

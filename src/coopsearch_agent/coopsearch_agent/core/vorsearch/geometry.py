@@ -30,12 +30,12 @@ bisector goes to the lowest index, which would make the owner's ``mu`` differ fr
 one by rounding.
 
 **Cost.**  ``V'_i`` is found in the window of rows and columns around ``p_i`` that holds its
-disc (one cell of slack each side, the disc test decides), and only against the agents whose
-windows overlap it (an agent can own a cell within ``r_gamma`` of ``p_i`` only from within
-``2 r_gamma``): ``O(n (r_gamma / h)^2)`` per agent, independent of the grid size.  What needs
-all of ``V_i`` (``e_i``, ``e''_i``, ``q*_i``) is computed on first read, in the bounding box of
-the cells that still have error (``e > 0``; the whole grid early on, a shrinking patch later),
-by one distance comparison per agent: ``O(B n)`` for ``B`` cells in the box.  Restricting
+disc (one cell of slack each side, the disc test decides), and only against the agents within
+``2 r_gamma`` (plus two cells; an agent can own a cell within ``r_gamma`` of ``p_i`` only from
+within ``2 r_gamma``): ``O(n (r_gamma / h)^2)`` per agent, independent of the grid size.
+What needs all of ``V_i`` (``e_i``, ``e''_i``, ``q*_i``) is computed on first read, over
+the cells that still have error only (``e > 0``; the whole grid early on, a few patches
+later), by one running minimum over the agents: ``O(D n)`` for ``D`` such cells.  Restricting
 ``V''_i`` to cells with ``e > 0`` changes nothing the laws use: ``e_i`` only sums ``e``, and
 whenever the perturbation is entered (``e'_i <= e_tol < e_i``) the maximum of ``phi`` over
 ``V''_i`` is above ``phi*``; the random redraw of O6-6 draws from exactly these cells.
@@ -61,11 +61,6 @@ import numpy as np
 
 from coopsearch_agent.core.coverage.voronoi import GridSpec
 from coopsearch_agent.core.types import readonly
-
-#: Cells x agents per block of the distance comparisons over many cells (256 KiB of float64
-#: per temporary, within a core's L2 cache).
-BLOCK_FLOATS = 1 << 15
-
 
 # ----------------------------------------------------------------------------- validation
 
@@ -227,19 +222,45 @@ def owners(points, grid) -> np.ndarray:
 
 
 def _owners_of(grid: GridSpec, cells: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    out = np.empty(len(cells), dtype=np.int64)
-    step = max(1, BLOCK_FLOATS // len(pts))
-    for s in range(0, len(cells), step):
-        block = cells[s : s + step]
-        r, c = np.divmod(block, grid.cols)
-        x, y = axes(grid)
-        dx = x[c][:, None] - pts[None, :, 0]
-        dy = y[r][:, None] - pts[None, :, 1]
-        out[s : s + step] = np.argmin(dx * dx + dy * dy, axis=1)  # first minimum: lowest index
+    """Owner index of each flat cell of ``cells``: one pass per agent keeping the running
+    minimum, so a later agent takes a cell only when strictly nearer (ties: the lowest index)."""
+    r, c = np.divmod(cells, grid.cols)
+    x, y = axes(grid)
+    xs, ys = x[c], y[r]
+    out = np.zeros(len(cells), dtype=np.int64)
+    best = None
+    for j, p in enumerate(pts):
+        dx = xs - p[0]
+        dy = ys - p[1]
+        d2 = dx * dx + dy * dy
+        if best is None:
+            best = d2
+            continue
+        nearer = d2 < best
+        out[nearer] = j
+        np.minimum(best, d2, out=best)
     return out
 
 
 # ----------------------------------------------------------------------------- cells
+
+
+class _TeamOuter:
+    """The cells with ``e > 0`` and their owners, computed once on first read and shared by the
+    cells of one team step (:func:`limited_cells`): one argmin over the agents for the team
+    instead of one per agent."""
+
+    def __init__(self, grid: GridSpec, pts: np.ndarray, phi: np.ndarray, phi_star: float):
+        self._grid, self._pts, self._phi, self._phi_star = grid, readonly(pts), phi, phi_star
+
+    @cached_property
+    def parts(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(dirty, owner)``: the flat cells with ``phi > phi*``, ascending, and the index of
+        the agent that owns each (nearest, lowest index on exact ties; all 0 for one agent)."""
+        dirty = np.flatnonzero(self._phi.reshape(-1) > self._phi_star)
+        if len(self._pts) == 1 or not len(dirty):
+            return dirty, np.zeros(len(dirty), dtype=np.int64)
+        return dirty, _owners_of(self._grid, dirty, self._pts)
 
 
 @dataclass(frozen=True, eq=False)
@@ -282,27 +303,22 @@ class LimitedCell:
     _points: np.ndarray = field(repr=False)
     _r_gamma: float = field(repr=False)
     _phi_star: float = field(repr=False)
+    _team: _TeamOuter = field(repr=False)
 
     @cached_property
     def _outer_parts(self) -> tuple[np.ndarray, np.ndarray, float]:
         """``(cells, d2, e'')``: the cells of ``V''_i`` with ``e > 0`` (ascending), their squared
-        distances to ``p_i``, and ``e''_i``.  Searched in the bounding box of the cells with
-        ``e > 0`` (the whole grid at first, a shrinking patch later)."""
-        g, k, pts = self._grid, self.agent, self._points
-        dirty = self._phi > self._phi_star
-        rows, cols = np.flatnonzero(dirty.any(axis=1)), np.flatnonzero(dirty.any(axis=0))
-        if not len(rows):
+        distances to ``p_i``, and ``e''_i``."""
+        dirty, owner = self._team.parts
+        cells = dirty[owner == self.agent] if len(self._points) > 1 else dirty
+        d2k = squared_distances(self._grid, cells, self._points[self.agent])
+        far = d2k > self._r_gamma * self._r_gamma
+        cells, d2k = cells[far], d2k[far]
+        if not len(cells):
             return readonly([], dtype=np.int64), np.zeros(0), 0.0
-        box = Window(int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
-        d2k = window_d2(g, pts[k], box)
-        mine = dirty[box.slice()] & (d2k > self._r_gamma * self._r_gamma)
-        if len(pts) > 1:
-            mine &= _owned_by(k, d2k, lambda j: window_d2(g, pts[j], box), range(len(pts)))
-        rr, cc = np.nonzero(mine)
-        cells = (box.r0 + rr) * g.cols + (box.c0 + cc)  # ascending: row-major nonzero
-        vals = self._phi[box.slice()][rr, cc]
-        err = float(np.sum(vals - self._phi_star)) * g.h_m * g.h_m
-        return readonly(cells, dtype=np.int64), d2k[rr, cc], err
+        h = self._grid.h_m
+        err = float(np.sum(self._phi.reshape(-1)[cells] - self._phi_star)) * h * h
+        return readonly(cells, dtype=np.int64), d2k, err
 
     @property
     def outer(self) -> np.ndarray:
@@ -380,18 +396,24 @@ def limited_cell(agent, points, phi, grid, r_gamma_m, phi_star, mass_scale=1.0) 
     )
 
 
-def _limited_cell(k, pts, phi, grid, rg, phi_star, mass_scale) -> LimitedCell:
-    """The maths of :func:`limited_cell` on checked input (``phi`` read-only, (rows, cols))."""
+def _limited_cell(k, pts, phi, grid, rg, phi_star, mass_scale, team=None) -> LimitedCell:
+    """The maths of :func:`limited_cell` on checked input (``phi`` read-only, (rows, cols));
+    ``team``: a :class:`_TeamOuter` of the same ``pts`` and ``phi`` shared with teammates'
+    cells (a private one when None)."""
     p = pts[k]
-    wins = [window(grid, q, rg) for q in pts]
-    win = wins[k]
+    win = window(grid, p, rg)
     if win.empty:
         inner = np.zeros(0, dtype=np.int64)
         raw, first, err = 0.0, np.zeros(2), 0.0
     else:
         d2k = window_d2(grid, p, win)
         inside = d2k <= rg * rg
-        others = [j for j in range(len(pts)) if j != k and wins[j].overlaps(win)]
+        # only an agent within 2 r_gamma of p_i can own a cell of its disc (a superset is
+        # harmless: the others cannot win a cell there, not even on a tie)
+        gap = pts - p
+        reach = 2.0 * rg + 2.0 * grid.h_m
+        near = gap[:, 0] * gap[:, 0] + gap[:, 1] * gap[:, 1] <= reach * reach
+        others = [j for j in np.flatnonzero(near).tolist() if j != k]
         if others:
             inside &= _owned_by(k, d2k, lambda j: window_d2(grid, pts[j], win), others)
         rows, cols = np.nonzero(inside)
@@ -400,7 +422,11 @@ def _limited_cell(k, pts, phi, grid, rg, phi_star, mass_scale) -> LimitedCell:
         w = vals * area
         raw = float(w.sum())
         x, y = axes(grid)
-        first = np.array([float(np.dot(w, x[win.c0 + cols])), float(np.dot(w, y[win.r0 + rows]))])
+        # plain sums, not np.dot: above its threading threshold (a 1 cm grid's disc) OpenBLAS's
+        # threads cost milliseconds on a busy machine (docs/performance.md)
+        first = np.array(
+            [float((w * x[win.c0 + cols]).sum()), float((w * y[win.r0 + rows]).sum())]
+        )
         err = float(np.sum(np.maximum(vals - phi_star, 0.0))) * area
         inner = (win.r0 + rows) * grid.cols + (win.c0 + cols)  # ascending: row-major nonzero
     centroid = first / raw if raw > 0.0 else p
@@ -416,6 +442,7 @@ def _limited_cell(k, pts, phi, grid, rg, phi_star, mass_scale) -> LimitedCell:
         _points=readonly(pts),
         _r_gamma=rg,
         _phi_star=phi_star,
+        _team=_TeamOuter(grid, pts, phi, phi_star) if team is None else team,
     )
 
 
@@ -433,6 +460,7 @@ def limited_cells(points, phi, grid, r_gamma_m, phi_star, mass_scale=1.0) -> tup
     rg = check_positive(r_gamma_m, 'r_gamma_m')
     phi_star = check_nonnegative(phi_star, 'phi_star')
     mass_scale = check_positive(mass_scale, 'mass_scale')
+    team = _TeamOuter(grid, pts, phi, phi_star)
     return tuple(
-        _limited_cell(k, pts, phi, grid, rg, phi_star, mass_scale) for k in range(len(pts))
+        _limited_cell(k, pts, phi, grid, rg, phi_star, mass_scale, team) for k in range(len(pts))
     )
