@@ -63,6 +63,14 @@ def test_close_ends_an_unfinished_run_on_its_last_record():
     assert LINE.fullmatch(log.getvalue().splitlines()[-1]).groups() == ('12', '1', '3', 'RUNNING')
 
 
+def test_a_mission_without_targets_shows_no_found_count():
+    log = io.StringIO()
+    progress = Progress(40, log)
+    progress(StepRecord(3, MissionState.RUNNING, 0, 0, 0, 3, 0, 0, (), (), (), ()))
+    progress.close()
+    assert log.getvalue().startswith('step 3/40  live agents 3  [RUNNING]  |')
+
+
 def test_nothing_is_drawn_before_the_first_record():
     log = io.StringIO()
     Progress(40, log).close()

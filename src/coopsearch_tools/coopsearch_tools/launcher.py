@@ -281,10 +281,13 @@ class Progress:
 
         if self.finished:
             return
-        desc = (
+        # chapters 4 to 6 have no targets to find (their own bars report what they do)
+        found = (
             f'found {rec.found_true}/{rec.n_targets} (+{rec.found_false} false)  '
-            f'live agents {rec.live_agents}  [{rec.state.name}]'
+            if rec.n_targets or rec.found_false
+            else ''
         )
+        desc = f'{found}live agents {rec.live_agents}  [{rec.state.name}]'
         if self.bar is None:
             tty = self.stream.isatty()
             self.bar = tqdm(

@@ -143,16 +143,24 @@ def repulsion(agent, points, r_o_m, r_gamma_m) -> Repulsion:
     return _repulsion(int(agent), pts, r_o, rg)
 
 
+def _others(n: int, k: int) -> np.ndarray:
+    others = np.arange(n)
+    return others[others != k]
+
+
 def _repulsion(k: int, pts: np.ndarray, r_o: float, rg: float) -> Repulsion:
-    others = np.delete(np.arange(len(pts)), k)
+    others = _others(len(pts), k)
     if not len(others):
         return Repulsion(readonly(np.zeros(2)), 0, float('inf'), readonly([], dtype=np.int64))
     diff = pts[k] - pts[others]
     d = np.sqrt(diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1])
-    unit = np.empty_like(diff)
     far = d >= COINCIDENT_M
-    unit[far] = diff[far] / d[far, None]
-    unit[~far] = np.stack([np.where(others[~far] > k, -1.0, 1.0), np.zeros((~far).sum())], 1)
+    if far.all():  # the usual case, without the masked assignments
+        unit = diff / d[:, None]
+    else:
+        unit = np.empty_like(diff)
+        unit[far] = diff[far] / d[far, None]
+        unit[~far] = np.stack([np.where(others[~far] > k, -1.0, 1.0), np.zeros((~far).sum())], 1)
     grad = (_slope(d, r_o, rg)[:, None] * unit).sum(axis=0)
     return Repulsion(
         gradient=readonly(grad),
@@ -252,7 +260,7 @@ def braking_limits(agent, points, velocities, r_o_m, margin_m, brake_mps2, dt_s,
 
 
 def _braking_limits(k, pts, vel, r_o, margin, a, dt, slack):
-    others = np.delete(np.arange(len(pts)), k)
+    others = _others(len(pts), k)
     if not len(others):
         return np.zeros((0, 2)), np.zeros(0)
     diff = pts[others] - pts[k]  # towards j
