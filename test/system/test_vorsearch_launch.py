@@ -127,3 +127,17 @@ def test_the_bag_holds_every_step_the_prior_and_the_markers(runs):
         x, y = float(last[f'agent_{i}_x']), float(last[f'agent_{i}_y'])
         radii = [math.hypot(p.x - x, p.y - y) for p in disc.points]
         assert radii == pytest.approx([1.0] * len(radii), rel=1e-9)
+
+
+def test_results_rebuild_gives_the_launch_outputs_back_from_the_bag(runs, tmp_path, capsys):
+    # `python -m coopsearch_tools.results RUN` knows every chapter: a chapter 6 bag gives
+    # steps.csv, agents.csv and metrics.json back byte for byte (the driver's keys kept)
+    from coopsearch_tools import results
+
+    _ok(runs)
+    rebuilt = tmp_path / 'rebuilt'
+    assert results.main([str(runs['launched']), '--out', str(rebuilt)]) == 0
+    for name in ('steps.csv', 'agents.csv', 'metrics.json'):
+        assert (rebuilt / name).read_bytes() == (runs['launched'] / name).read_bytes(), name
+    printed = capsys.readouterr().out
+    assert printed.startswith('results: ') and 'E = 0 ' in printed

@@ -474,7 +474,7 @@ def launch(
     wall = time.perf_counter() - t0
     if record and status == 0:
         from coopsearch_agent import topics
-        from coopsearch_tools.results import outputs_from_bag, read_topic, step_records
+        from coopsearch_tools.results import mission_outputs, read_topic, step_records
 
         try:
             if shown is None or shown.state.name not in _FINAL_STATES:
@@ -487,63 +487,12 @@ def launch(
                 'domain_id': domain_id,
                 'exit_codes': codes,
             }
-            if mission.vorsearch.enabled:
-                from coopsearch_tools.vorsearch_outputs import vorsearch_outputs_from_bag
-
-                summary = vorsearch_outputs_from_bag(mission, bag_dir, out, extra)
-                stream.write(
-                    f'launch: {summary["t_final_s"]:g} s: E = {summary["error_final"]:.6g} '
-                    f'({summary["error_fraction_final"]:.2%} of E0), smallest distance '
-                    f'{summary["min_distance"]} m, {summary["clamps"]} wall clamps, wall time '
-                    f'{wall:.1f} s\n'
-                    f'launch: results in {out}/ (steps.csv, agents.csv, metrics.json, bag/)\n'
-                )
-                return 0
-            if mission.hex.enabled:
-                from coopsearch_tools.hex_outputs import hex_outputs_from_bag
-
-                summary = hex_outputs_from_bag(mission, bag_dir, out, extra)
-                stream.write(
-                    f'launch: step {summary["steps"]}: {summary["found_true_final"]}/'
-                    f'{summary["n_targets"]} targets found on agent 1 map '
-                    f'({summary["found_false_final"]} falsely), {summary["fuel_outs"]} '
-                    f'fuel-outs, wall time {wall:.1f} s\n'
-                    f'launch: results in {out}/ (steps.csv, agents.csv, metrics.json, bag/)\n'
-                )
-                return 0
-            summary = outputs_from_bag(mission, bag_dir, out, extra)
-            if mission.coverage.service_count:
-                from coopsearch_tools.coverage_outputs import (
-                    records_from_metrics,
-                    write_coverage_outputs,
-                )
-
-                records = records_from_metrics(
-                    [m for _, m in read_topic(bag_dir, topics.METRICS_COVERAGE)]
-                )
-                if not records or abs(records[-1].t_s - mission.coverage.duration_s) > 1e-6:
-                    raise RuntimeError(
-                        f'the bag has no coverage metrics up to the end in {bag_dir}'
-                    )
-                ids = range(
-                    mission.agents.count + 1,
-                    mission.agents.count + 1 + mission.coverage.service_count,
-                )
-                write_coverage_outputs(out, records, list(ids), {**summary, **extra})
-                stream.write(
-                    f'launch: coverage cost H {records[0].cost_exact:.6g} at 0 s -> '
-                    f'{records[-1].cost_exact:.6g} at {records[-1].t_s:g} s (coverage.csv, '
-                    'coverage.png)\n'
-                )
+            _, lines = mission_outputs(mission, bag_dir, out, extra)
         except RuntimeError as exc:
             stream.write(f'launch: cannot rebuild the results: {exc}\n')
             return 1
-        stream.write(
-            f'launch: {summary["outcome"]} at step {summary["steps"]}: '
-            f'{summary["found_true"]}/{summary["n_targets"]} targets found '
-            f'({summary["found_false"]} falsely), wall time {wall:.1f} s\n'
-            f'launch: results in {out}/ (steps.csv, metrics.json, summary.png, bag/)\n'
-        )
+        lines[-2] += f', wall time {wall:.1f} s'
+        stream.write(''.join(f'launch: {line}\n' for line in lines))
     elif status == 0:
         (out / 'metrics.json').write_text(
             json.dumps({'mode': 'launch', 'wall_time_s': wall, 'exit_codes': codes}, indent=2)

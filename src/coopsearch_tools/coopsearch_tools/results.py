@@ -147,10 +147,67 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
     return summary
 
 
-def rebuild(run_dir: pathlib.Path, out: pathlib.Path | None = None) -> dict:
-    """Rebuild a launched run's outputs from ``run_dir/bag`` and ``run_dir/config.yaml`` into
-    ``out`` (default: ``run_dir``), keeping the :data:`LAUNCH_KEYS` of ``run_dir/metrics.json``
-    (a bag does not hold them)."""
+def mission_outputs(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: dict):
+    """Every chapter's outputs of a launched mission from its bag: ``(summary, lines)``, the
+    summary written to ``out/metrics.json`` and what to tell the user.
+
+    Chapter 6 and chapter 5 missions have their own files (``steps.csv``, ``agents.csv``,
+    ``metrics.json``); the search of chapters 2-4 writes ``steps.csv``, ``metrics.json`` and
+    ``summary.png``, and a chapter 4 mission adds ``coverage.csv`` and ``coverage.png``.  Raises
+    ``RuntimeError`` when the bag misses what the outputs need.
+    """
+    out = pathlib.Path(out)
+    if mission.vorsearch.enabled:
+        from coopsearch_tools.vorsearch_outputs import vorsearch_outputs_from_bag
+
+        summary = vorsearch_outputs_from_bag(mission, bag_dir, out, extra)
+        return summary, [
+            f'{summary["t_final_s"]:g} s: E = {summary["error_final"]:.6g} '
+            f'({summary["error_fraction_final"]:.2%} of E0), smallest distance '
+            f'{summary["min_distance"]} m, {summary["clamps"]} wall clamps',
+            f'results in {out}/ (steps.csv, agents.csv, metrics.json, bag/)',
+        ]
+    if mission.hex.enabled:
+        from coopsearch_tools.hex_outputs import hex_outputs_from_bag
+
+        summary = hex_outputs_from_bag(mission, bag_dir, out, extra)
+        return summary, [
+            f'step {summary["steps"]}: {summary["found_true_final"]}/{summary["n_targets"]} '
+            f'targets found on agent 1 map ({summary["found_false_final"]} falsely), '
+            f'{summary["fuel_outs"]} fuel-outs',
+            f'results in {out}/ (steps.csv, agents.csv, metrics.json, bag/)',
+        ]
+    summary = outputs_from_bag(mission, bag_dir, out, extra)
+    lines = []
+    if mission.coverage.service_count:
+        from coopsearch_tools.coverage_outputs import records_from_metrics, write_coverage_outputs
+
+        records = records_from_metrics(
+            [m for _, m in read_topic(bag_dir, topics.METRICS_COVERAGE)]
+        )
+        if not records or abs(records[-1].t_s - mission.coverage.duration_s) > 1e-6:
+            raise RuntimeError(f'the bag has no coverage metrics up to the end in {bag_dir}')
+        first = mission.agents.count + 1
+        ids = range(first, first + mission.coverage.service_count)
+        write_coverage_outputs(out, records, list(ids), {**summary, **extra})
+        lines.append(
+            f'coverage cost H {records[0].cost_exact:.6g} at 0 s -> '
+            f'{records[-1].cost_exact:.6g} at {records[-1].t_s:g} s (coverage.csv, coverage.png)'
+        )
+    lines += [
+        f'{summary["outcome"]} at step {summary["steps"]}: '
+        f'{summary["found_true"]}/{summary["n_targets"]} targets found '
+        f'({summary["found_false"]} falsely)',
+        f'results in {out}/ (steps.csv, metrics.json, summary.png, bag/)',
+    ]
+    return summary, lines
+
+
+def rebuild(run_dir: pathlib.Path, out: pathlib.Path | None = None):
+    """Rebuild a launched run's outputs (any chapter, :func:`mission_outputs`) from
+    ``run_dir/bag`` and ``run_dir/config.yaml`` into ``out`` (default: ``run_dir``), keeping
+    the :data:`LAUNCH_KEYS` of ``run_dir/metrics.json`` (a bag does not hold them).  Returns
+    ``(summary, lines)``."""
     run_dir = pathlib.Path(run_dir)
     bag_dir = run_dir / 'bag'
     if not (bag_dir / 'metadata.yaml').is_file():
@@ -159,28 +216,25 @@ def rebuild(run_dir: pathlib.Path, out: pathlib.Path | None = None) -> dict:
     old = run_dir / 'metrics.json'
     kept = json.loads(old.read_text()) if old.is_file() else {}
     extra = {k: kept[k] for k in LAUNCH_KEYS if k in kept}
-    return outputs_from_bag(mission, bag_dir, pathlib.Path(out or run_dir), extra)
+    return mission_outputs(mission, bag_dir, pathlib.Path(out or run_dir), extra)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog='python -m coopsearch_tools.results',
-        description="rebuild a launched run's steps.csv, metrics.json and summary.png from its "
-        'bag (no ROS needed)',
+        description="rebuild a launched run's outputs (steps.csv, metrics.json and the rest, any "
+        'chapter) from its bag (no ROS needed)',
     )
     parser.add_argument('run_dir', type=pathlib.Path, help='a `coopsearch launch --out` folder')
     parser.add_argument('--out', type=pathlib.Path, default=None, help='default: RUN_DIR')
     args = parser.parse_args(argv)
     try:
-        summary = rebuild(args.run_dir, args.out)
+        _, lines = rebuild(args.run_dir, args.out)
     except (FileNotFoundError, MissionError, RuntimeError) as exc:
         print(f'results: {exc}', file=sys.stderr)
         return 2
-    print(
-        f'results: {summary["outcome"]} at step {summary["steps"]}: '
-        f'{summary["found_true"]}/{summary["n_targets"]} found; '
-        f'outputs in {args.out or args.run_dir}/'
-    )
+    for line in lines:
+        print(f'results: {line}')
     return 0
 
 
