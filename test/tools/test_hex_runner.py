@@ -232,13 +232,6 @@ def test_a_refuel_agent_whose_way_home_leaves_the_range_still_gets_home():
     assert min(r.metrics.min_fuel for r in res.records) > 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason='REFUEL deadlock: two REFUEL agents whose ways home cross (adjacent default bases, '
-    'agent 2 at cell 5 for base 2, agent 3 at cell 4 for base 3) - the partition gives the '
-    'lower id the shared path cells, here agent 3\'s base, so agent 3 may not leave its cell '
-    'while agent 2 waits for it to: both turn on the spot until the fuel runs out',
-)
 def test_two_refuel_agents_whose_ways_home_cross_both_get_home():
     res = run(raw_mission(14, 20, 20, 4, 80, 'scattered', 20.0, 4.0, 'none'))
     assert res.records[-1].metrics.fuel_outs == 0

@@ -8,6 +8,10 @@ it names: the tolerances ``TIE_RTOL`` and ``RANGE_RTOL``, ``NO_ACTION`` and the 
   sequence of ``T`` actions with its value ``J = sum_k lam^k (-w_e zeta_plan + w_c g_c)``;
 * :func:`decide` -- the decision ladder of the planner's docstring (NORMAL / REFUEL / none);
 * :func:`refuel_choice` -- (5-8)-(5-11): ``min c_o + home[s']`` over the single actions;
+* giving way (a region without the agent's own cell: it stands on a teammate's way home): the
+  turns in its own cell before the first move are allowed, the plan must leave, and only the
+  plans that leave at the earliest action compete; REFUEL takes the earliest way out, then the
+  least ``c_o`` to the exit plus ``home`` from there (:func:`give_way_choice`);
 * :func:`home_costs` -- cost from every state to a base cell, by Bellman-Ford relaxation;
 * :func:`cells_within` -- cells reachable in at most ``r`` actions (a limited region).
 """
@@ -66,14 +70,20 @@ def in_range(pb: Problem, cell: int) -> bool:
     return all(near) if pb.comm_constraint == 'all' else any(near)
 
 
-def may_enter(pb: Problem, state: int, use_region: bool, use_range: bool) -> bool:
-    """The constraints of one entered state, apart from fuel."""
+def gives_way(pb: Problem) -> bool:
+    return not pb.region[pb.s0 // 6]
+
+
+def may_enter(pb: Problem, state: int, use_region: bool, use_range: bool, moved=True) -> bool:
+    """The constraints of one entered state, apart from fuel (``moved``: the plan has left the
+    agent's cell before or with this state)."""
     if state == -1:
         return False
     cell = state // 6
     if cell in pb.teammates or cell in pb.forbidden:
         return False
-    if use_region and not pb.region[cell]:
+    turning_to_leave = not moved and cell == pb.s0 // 6
+    if use_region and not pb.region[cell] and not turning_to_leave:
         return False
     return not (use_range and not in_range(pb, cell))
 
@@ -87,14 +97,18 @@ def enumerate_plans(pb: Problem, use_region=True, use_range=True, use_fuel=True)
         ``scale`` is the sum of the stage terms' absolute values (the tie tolerance's unit).
     """
     found = []
+    here = pb.s0 // 6
+    # giving way, the plan is long enough to face any neighbour (3 turns) and move
+    horizon = max(pb.horizon, 4) if gives_way(pb) else pb.horizon
 
     def recurse(state, k, fuel, visits, actions, states, value, scale):
-        if k == pb.horizon:
+        if k == horizon:
             found.append((tuple(actions), tuple(states), value, scale))
             return
         for a in (0, 1, 2):
             nxt = pb.succ[state][a]
-            if not may_enter(pb, nxt, use_region, use_range):
+            moved = any(s // 6 != here for s in states) or (nxt != -1 and nxt // 6 != here)
+            if not may_enter(pb, nxt, use_region, use_range, moved):
                 continue
             fuel_after = fuel - pb.costs[a]
             if use_fuel and pb.home is not None:
@@ -118,7 +132,23 @@ def enumerate_plans(pb: Problem, use_region=True, use_range=True, use_fuel=True)
             )
 
     recurse(pb.s0, 0, pb.fuel, {}, [], [], 0.0, 0.0)
+    if use_region and gives_way(pb):  # the plan must leave the cell
+        found = [p for p in found if first_move(pb, p[1]) < horizon]
     return found
+
+
+def first_move(pb: Problem, states) -> int:
+    """Index of the first state outside the agent's cell (``len(states)`` if none)."""
+    here = pb.s0 // 6
+    return next((k for k, s in enumerate(states) if s // 6 != here), len(states))
+
+
+def earliest(pb: Problem, plans: list, pool: list) -> list:
+    """Giving way: the plans that leave at the earliest action of any plan in ``pool``."""
+    if not pool:
+        return plans
+    m = min(first_move(pb, p[1]) for p in pool)
+    return [p for p in plans if first_move(pb, p[1]) == m]
 
 
 def choose(plans: list):
@@ -131,7 +161,53 @@ def choose(plans: list):
     raise AssertionError('unreachable')
 
 
+def give_way_choice(pb: Problem):
+    """REFUEL giving way: every way out (turns in the cell, then the move into the region,
+    at most 4 actions), the earliest first, then the least cost to the exit plus ``home``."""
+    here = pb.s0 // 6
+
+    def outs(state, actions, cost, use_range):
+        if len(actions) == 4:
+            return
+        for a in (0, 1, 2):
+            nxt = pb.succ[state][a]
+            if nxt == -1 or (nxt // 6) in pb.teammates or (nxt // 6) in pb.forbidden:
+                continue
+            if use_range and not in_range(pb, nxt // 6):
+                continue
+            if nxt // 6 == here:
+                yield from outs(nxt, actions + [a], cost + pb.costs[a], use_range)
+            elif pb.region[nxt // 6] and math.isfinite(pb.home[nxt]):
+                yield (len(actions), cost + pb.costs[a] + pb.home[nxt], actions + [a], nxt)
+
+    for use_range, reason in (
+        (True, DecisionReason.REFUEL),
+        (False, DecisionReason.REFUEL_RANGE_RELAXED),
+    ):
+        found = list(outs(pb.s0, [], 0.0, use_range))  # in the order F < L < R, first first
+        if found:
+            m = min(f[0] for f in found)
+            found = [f for f in found if f[0] == m]
+            best = min(f[1] for f in found)
+            _, value, actions, _ = next(f for f in found if f[1] == best)
+            a = actions[0]
+            return dict(
+                action=a,
+                mode=HexMode.REFUEL,
+                value=value,
+                states=(pb.succ[pb.s0][a],),
+                actions=(a,),
+                n_feasible=len(found),
+                reason=reason,
+            )
+    return None
+
+
 def refuel_choice(pb: Problem) -> dict:
+    if gives_way(pb):
+        d = give_way_choice(pb)
+        if d is not None:
+            return d
     # the actions that bring the agent strictly closer to home compete alone when one of them
     # stays in the region
     allowed = []
@@ -147,7 +223,7 @@ def refuel_choice(pb: Problem) -> dict:
         (True, False, DecisionReason.REFUEL_RANGE_RELAXED),
         (False, False, DecisionReason.REFUEL_REGION_RELAXED),
     )
-    for use_region, use_range, reason in rungs:
+    for use_region, use_range, reason in rungs[2:] if gives_way(pb) else rungs:
         candidates = []
         for a in allowed:
             nxt = pb.succ[pb.s0][a]
@@ -191,6 +267,9 @@ def decide(pb: Problem) -> dict:
     )
     for use_region, use_range, reason in rungs:
         plans = enumerate_plans(pb, use_region, use_range, use_fuel=True)
+        unfuelled = enumerate_plans(pb, use_region, use_range, use_fuel=False)
+        if use_region and gives_way(pb):
+            plans = earliest(pb, plans, unfuelled)
         if plans:
             actions, states, value, _ = choose(plans)
             return dict(
@@ -202,7 +281,7 @@ def decide(pb: Problem) -> dict:
                 n_feasible=len(plans),
                 reason=reason,
             )
-        if pb.home is not None and enumerate_plans(pb, use_region, use_range, use_fuel=False):
+        if pb.home is not None and unfuelled:
             return refuel_choice(pb)
     return no_action(HexMode.NORMAL)
 

@@ -428,6 +428,121 @@ def test_two_agents_that_hear_each_other_every_step_agree_on_the_partition():
     assert not all(same)
 
 
+# ----------------------------------------------------------------------------- 6b. giving way
+
+
+def _way_cells(m, core, state, base):
+    """A teammate's way home (cells), by the oracle's shortest path on the core's map."""
+    hexmap = O.Hex(m.grid.width, m.grid.height, core.blocked)
+    return [s // 6 for s in O.home_path(hexmap, 'A', state, base)]
+
+
+def _exit_turns(nb, cell, heading, keep_off):
+    """Fewest 60-degree turns before a move from ``cell`` into a neighbour not in ``keep_off``."""
+    turns = []
+    for h in range(6):
+        c = nb[(cell, h)]
+        if c is not None and c not in keep_off:
+            turns.append(min((h - heading) % 6, (heading - h) % 6))
+    return min(turns)
+
+
+@pytest.mark.parametrize('heading', range(6))
+def test_a_normal_agent_on_a_refuelling_teammates_way_leaves_it_at_once(heading):
+    """Agent 0 stands on teammate 1's way home with all the uncertainty in its own cell, so
+    the DP alone would turn on the spot.  Giving way, it turns only as often as it must to
+    face a cell off the way, moves there, and stays off the way."""
+    m = mission(width=8, height=6, agents=2, bases=[[0, 5], [3, 0]])
+    a0, _ = cores(m)
+    nb = O.neighbour_table(8, 6)
+    mate, base = 4 * 8 + 3, 3  # teammate 1 at (3, 4), base (3, 0): its way goes up column 3
+    way = _way_cells(m, a0, mate * 6 + 2, base)
+    here = way[len(way) // 2]
+    assert here not in (mate, base)
+    zeta = np.zeros(48)
+    zeta[here] = 1000.0  # staying is worth everything
+
+    def decide(mode):
+        a0.zeta = zeta.copy()
+        sense(a0, 0, here, heading, nb=nb)
+        return a0.decide([share(1, 0, mate, heading=2, mode=mode)])
+
+    stay = decide(NORMAL)  # a normal teammate: the agent keeps turning in its cell
+    assert set(replay_cells(8, 6, here, heading, stay.plan)) == {here}
+    d = decide(REFUEL)
+    cells = replay_cells(8, 6, here, heading, d.plan)
+    m_exit = _exit_turns(nb, here, heading, set(way) | {mate})
+    assert cells[:m_exit] == [here] * m_exit  # the turns it needs, no more
+    assert cells[m_exit] != here and not set(cells[m_exit:]) & set(way), (cells, way)
+    assert d.action.mode == NORMAL and d.reason == 'dp'
+
+
+def _placed_world(m, cells, headings, fuel):
+    """The mission's world with the agents moved to hand-picked cells, headings and fuel."""
+    world = HexWorld(m)
+    world.cell[:] = cells
+    world.heading[:] = headings
+    world.fuel[:] = fuel
+    return world
+
+
+def _run_world(world, agents, steps):
+    """Run the lockstep loop; per step every agent's (cell, mode)."""
+    log = []
+    for _ in range(steps):
+        sh = [a.sense(s, r) for a, (s, r) in zip(agents, world.observe())]
+        decided = [a.decide(inbox) for a, inbox in zip(agents, world.route(sh))]
+        log.append([(int(world.cell[i]), d.action.mode) for i, d in enumerate(decided)])
+        world.apply([d.action for d in decided])
+    return log
+
+
+@pytest.mark.parametrize('ties', ['lowest_id', 'highest_id'])
+def test_two_refuelling_agents_on_each_others_base_both_get_home(ties):
+    """Adjacent bases, each agent on the other's, both out of fuel for any plan (REFUEL at
+    once): each way home is the other's cell and the world refuses swaps, so without giving
+    way both turn until the fuel is gone.  The lower-ranked one steps aside."""
+    m = mission(width=8, height=6, agents=2, steps=30, bases=[[2, 0], [3, 0]], ties=ties)
+    agents = cores(m)
+    world = _placed_world(m, [3, 2], [3, 0], 6.5)  # facing each other; 6.5: no plan is feasible
+    log = _run_world(world, agents, 30)
+    assert [mode for _, mode in log[0]] == [REFUEL, REFUEL]
+    for i, base in enumerate((2, 3)):
+        home = [k for k, row in enumerate(log) if row[i] == (base, REFUELLING)]
+        assert home, [row[i] for row in log]  # it got home and refuelled
+    last = world.metrics()
+    assert (last.fuel_outs, last.collision, last.refused) == (0, 0, 0)
+    # the higher-ranked agent got home first; the other stepped off the row of bases
+    first = 0 if ties == 'lowest_id' else 1
+    arrive = [next(k for k, row in enumerate(log) if row[i][0] == (2, 3)[i]) for i in (0, 1)]
+    assert arrive[first] < arrive[1 - first]
+    assert any(row[1 - first][0] >= 8 for row in log[: arrive[1 - first]])
+
+
+def test_a_refuelling_agent_boxed_in_by_normal_agents_gets_home():
+    """Agent 2 (REFUEL) two cells from its base; normal agents stand on the middle cell of its
+    way and on the base itself, each with all its uncertainty in its own cell (so the DP alone
+    keeps them there), and a third beside it.  They give way; it gets home."""
+    m = mission(width=8, height=6, agents=4, steps=25, bases=[[0, 5], [7, 5], [2, 0], [7, 0]])
+    agents = cores(m)
+    start = 2 * 8 + 2  # (2, 2)
+    way = _way_cells(m, agents[2], start * 6 + 2, 2)
+    middle = [c for c in way if c not in (start, 2)]
+    nb = O.neighbour_table(8, 6)
+    beside = next(nb[(start, h)] for h in range(6) if nb[(start, h)] not in (None, *way))
+    cells = [middle[0], 2, start, beside]
+    for a, c in zip(agents, cells):
+        z = np.zeros(48)
+        z[c] = 1000.0
+        a.zeta = z
+    world = _placed_world(m, cells, [0, 0, 2, 0], [FUEL, FUEL, 9.0, FUEL])
+    log = _run_world(world, agents, 25)
+    assert log[0][2][1] == REFUEL
+    assert any(row[2] == (2, REFUELLING) for row in log), [row[2] for row in log]
+    last = world.metrics()
+    assert (last.fuel_outs, last.collision, last.refused) == (0, 0, 0)
+
+
 # ----------------------------------------------------------------------------- 7. parameters
 
 

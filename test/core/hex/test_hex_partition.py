@@ -257,6 +257,97 @@ def test_refuelling_agent_alone_in_a_pocket_takes_it():
     assert np.all(part.cost[left] % 1e6 == 0)
 
 
+# ----------------------------------------------------------------------------- right of way
+
+
+def _ways(grid, blocked, agents, bases):
+    """Each agent's way home (cells) by the oracle's shortest path."""
+    hexmap = O.Hex(grid.width, grid.height, blocked)
+    return [
+        {s // 6 for s in O.home_path(hexmap, 'A', int(a), int(b))} for a, b in zip(agents, bases)
+    ]
+
+
+@pytest.mark.parametrize('ties', P.TIES)
+def test_of_two_refuelling_agents_on_each_others_way_the_lower_ranked_yields(ties):
+    """Agent 0 on agent 1's base and agent 1 on agent 0's (adjacent bases): each way home
+    holds the other's cell.  The higher-ranked one goes and claims its way; the other yields
+    and is partitioned with normal costs, so it owns cells off the way to step into."""
+    grid = HexGrid(8, 6)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    bases = np.array([grid.index(2, 0), grid.index(3, 0)])
+    agents = np.array([state(bases[1], 3), state(bases[0], 0)])
+    refuel = np.array([True, True])
+    way = P.right_of_way(grid, blocked, agents, refuel, bases, ties=ties)
+    first = 0 if ties == 'lowest_id' else 1
+    other = 1 - first
+    assert way.going.tolist() == [i == first for i in range(2)]
+    assert way.yielding.tolist() == [i == other for i in range(2)]
+    want = _ways(grid, blocked, agents, bases)[first]
+    assert set(np.flatnonzero(way.claim == first).tolist()) == want
+    assert set(np.flatnonzero(way.claim >= 0).tolist()) == want
+    assert way.paths[other].size == 0 and way.paths[first][0] == agents[first]
+    part = P.partition(grid, blocked, agents, refuelling=way.going, home=bases, ties=ties)
+    mine = set(np.flatnonzero(part.owner == other).tolist())
+    assert not mine & (want - {agents[other] // 6})  # the yielder owns nothing on the way
+    assert len(mine) > grid.n_cells // 2  # ... but a normal region to step into
+
+
+def test_overlapping_ways_go_to_the_higher_ranked_and_an_agent_at_its_base_always_goes():
+    grid = HexGrid(10, 8)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    # agent 1's way home runs through agent 0's cell and then along agent 0's way; agent 2
+    # stands on agent 0's way
+    bases = np.array([grid.index(0, 0), grid.index(1, 0), grid.index(0, 2)])
+    agents = np.array(
+        [state(grid.index(0, 3), 2), state(grid.index(1, 5), 2), state(grid.index(0, 2), 0)]
+    )
+    ways = _ways(grid, blocked, agents, bases)
+    assert agents[0] // 6 in ways[1] and agents[2] // 6 in ways[0]  # the layout is as said
+    refuel = np.array([True, True, True])
+    way = P.right_of_way(grid, blocked, agents, refuel, bases)
+    # agent 2 is on its own base: it refuels there now, so it goes (its way is its cell)
+    assert way.going.tolist() == [True, True, True] and not way.yielding.any()
+    assert set(np.flatnonzero(way.claim == 0).tolist()) == ways[0]
+    assert set(np.flatnonzero(way.claim == 1).tolist()) == ways[1] - ways[0]
+    assert (way.claim == 2).sum() == 0 and way.paths[2].tolist() == [agents[2]]
+    # the same agent 2 away from its base yields
+    bases[2] = grid.index(9, 7)
+    way = P.right_of_way(grid, blocked, agents, refuel, bases)
+    assert way.going.tolist() == [True, True, False] and way.yielding.tolist() == [0, 0, 1]
+    # a normal agent there neither goes nor yields: the agent core moves it off the way
+    way = P.right_of_way(grid, blocked, agents, np.array([True, True, False]), bases)
+    assert way.going.tolist() == [True, True, False] and not way.yielding.any()
+    assert way.claim[agents[2] // 6] == 0
+
+
+def test_partition_with_the_right_of_ways_paths_is_the_partition_without():
+    grid = HexGrid(9, 7)
+    rng = np.random.default_rng(3)
+    blocked = rng.random(grid.n_cells) < 0.15
+    free = np.flatnonzero(~blocked)
+    cells = rng.choice(free, 5, replace=False)
+    agents = cells * 6 + rng.integers(0, 6, 5)
+    bases = rng.choice(free, 5, replace=False)
+    refuel = np.array([True, False, True, True, False])
+    way = P.right_of_way(grid, blocked, agents, refuel, bases)
+    kw = dict(refuelling=way.going, home=bases, region_actions=3)
+    a = P.partition(grid, blocked, agents, **kw)
+    b = P.partition(grid, blocked, agents, paths=way.paths, **kw)
+    for x, y in zip(a, b):
+        assert_array_equal(x, y)
+    bad = list(way.paths)
+    bad[int(np.flatnonzero(way.going)[0])] = np.array([], dtype=np.int64)
+    with pytest.raises(ValueError, match=r'paths\[\d\] must be agent'):
+        P.partition(grid, blocked, agents, paths=bad, **kw)
+    with pytest.raises(ValueError, match='paths must hold one way per agent'):
+        P.partition(grid, blocked, agents, paths=way.paths[:2], **kw)
+    with pytest.raises(ValueError, match='ties must be one of'):
+        P.right_of_way(grid, blocked, agents, refuel, bases, ties='random')
+    with pytest.raises(ValueError, match='home: the base cells are needed'):
+        P.right_of_way(grid, blocked, agents, refuel, None)
+
+
 def test_turn_distances_is_one_agent():
     grid = HexGrid(6, 5)
     blocked = np.zeros(grid.n_cells, dtype=bool)

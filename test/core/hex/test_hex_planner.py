@@ -52,8 +52,9 @@ def _run(pb: Problem, grid: HexGrid):
 
 
 @st.composite
-def problems(draw, fuel=None):
-    """Small random grids, obstacles, maps, teammates, range modes, with and without fuel."""
+def problems(draw, fuel=None, give_way=None):
+    """Small random grids, obstacles, maps, teammates, range modes, with and without fuel,
+    with the agent's own cell in its region or not (giving way)."""
     w, h = draw(st.integers(3, 7)), draw(st.integers(3, 7))
     grid = HexGrid(w, h)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
@@ -75,7 +76,8 @@ def problems(draw, fuel=None):
     else:  # a limited region: within `horizon` (or one fewer) actions
         s0 = state(own, int(rng.integers(6)))
         region = _mask(grid, cells_within(succ.tolist(), s0, max(horizon - 1, 1)))
-    region[own] = True
+    # the agent's cell outside its region: it stands on a teammate's way home and gives way
+    region[own] = not draw(st.booleans() if give_way is None else st.just(give_way))
     if draw(st.booleans()):  # a few levels: exact ties are common
         zeta = rng.choice([0.0, 0.5, 1.0], grid.n_cells)
         gc = rng.choice([0.0, 1.0, 2.0], grid.n_cells)
@@ -151,13 +153,18 @@ def test_a_dp_plan_keeps_every_constraint_on_every_step(case):
     if got.reason != R.DP:
         return
     xy = grid.centres()
+    here, moved = pb.s0 // 6, False
     for s in got.states:
         cell = int(s) // 6
-        assert pb.region[cell] and cell not in pb.teammates and cell not in pb.forbidden
+        moved |= cell != here
+        # giving way (own cell outside the region), only the turns before leaving stay in it
+        assert pb.region[cell] or (cell == here and not moved)
+        assert cell not in pb.teammates and cell not in pb.forbidden
         if pb.comm_constraint != 'none' and pb.teammates:
             d = np.hypot(*(xy[pb.teammates] - xy[cell]).T)
             near = d <= pb.comm_range * (1 + P.RANGE_RTOL)
             assert near.all() if pb.comm_constraint == 'all' else near.any()
+    assert moved or pb.region[here]  # giving way: the plan leaves the cell
 
 
 def test_the_oracle_enumerates_every_sequence_of_an_open_grid():

@@ -20,6 +20,14 @@ The same object runs inside ``hex_agent_node`` and inside the in-process runner;
      arriving at its base, the world starts refuelling, and after ``hex.refuel_steps`` steps
      the fuel is restored and the agent is ``NORMAL`` again.
 
+   Right of way (beyond the thesis, docs/models.md): before the partition,
+   :func:`~coopsearch_agent.core.hex.partition.right_of_way` ranks the REFUEL agents by the
+   tie rule; each one goes (its way home gets the L1902 costs) unless it stands on a higher
+   one's way, where it yields (normal costs this step).  An agent whose cell lies on another
+   going agent's way, in any mode, takes that cell out of its region: the planner then leaves
+   it at the earliest action (giving way), NORMAL or REFUEL alike.  Every agent computes the
+   same from the same shares, so the team agrees who goes.
+
 Ageing (5-1) counts a cell once per step however many agents stand on it; a teammate's visit
 learned late (a delayed share) is applied when it arrives: by the closed form
 ``zeta0 mu^v eta^(t-v)`` that is one factor ``mu / eta`` on that cell, unless the visit was
@@ -234,9 +242,20 @@ class HexAgentCore:
         cells = states // N_HEADINGS
         me = idx.index(self.agent)
         refuelling = np.array([mode == HexMode.REFUEL for _, _, mode in team])
+        bases = np.array([self.p.bases[a] for a in idx])
+        way = _partition.right_of_way(
+            self.p.grid,
+            None,
+            states,
+            refuelling,
+            bases,
+            model=self.p.model,
+            ties=self.p.ties,
+            graph=self._graph,
+        )
         part = _partition.partition(
             self.p.grid,
-            self.blocked,
+            None,
             states,
             model=self.p.model,
             zeta=self.zeta,
@@ -244,15 +263,19 @@ class HexAgentCore:
             w_f=self.p.vor_w_f,
             ties=self.p.ties,
             region_actions=self.p.region_actions,
-            refuelling=refuelling,
+            refuelling=way.going,
             refuel_cost=self.p.refuel_cost,
-            home=np.array([self.p.bases[a] for a in idx]),
+            home=bases,
             graph=self._graph,
+            paths=way.paths,
         )
         phi = self.density.phi
         _, per_agent = _maps.coverage_cost(self.p.grid, part.owner, cells, phi)
         others = np.delete(cells, me)
-        decision = self._choose(s, part.limited == me, part.owner == me, others, phi)
+        region = part.limited == me
+        if way.claim[s.cell] not in (-1, me):
+            region[s.cell] = False  # on a going teammate's way home: give way (step aside)
+        decision = self._choose(s, region, part.owner == me, others, phi)
         self.mode = decision.mode
         action = HexAction(agent=self.agent, step=k, action=decision.action, mode=decision.mode)
         ids = np.asarray(idx)
@@ -312,8 +335,9 @@ class HexAgentCore:
                 return self._choice(d, HexMode.NORMAL)
             if s.cell == self.base:  # REFUEL begins at the base: start refuelling, pay nothing
                 return _Choice(HexActionKind.STAY, HexMode.REFUEL, stay, 0.0, 'at the base')
-        return self._choice(_planner.refuel_step(self.succ, s0, home=self._home, **common),
-                            HexMode.REFUEL)
+        return self._choice(
+            _planner.refuel_step(self.succ, s0, home=self._home, **common), HexMode.REFUEL
+        )
 
     @staticmethod
     def _choice(d, mode: HexMode) -> _Choice:

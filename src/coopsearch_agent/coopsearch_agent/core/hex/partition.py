@@ -37,6 +37,17 @@ a cell more cheaply than ``refuel_cost`` (always, in practice), the refuelling a
 exactly the cells of its path plus its own cell, except cells where another agent stands; cells
 only it can reach are its own too.  The path is :func:`coopsearch_agent.core.hex.fuel.home_path`
 (c_o costs, tie order F, L, R); with its base unreachable, its path is its own state.
+
+**Right of way** (:func:`right_of_way`; a choice beyond the thesis, docs/models.md).  L1902
+alone deadlocks when two refuelling agents' ways home cross: the shared cells go to one of them
+by the tie rule, and if that one's next cell is the other's cell, each waits for the other.  So
+the refuelling agents are ranked by the tie rule's order (``ties``) and, in that order, each one
+either *goes*, claiming the cells of its way home not claimed yet, or, if it stands on a cell an
+earlier (higher) agent's way has claimed, *yields*: for this step it is partitioned like any
+agent (normal costs) and steps aside.  An agent already on its base always goes (it refuels
+there now).  Only the going agents get the L1902 costs (``partition(refuelling=going)``); every
+agent standing on a cell claimed by another agent's way leaves it (the agent core takes its own
+cell out of its region).
 """
 
 from __future__ import annotations
@@ -70,6 +81,27 @@ class Partition(NamedTuple):
     limited: np.ndarray
 
 
+class RightOfWay(NamedTuple):
+    """Which refuelling agents follow their way home this step (read-only arrays).
+
+    going : (n_agents,) bool
+        Refuelling agents that follow their way home: the partition's ``refuelling``.
+    yielding : (n_agents,) bool
+        Refuelling agents on a cell claimed by a higher agent's way: they step aside.
+    claim : (n_cells,) int64
+        The going agent (index) whose way holds the cell, the highest in rank where ways
+        overlap; -1 on no way.
+    paths : tuple of (k,) int64 ndarray
+        Per agent its way home as states (:func:`~coopsearch_agent.core.hex.fuel.home_path`,
+        its own state first); an empty (0,) array for agents that do not go.
+    """
+
+    going: np.ndarray
+    yielding: np.ndarray
+    claim: np.ndarray
+    paths: tuple
+
+
 def prepare(grid: HexGrid, blocked, model: str = 'A') -> HexGraph:
     """The per-map cache of :func:`partition` (:func:`~coopsearch_agent.core.hex.graph.hex_graph`).
 
@@ -94,6 +126,7 @@ def partition(
     refuel_cost: float = 1e6,
     home=None,
     graph: HexGraph | None = None,
+    paths=None,
 ) -> Partition:
     """The (limited) turn-rate Voronoi partition of the agents.
 
@@ -119,6 +152,9 @@ def partition(
     graph : HexGraph, optional
         :func:`coopsearch_agent.core.hex.graph.hex_graph` of ``grid``, ``blocked``, ``model``,
         built once per blocked map: a call then costs the Dijkstra runs only.
+    paths : sequence of (k,) int arrays, optional
+        The refuelling agents' ways home (:attr:`RightOfWay.paths` of the same inputs), one
+        entry per agent; computed here when not given.
 
     Returns
     -------
@@ -135,6 +171,8 @@ def partition(
     if not (math.isfinite(refuel_cost) and refuel_cost > 0):
         raise ValueError(f'refuel_cost must be finite and > 0, got {refuel_cost}')
     bases = _check_home(home, graph, n, required=bool(refuel.any()))
+    if paths is not None and len(paths) != n:
+        raise ValueError(f'paths must hold one way per agent ({n}), got {len(paths)}')
     weights = edge_costs(graph, zeta, w_e, w_f)
 
     # rank: the tie rule's order (smaller wins)
@@ -142,7 +180,13 @@ def partition(
     normal = np.flatnonzero(~refuel)
     cost, best = _cell_minimum(graph, weights, states[normal], rank[normal])
     for i in np.flatnonzero(refuel):
-        d_i = _refuelling_costs(graph, states[i], bases[i], refuel_cost)
+        if paths is None:
+            path = _home_way(graph, states[i], bases[i])
+        else:
+            path = np.asarray(paths[i])
+            if path.size == 0 or path[0] != states[i]:
+                raise ValueError(f'paths[{i}] must be agent {i}\'s way home from its state')
+        d_i = _refuelling_costs(graph, path, refuel_cost)
         wins = (d_i < cost) | ((d_i == cost) & (rank[i] < best))
         cost = np.where(wins, d_i, cost)
         best = np.where(wins, rank[i], best)
@@ -167,6 +211,67 @@ def partition(
     for a in (owner, cost, limited):
         a.flags.writeable = False
     return Partition(owner, cost, limited)
+
+
+def right_of_way(
+    grid: HexGrid,
+    blocked,
+    agent_states,
+    refuelling,
+    home,
+    *,
+    model: str = 'A',
+    ties: str = 'lowest_id',
+    graph: HexGraph | None = None,
+) -> RightOfWay:
+    """Which refuelling agents go home this step and which give way (module docstring).
+
+    Parameters
+    ----------
+    grid, blocked, agent_states, model, ties, graph
+        As in :func:`partition`.
+    refuelling : (n_agents,) bool
+        Agents in REFUEL mode.
+    home : (n_agents,) int
+        Each agent's base cell (free); may be None when no agent is refuelling.
+
+    Returns
+    -------
+    RightOfWay
+        In rank order (``ties``), a refuelling agent goes unless its cell is already claimed
+        by a going agent's way and is not its base; a going agent claims the cells of its
+        way that no higher agent has claimed.
+    """
+    graph = graph_for(grid, blocked, model, graph)
+    states = _check_agents(agent_states, graph)
+    n = states.size
+    if ties not in TIES:
+        raise ValueError(f'ties must be one of {list(TIES)}, got {ties!r}')
+    refuel = _check_refuelling(refuelling, n)
+    bases = _check_home(home, graph, n, required=bool(refuel.any()))
+    cells = states // N_HEADINGS
+    order = np.flatnonzero(refuel)
+    if ties == 'highest_id':
+        order = order[::-1]
+    going = np.zeros(n, dtype=bool)
+    claim = np.full(grid.n_cells, -1, dtype=np.int64)
+    empty = np.zeros(0, dtype=np.int64)
+    empty.flags.writeable = False
+    paths = [empty] * n
+    for i in order:
+        if claim[cells[i]] >= 0 and cells[i] != bases[i]:
+            continue  # on a higher agent's way: it yields this step
+        going[i] = True
+        path = np.asarray(_home_way(graph, states[i], bases[i]), dtype=np.int64)
+        path.flags.writeable = False
+        paths[i] = path
+        way = np.unique(path // N_HEADINGS)
+        way = way[claim[way] < 0]
+        claim[way] = i
+    yielding = refuel & ~going
+    for a in (going, yielding, claim):
+        a.flags.writeable = False
+    return RightOfWay(going, yielding, claim, tuple(paths))
 
 
 def turn_distances(
@@ -320,13 +425,16 @@ def _resolve_ties(graph: HexGraph, tight, heads, sources, ranks, state_rank) -> 
     state_rank[region] = csgraph.dijkstra(g, indices=n)[:n] - 1.0
 
 
-def _refuelling_costs(graph: HexGraph, state: int, base: int, refuel_cost: float) -> np.ndarray:
-    """A refuelling agent's ``d_i(q)``: ``refuel_cost`` times the fewest edges from its path."""
+def _home_way(graph: HexGraph, state: int, base: int) -> list[int]:
+    """A refuelling agent's path (L1902): its shortest way home, or its own state if none."""
     costs = fuel.home_costs(graph.grid, None, base, graph.model, graph=graph)
     if np.isfinite(costs[state]):
-        path = fuel.home_path(graph.grid, None, state, base, graph.model, graph=graph, costs=costs)
-    else:
-        path = [int(state)]
+        return fuel.home_path(graph.grid, None, state, base, graph.model, graph=graph, costs=costs)
+    return [int(state)]
+
+
+def _refuelling_costs(graph: HexGraph, path, refuel_cost: float) -> np.ndarray:
+    """A refuelling agent's ``d_i(q)``: ``refuel_cost`` times the fewest edges from its path."""
     hops = csgraph.dijkstra(
         graph.matrix(graph.c_o), indices=np.asarray(path), min_only=True, unweighted=True
     )

@@ -58,6 +58,18 @@ next cell of the way is in another agent's region) the ladder is as above, and t
 by turning in its own cell rather than leave its region (which keeps two agents from entering
 one cell at once).
 
+**Giving way** (a choice beyond the thesis, docs/models.md; the agent core decides when).  A
+region that does not hold the agent's own cell means the agent stands on a going teammate's way
+home (:func:`coopsearch_agent.core.hex.partition.right_of_way`) and must leave it.  On the
+rungs that keep the region, the states before the plan's first move (turns in its own cell)
+count as inside, the plan must leave, and only the sequences that leave at the earliest action
+(among those the rung admits) compete; the horizon is at least :data:`EXIT_ACTIONS` (three
+turns face any neighbour in model A, then the move), so a way out is always within the plan.
+In REFUEL the choice is the earliest way out, then the least ``sum c_o`` to the exit plus
+``home`` from the exit state (range kept, else dropped); without a way out (boxed in) only the
+third rung remains.  The region never holds the way (the partition gives it to the going
+agent), so the agent steps off it and does not come back while the teammate is on its way.
+
 **Coverage term** (:func:`coverage_terms`, (5-4) without ``lam^k``): for every cell ``c``,
 ``g_c(c) = sum_{q in V} |q - c| phi(q)`` with ``V`` the agent's unlimited cell (O5-8), or
 ``g_c(c) / M_V``, ``M_V = sum_{q in V} phi(q)`` (normalised, E31: the phi-weighted mean distance,
@@ -101,6 +113,10 @@ TIE_RTOL = 1e-9
 #: "Within range" is ``d <= R * (1 + RANGE_RTOL)``: centre distances are irrational and a pair
 #: exactly R apart along a tilted lattice line comes out a few ulps either side of R.
 RANGE_RTOL = 1e-12
+
+#: Actions searched for a way off a teammate's way home: three turns face any neighbour (model
+#: A), then the move.
+EXIT_ACTIONS = 4
 
 #: The action index of a decision with no feasible action (the agent should stay in place).
 NO_ACTION = -1
@@ -156,7 +172,6 @@ class HexDecision(NamedTuple):
 # ----------------------------------------------------------------------------- validation
 
 
-
 def _check_succ(succ, grid: HexGrid) -> np.ndarray:
     s = np.asarray(succ)
     if s.shape != (grid.n_states, 3) or s.dtype.kind not in 'iu':
@@ -209,7 +224,6 @@ def _check_vector(values, grid: HexGrid, name: str, *, finite=True) -> np.ndarra
     if finite and not np.all(np.isfinite(v)):
         raise ValueError(f'{name} must be finite')
     return v
-
 
 
 def _check_home(home, grid: HexGrid):
@@ -301,6 +315,46 @@ def _in_range(c: _Common, cells: np.ndarray) -> np.ndarray:
     return ok[inverse].reshape(cells.shape)
 
 
+def _rollout(c: _Common, seq: np.ndarray) -> np.ndarray:
+    """``(N, T)`` states entered by each action sequence from ``s0``, NO_STATE from the first
+    impossible action on."""
+    n_seq, t_len = seq.shape
+    states = np.empty((n_seq, t_len), dtype=np.int64)
+    cur = np.full(n_seq, c.s0, dtype=np.int64)
+    for k in range(t_len):
+        nxt = c.succ[cur, seq[:, k]]
+        states[:, k] = np.where(cur == NO_STATE, NO_STATE, nxt)
+        cur = states[:, k]
+    return states
+
+
+def _region_ok(c: _Common, cells: np.ndarray):
+    """The region constraint per entered state, and the index of each sequence's first move.
+
+    ``cells`` is ``(N, T)``.  When the region holds the agent's own cell, ``first`` is None.
+    Otherwise the agent gives way (module docstring): the states before its first move (turns
+    in its own cell) are allowed, and ``first`` is the index of the first action that enters
+    another cell (``T`` if none does).
+    """
+    here = c.s0 // N_HEADINGS
+    inside = c.region[cells]
+    if c.region[here]:
+        return inside, None
+    moved = np.cumsum(cells != here, axis=1) > 0
+    first = np.where(moved.any(axis=1), moved.argmax(axis=1), cells.shape[1])
+    return inside | ~moved, first
+
+
+def _earliest(keep: np.ndarray, first: np.ndarray | None, pool: np.ndarray) -> np.ndarray:
+    """``keep`` restricted to the sequences of ``pool & keep`` that leave first (give way)."""
+    if first is None:
+        return keep
+    cand = pool & keep
+    if not cand.any():
+        return keep
+    return keep & (first == first[cand].min())
+
+
 def _choose(values: np.ndarray, scale: np.ndarray, mask: np.ndarray) -> int:
     """Index of the first ``mask`` entry within the tie tolerance of the masked minimum."""
     v = np.where(mask, values, np.inf)
@@ -309,7 +363,51 @@ def _choose(values: np.ndarray, scale: np.ndarray, mask: np.ndarray) -> int:
     return int(np.flatnonzero(v <= best + tol)[0])
 
 
+def _give_way_choice(c: _Common) -> HexDecision | None:
+    """REFUEL on a going teammate's way: the earliest exit into the region, then the cheapest
+    way home through it, ``sum c_o (to the exit) + home[exit state]``; None when boxed in."""
+    seq = sequences(EXIT_ACTIONS)
+    n_seq, t_len = seq.shape
+    states = _rollout(c, seq)
+    safe = np.where(states == NO_STATE, c.s0, states)
+    cells = safe // N_HEADINGS
+    inside, first = _region_ok(c, cells)
+    upto = np.arange(t_len)[None, :] <= first[:, None]  # the actions up to the exit
+    entered = (states != NO_STATE) & ~c.forbidden[cells] & inside
+    # one row per way out: the sequences that differ only after the exit, the first of each
+    # (F after the exit) stands for them all
+    valid = (first < t_len) & (entered | ~upto).all(axis=1) & ((seq == 0) | upto).all(axis=1)
+    at_exit = safe[np.arange(n_seq), np.minimum(first, t_len - 1)]
+    value = (c.costs[seq] * upto).sum(axis=1) + c.home[at_exit]
+    valid &= np.isfinite(value)
+    ranged = (_in_range(c, cells) | ~upto).all(axis=1)
+    for keep, reason in (
+        (ranged, DecisionReason.REFUEL),
+        (True, DecisionReason.REFUEL_RANGE_RELAXED),
+    ):
+        cand = valid & keep
+        if cand.any():
+            cand &= first == first[cand].min()
+            i = int(np.argmin(np.where(cand, value, np.inf)))  # first of equal: F, L, R
+            a = int(seq[i, 0])
+            return HexDecision(
+                a,
+                HexMode.REFUEL,
+                float(value[i]),
+                readonly([states[i, 0]], np.int64),
+                (a,),
+                int(cand.sum()),
+                reason,
+            )
+    return None
+
+
 def _refuel_choice(c: _Common) -> HexDecision:
+    leave = not c.region[c.s0 // N_HEADINGS]
+    if leave:
+        d = _give_way_choice(c)
+        if d is not None:
+            return d
     nxt = c.succ[c.s0]
     ok = nxt != NO_STATE
     safe = np.where(ok, nxt, c.s0)
@@ -325,7 +423,7 @@ def _refuel_choice(c: _Common) -> HexDecision:
         (c.region[cell], DecisionReason.REFUEL_RANGE_RELAXED),
         (np.ones(3, dtype=bool), DecisionReason.REFUEL_REGION_RELAXED),
     )
-    for keep, reason in rungs:
+    for keep, reason in rungs[2:] if leave else rungs:
         cand = ok & keep
         if cand.any():
             a = int(np.argmin(np.where(cand, to_home, np.inf)))  # first of equal costs: F, L, R
@@ -499,21 +597,22 @@ def decide(
     mu = _check_float(mu, 'mu', 0.0, 1.0, lo_open=True)
     mu_f = _check_float(mu_f, 'mu_f', 0.0)
     t_ref = _check_float(t_ref, 't_ref', 0.0)
-    seq = sequences(_check_horizon(horizon))
+    horizon = _check_horizon(horizon)
+    if not c.region[c.s0 // N_HEADINGS]:  # giving way: plan far enough to turn and leave
+        horizon = max(horizon, EXIT_ACTIONS)
+    seq = sequences(horizon)
     n_seq, t_len = seq.shape
 
     # --- roll every sequence out: states (N, T), NO_STATE after the first impossible move
-    states = np.empty((n_seq, t_len), dtype=np.int64)
-    cur = np.full(n_seq, c.s0, dtype=np.int64)
-    for k in range(t_len):
-        nxt = c.succ[cur, seq[:, k]]
-        states[:, k] = nxt
-        cur = np.where(nxt == NO_STATE, c.s0, nxt)  # any valid state; the row is infeasible
+    states = _rollout(c, seq)
     exists = (states != NO_STATE).all(axis=1)
     safe = np.where(states == NO_STATE, c.s0, states)
     cells = safe // N_HEADINGS
     basic = exists & ~c.forbidden[cells].any(axis=1)
-    in_region = c.region[cells].all(axis=1)
+    inside, first = _region_ok(c, cells)
+    in_region = inside.all(axis=1)
+    if first is not None:
+        in_region &= first < t_len  # giving way: the plan must leave the cell
     in_range = _in_range(c, cells).all(axis=1)
     if c.home is None:
         fuel_ok = np.ones(n_seq, dtype=bool)
@@ -538,7 +637,9 @@ def decide(
         (in_region, DecisionReason.DP_RANGE_RELAXED),
         (np.ones(n_seq, dtype=bool), DecisionReason.DP_REGION_RELAXED),
     )
-    for keep, reason in rungs:
+    for j, (keep, reason) in enumerate(rungs):
+        if j < 2:  # the rungs that keep the region: giving way, leave as early as possible
+            keep = _earliest(keep, first, basic)
         ok = basic & keep & fuel_ok
         if ok.any():
             if (ok & no_gc).any():
