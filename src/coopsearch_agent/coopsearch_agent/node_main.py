@@ -7,11 +7,40 @@ spun until it completes, and its result (False: failed) becomes the exit status.
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
+
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
+#: Set by ``coopsearch launch`` in its children's environment: the launcher's pid.
+PARENT_ENV = 'COOPSEARCH_LAUNCHER_PID'
+
+
+def die_with_launcher() -> None:
+    """When started by ``coopsearch launch`` (``PARENT_ENV`` set), ask the kernel for SIGTERM
+    if the launcher dies, even by SIGKILL (Linux ``PR_SET_PDEATHSIG``), so that no node outlives
+    it; the node then stops as on a Ctrl-C.  Set here, in the child, rather than in a
+    ``preexec_fn``: a fork of a process with threads (the launcher's DDS participant) may only
+    exec, and ``preexec_fn`` runs Python in between.  If the launcher died before this line
+    (the child's parent is no longer it), the node stops at once."""
+    parent = os.environ.get(PARENT_ENV)
+    if not parent or not sys.platform.startswith('linux'):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if str(os.getppid()) != parent:
+        os.kill(os.getpid(), signal.SIGTERM)
+
 
 def run(node_class, args=None) -> int:
+    die_with_launcher()
     rclpy.init(args=args)
     node = None
     ok = True

@@ -174,20 +174,11 @@ def process_specs(
     return [(n.name, n.argv()) for n in mission_nodes(mission, config_path, bag_dir, 1)]
 
 
-def _die_with_parent() -> None:
-    """In the child before exec: get SIGTERM if the launcher dies, even by SIGKILL (Linux),
-    so that no node outlives it."""
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-
-
 class ProcessGroup:
-    """Child processes in their own sessions, so a terminal Ctrl-C reaches only us."""
+    """Child processes in their own sessions, so a terminal Ctrl-C reaches only us.  Each
+    child learns the launcher's pid (``node_main.PARENT_ENV``) and asks the kernel to stop it
+    when the launcher dies (:func:`coopsearch_agent.node_main.die_with_launcher`): no
+    ``preexec_fn``, which is unsafe once the launcher has threads."""
 
     def __init__(self, env: dict, log_dir: pathlib.Path):
         self.env = env
@@ -198,14 +189,15 @@ class ProcessGroup:
     def start(self, name: str, argv: list) -> None:
         log = open(self.log_dir / f'{name}.log', 'w')
         self._logs.append(log)
+        from coopsearch_agent.node_main import PARENT_ENV
+
         self.procs[name] = subprocess.Popen(
             argv,
-            env=self.env,
+            env={**self.env, PARENT_ENV: str(os.getpid())},
             stdout=log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
-            preexec_fn=_die_with_parent if sys.platform == 'linux' else None,
         )
 
     def alive(self, name: str) -> bool:
