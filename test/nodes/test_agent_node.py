@@ -12,11 +12,13 @@ from testing_utils import wait_for
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import qos
 from coopsearch_agent.agent_node import AgentNode, with_planner_overrides
+from coopsearch_agent.core.lockstep import Why
 from coopsearch_agent.core.mission.schema import MissionError
 from coopsearch_agent.core.mission.world import resolve
-from coopsearch_agent.core.search.agent import AgentCore
+from coopsearch_agent.core.search.agent import AgentCore, Rejected
 from coopsearch_agent.core.types import Reading, Share
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused
 from coopsearch_msgs.msg import (
     AgentAction,
     AgentState,
@@ -219,11 +221,12 @@ def test_stale_far_future_and_duplicate_inputs_are_dropped_by_name(ros, small_mi
     sim.send_inbox(5000)  # far beyond step 1
     sim.send_reading(_reading(1, 2, 9.0, 9.0, 0, [0, 1], [1, 1]))  # a second reading for step 1
     wait_for(lambda: agent.drop_count >= 3, 10, ros.spin, 'three drops')
-    assert dict(agent.core.dropped) == {
-        'sim/state: state for step 0 is stale (expecting step 1)': 1,
-        'comms/inbox: inbox for step 5000 is too far ahead (expecting step 1)': 1,
-        'sim/reading: reading for step 1 is a duplicate (expecting step 1)': 1,
+    assert agent.last_drop == {
+        ('state', Why.STALE): 'state for step 0 is stale (expecting step 1)',
+        ('inbox', Why.AHEAD): 'inbox for step 5000 is too far ahead (expecting step 1)',
+        ('reading', Why.DUPLICATE): 'reading for step 1 is a duplicate (expecting step 1)',
     }
+    assert dict(agent.dropped) == dict.fromkeys(agent.last_drop, 1)
     assert agent.steps.pending_steps == (1,) and len(sim.actions) == 1
     # the first reading of step 1 is the one that is fused
     s1['state']()
@@ -233,44 +236,59 @@ def test_stale_far_future_and_duplicate_inputs_are_dropped_by_name(ros, small_mi
 
 
 @pytest.mark.parametrize(
-    'corrupt,why',
+    'corrupt,key,why',
     [
         pytest.param(
             lambda m: setattr(m.sensor_pose, 'x', math.nan),
-            r'sim/reading: sensor_pose is not finite \(nan\)',
+            Refused.MALFORMED,
+            r'sensor_pose is not finite \(nan\)',
             id='nan-pose',
         ),
         pytest.param(
             lambda m: setattr(m, 'cells', [0, 999]),
-            r'sim/reading: cells outside the grid or bad outcomes \(.*999.*\)',
+            Rejected.BAD_READING,
+            r'cells outside the grid or bad outcomes \(.*999.*\) \(step 0, seq 5\)',
             id='cell-outside-grid',
         ),
         pytest.param(
-            lambda m: setattr(m, 'agent_id', 2), r'sim/reading from agent 2', id='other-agent'
+            lambda m: setattr(m, 'agent_id', 2),
+            Refused.WRONG_AGENT,
+            r'from agent 2',
+            id='other-agent',
         ),
         pytest.param(
             lambda m: setattr(m, 'outcomes', [1]),
-            r'sim/reading: cells \(2\) and outcomes \(1\) differ in length',
+            Refused.MALFORMED,
+            r'cells \(2\) and outcomes \(1\) differ in length',
             id='length-mismatch',
         ),
         pytest.param(
             lambda m: setattr(m, 'outcomes', [7, 7]),
-            r'sim/reading: cells outside the grid or bad outcomes \(.+\)',
+            Rejected.BAD_READING,
+            r'cells outside the grid or bad outcomes \(.+\) \(step 0, seq 5\)',
             id='bad-outcome',
         ),
         pytest.param(
             lambda m: setattr(m, 'seq', 0),
-            r'sim/reading: duplicate or stale sequence number',
+            Rejected.STALE_SEQ,
+            r'duplicate or stale sequence number \(step 0, seq 0\)',
             id='stale-seq',
         ),
         pytest.param(
+            lambda m: setattr(m, 'seq', 2**63),
+            Rejected.IMPLAUSIBLE_SEQ,
+            r'sequence number beyond the plausible window \(step 0, seq 9223372036854775808\)',
+            id='implausible-seq',
+        ),
+        pytest.param(
             lambda m: setattr(m, 'kind', 9),
-            r'sim/reading: kind must be KIND_PER_CELL \(0\) or KIND_WHOLE_FOOTPRINT \(1\), got 9',
+            Refused.MALFORMED,
+            r'kind must be KIND_PER_CELL \(0\) or KIND_WHOLE_FOOTPRINT \(1\), got 9',
             id='unknown-kind',
         ),
     ],
 )
-def test_malformed_readings_are_dropped_not_applied(ros, small_mission, corrupt, why):
+def test_malformed_readings_are_dropped_not_applied(ros, small_mission, corrupt, key, why):
     sim, agent = ready_pair(ros, small_mission)
     agent.core.last_seq[1] = 0  # as if reading 0 had been applied: seq 0 is now stale
     before = agent.core.maps.probabilities().copy()
@@ -278,8 +296,8 @@ def test_malformed_readings_are_dropped_not_applied(ros, small_mission, corrupt,
     corrupt(bad)
     sim.reading.publish(bad)
     wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
-    (reason,) = agent.core.dropped  # exactly one input dropped, and it is the reading
-    assert re.fullmatch(why, reason), reason
+    assert dict(agent.dropped) == {('reading', key): 1}  # exactly one input dropped
+    assert re.fullmatch(why, agent.last_drop[('reading', key)]), agent.last_drop
     np.testing.assert_array_equal(agent.core.maps.probabilities(), before)
     # step 0 still waits for its reading: a good one now decides as if the bad one never came
     state = sim.send_state(0, 3.0, 0.5, 2)
@@ -294,11 +312,103 @@ def test_a_status_with_an_unknown_state_is_dropped_and_the_agent_goes_on(ros, sm
     sim, agent = ready_pair(ros, small_mission)
     sim.status.publish(MissionStatus(step=2, state=9))
     wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
-    assert dict(agent.core.dropped) == {
-        '/mission/status: state must be WAITING (0), RUNNING (1), FINISHED (2) or '
-        'TIMED_OUT (3), got 9': 1
+    assert agent.last_drop == {
+        ('status', Refused.MALFORMED): 'state must be WAITING (0), RUNNING (1), FINISHED (2) '
+        'or TIMED_OUT (3), got 9'
     }
+    assert dict(agent.dropped) == {('status', Refused.MALFORMED): 1}
     assert agent.mode == AgentState.MODE_READY and not agent.done.done()
+
+
+# ----------------------------------------------------------------------------- hostile input
+# Each test publishes the offending message the way it would meet a live mission: on the
+# node's own input topic, and ahead of the genuine input of its step where that matters.
+
+
+def _send_all(sim, k):
+    return {kind: send() for kind, send in _step_inputs(sim, k).items()}
+
+
+def test_a_state_outside_the_grid_is_dropped_and_the_planner_goes_on(ros, small_mission):
+    sim, agent = ready_pair(ros, small_mission)
+    sim.send_state(0, 40.0, 0.5, 2)  # finite, 24 cells beyond the 16-cell grid
+    wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
+    assert dict(agent.dropped) == {('state', Rejected.OUTSIDE_GRID): 1}
+    assert agent.last_drop[('state', Rejected.OUTSIDE_GRID)] == (
+        'pose outside the grid: (40.0, 0.5) heading 2 [cells]'
+    )
+    seen = [_send_all(sim, 0)]  # the genuine inputs of step 0 still decide it
+    wait_for(lambda: sim.actions, 10, ros.spin, 'step 0')
+    want = AgentCore(agent.mission, 1).decide(
+        0, *seen[0]['state'], [seen[0]['reading']], seen[0]['inbox']
+    )
+    assert _key(sim.actions[0]) == _decision_key(want)
+
+
+def test_an_inbox_with_a_teammate_outside_the_grid_is_refused_whole(ros, small_mission):
+    sim, agent = ready_pair(ros, small_mission)
+    seen = [_send_all(sim, 0)]
+    wait_for(lambda: sim.actions, 10, ros.spin, 'step 0')
+    far = Share(2, 0, 12.0, -7.5, 2)  # finite, below the grid: the planner would raise
+    sim.send_inbox(1, [far])
+    wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
+    assert dict(agent.dropped) == {('inbox', Rejected.OUTSIDE_GRID): 1}
+    seen.append(_send_all(sim, 1))  # the genuine inbox of step 1 takes its place
+    wait_for(lambda: len(sim.actions) == 2, 10, ros.spin, 'step 1')
+    want = _in_order_decisions(agent.mission, seen + [seen[1]])[:2]
+    assert [_key(a) for a in sim.actions] == [_decision_key(d) for d in want]
+    assert agent.drop_count == 1
+
+
+def test_a_share_with_a_nan_pose_does_not_displace_the_real_inbox(ros, small_mission):
+    sim, agent = ready_pair(ros, small_mission)
+    seen = [_send_all(sim, 0)]
+    wait_for(lambda: sim.actions, 10, ros.spin, 'step 0')
+    bad = conv.share_msg(TEAMMATE, sim.res, sim.dt, sim.nh, 3.0, 2)
+    bad.state.pose.x = math.nan
+    sim.inbox.publish(conv.inbox_msg(1, 1, [bad], sim.dt))  # ahead of the genuine inbox of 1
+    wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
+    assert dict(agent.dropped) == {('inbox', Refused.MALFORMED): 1}
+    assert agent.last_drop[('inbox', Refused.MALFORMED)] == 'for step 1: pose is not finite (nan)'
+    seen.append(_send_all(sim, 1))
+    wait_for(lambda: len(sim.actions) == 2, 10, ros.spin, 'step 1')
+    want = _in_order_decisions(agent.mission, seen + [seen[1]])[:2]
+    assert [_key(a) for a in sim.actions] == [_decision_key(d) for d in want]
+    assert agent.drop_count == 1
+
+
+def test_a_reading_with_seq_two_to_the_63_does_not_stall_the_agent(ros, small_mission):
+    sim, agent = ready_pair(ros, small_mission)
+    s = STEPS[0]
+    sim.send_reading(_reading(0, 2**63, *s['pose'], s['cells'], s['outcomes']))  # well-formed
+    wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
+    assert dict(agent.dropped) == {('reading', Rejected.IMPLAUSIBLE_SEQ): 1}
+    seen = [_send_all(sim, k) for k in range(3)]  # readings seq 1, 2, 3: every step goes on
+    wait_for(lambda: len(sim.actions) == 3, 10, ros.spin, 'three actions')
+    want = _in_order_decisions(agent.mission, seen)
+    assert [_key(a) for a in sim.actions] == [_decision_key(d) for d in want]
+    assert agent.drop_count == 1
+
+
+def test_drop_counters_are_keyed_by_reason_not_by_the_values_that_came(ros, small_mission):
+    """Forty inboxes for forty other agents and forty readings with forty bad kinds: two keys,
+    however many distinct values a peer sends (the last detail of each is kept, one per key)."""
+    sim, agent = ready_pair(ros, small_mission)
+    for k in range(40):
+        sim.inbox.publish(conv.inbox_msg(100 + k, 0, [], sim.dt))
+        bad = conv.reading_msg(_reading(0, 1, 3.0, 0.5, 2, [0], [1]), sim.res, sim.dt, sim.nh)
+        bad.kind = 10 + k
+        sim.reading.publish(bad)
+    wait_for(lambda: agent.drop_count >= 80, 10, ros.spin, 'eighty drops')
+    assert dict(agent.dropped) == {
+        ('inbox', Refused.WRONG_AGENT): 40,
+        ('reading', Refused.MALFORMED): 40,
+    }
+    assert agent.last_drop == {
+        ('inbox', Refused.WRONG_AGENT): 'addressed to agent 139',
+        ('reading', Refused.MALFORMED): 'kind must be KIND_PER_CELL (0) or KIND_WHOLE_FOOTPRINT '
+        '(1), got 49',
+    }
 
 
 def test_mission_over_publishes_final_belief_and_exits(ros, small_mission):

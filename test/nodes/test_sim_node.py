@@ -11,8 +11,11 @@ from rclpy.parameter import Parameter
 from testing_utils import wait_for
 
 from coopsearch_agent import qos
+from coopsearch_agent.core.lockstep import Why
 from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.core.search.agent import Rejected
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused
 from coopsearch_msgs.msg import (
     AgentAction,
     AgentState,
@@ -156,20 +159,57 @@ def test_bad_actions_are_dropped_by_name_and_the_step_waits(ros, small_mission):
     agents[0].act(0, 1)
     agents[0].act(0, -1)  # a second answer for step 0
     wait_for(lambda: sim.drop_count >= 6, 10, ros.spin, 'the drops')
-    assert dict(sim.dropped) == {
-        'action on /agent_1: turn must be -1, 0 or +1, got 5': 1,
-        'action on /agent_1 claims agent 2': 1,
-        'share from agent 2 for step 7 is too far ahead (expecting step 0)': 1,
-        'action from agent 2 for step 7 is too far ahead (expecting step 0)': 1,
-        'share from agent 1 for step 0 is a duplicate (expecting step 0)': 1,
-        'action from agent 1 for step 0 is a duplicate (expecting step 0)': 1,
+    assert sim.last_drop == {
+        ('action', Refused.MALFORMED): 'action on /agent_1: turn must be -1, 0 or +1, got 5',
+        ('action', Refused.WRONG_AGENT): 'action on /agent_1 claims agent 2',
+        ('share', Why.AHEAD): 'share from agent 2 for step 7 is too far ahead (expecting step 0)',
+        ('action', Why.AHEAD): 'action from agent 2 for step 7 is too far ahead '
+        '(expecting step 0)',
+        (
+            'share',
+            Why.DUPLICATE,
+        ): 'share from agent 1 for step 0 is a duplicate (expecting step 0)',
+        ('action', Why.DUPLICATE): 'action from agent 1 for step 0 is a duplicate '
+        '(expecting step 0)',
     }
+    assert dict(sim.dropped) == dict.fromkeys(sim.last_drop, 1)
     assert sim.sim.step == 0
     agents[1].act(0, 0)
     wait_for(lambda: sim.sim.step == 1, 10, ros.spin, 'step 1')
     core = MissionSim(resolve(load_mission(small_mission)))
     core.advance({1: 1, 2: 0}, {}, [])  # agent 1's first answer (turn +1) is the one applied
     assert (sim.sim.x[1], sim.sim.y[1], sim.sim.h[1]) == (core.x[1], core.y[1], core.h[1])
+
+
+@pytest.mark.parametrize(
+    'corrupt,key',
+    [
+        pytest.param(
+            lambda m: setattr(m.state.pose, 'x', float('nan')), Refused.MALFORMED, id='nan-pose'
+        ),
+        pytest.param(
+            lambda m: setattr(m.state.pose, 'y', -7.5), Rejected.OUTSIDE_GRID, id='outside-grid'
+        ),
+        pytest.param(lambda m: setattr(m, 'plan', [5]), Refused.MALFORMED, id='bad-plan-turn'),
+    ],
+)
+def test_a_share_its_receivers_would_refuse_is_not_relayed(ros, small_mission, corrupt, key):
+    """Published on /agent_1/comms/outbox ahead of agent 1's genuine share of step 0, it must
+    not take the genuine one's place: the inbox of agent 2 at step 1 relays the genuine one."""
+    sim, agents, _ = start(ros, small_mission)
+    bad = TeamShare(agent_id=1, step=0)
+    corrupt(bad)
+    agents[0].outbox.publish(bad)
+    wait_for(lambda: sim.drop_count >= 1, 10, ros.spin, 'the drop')
+    assert dict(sim.dropped) == {('share', key): 1}
+    genuine = TeamShare(agent_id=1, step=0)
+    genuine.state.pose.x = 3.25
+    agents[0].outbox.publish(genuine)
+    agents[0].action.publish(AgentAction(agent_id=1, step=0, turn=0, plan=[0]))
+    agents[1].act(0, 0)
+    wait_for(lambda: len(agents[1].inboxes) >= 2, 10, ros.spin, 'the inbox of step 1')
+    (relayed,) = agents[1].inboxes[1].messages
+    assert relayed.state.pose.x == 3.25 and sim.drop_count == 1
 
 
 def test_a_silent_agent_is_declared_failed_after_the_timeout(ros, small_mission, tmp_path):
@@ -188,10 +228,12 @@ def test_a_silent_agent_is_declared_failed_after_the_timeout(ros, small_mission,
     assert not any(r.step == 1 for r in agents[1].readings)  # no input for a failed agent
     agents[1].act(0, 0)  # too late
     wait_for(lambda: sim.drop_count >= 2, 10, ros.spin, 'the late answer dropped')
-    assert dict(sim.dropped) == {
-        f'{kind} from agent 2 for step 0 comes from an agent declared failed (expecting step 1)': 1
+    assert sim.last_drop == {
+        (kind, Why.FAILED): f'{kind} from agent 2 for step 0 comes from an agent declared '
+        'failed (expecting step 1)'
         for kind in ('action', 'share')
     }
+    assert dict(sim.dropped) == dict.fromkeys(sim.last_drop, 1)
     # agent 1 alone now drives the lockstep
     agents[0].act(1, 0)
     wait_for(lambda: sim.sim.step == 2, 10, ros.spin, 'step 2')

@@ -7,6 +7,7 @@ import json
 import pathlib
 import subprocess
 import sys
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -101,9 +102,12 @@ def _store():
     return store
 
 
-def _write_bag(path, statuses, actions, belief=True):
+def _write_bag(path, statuses, actions, belief=True, forged=(), late=()):
     """A bag as the recorder writes it: /mission/status, the targets, agent 1's belief and the
-    agents' actions (``{agent: [(step, [(target_id, cell)])]}``)."""
+    agents' actions (``{agent: [(step, [(target_id, cell)])]}``), with the actions ``forged``
+    ahead of them and ``late`` after them, each ``(topic's agent, claimed agent_id, step, turn,
+    [(target_id, cell)])``.  A status is a StepRecord or ``(StepRecord, {field: value})`` to
+    publish it changed."""
     from coopsearch_tools.bag import BagWriter, rosbags_qos
 
     store = _store()
@@ -132,13 +136,28 @@ def _write_bag(path, statuses, actions, belief=True):
         True,
     )
     for r in statuses:
+        r, over = r if isinstance(r, tuple) else (r, {})
         msg = T['coopsearch_msgs/msg/MissionStatus'](
             hdr, r.step, int(r.state), r.n_targets, r.found_true, r.found_false, r.live_agents,
             r.positives, r.cells_sensed, np.array(r.agent_ids, np.uint32),
             np.array(r.x_m, np.float64), np.array(r.y_m, np.float64),
             np.array(r.heading_index, np.int32),
         )  # fmt: skip
+        for key, value in over.items():
+            setattr(msg, key, value)
         put('/mission/status', 'coopsearch_msgs/msg/MissionStatus', msg)
+
+    def put_action(agent, claimed, step, turn, found):
+        declared = [
+            T['coopsearch_msgs/msg/FoundTarget'](t, q, 0.95, step, claimed) for t, q in found
+        ]
+        msg = T['coopsearch_msgs/msg/AgentAction'](
+            hdr, claimed, step, turn, 0.0, np.zeros(1, np.int8), [], declared, 0.001
+        )
+        put(f'/agent_{agent}/action', 'coopsearch_msgs/msg/AgentAction', msg)
+
+    for action in forged:
+        put_action(*action)
     for agent, steps in actions.items():
         for step, found in steps:
             declared = [
@@ -148,6 +167,8 @@ def _write_bag(path, statuses, actions, belief=True):
                 hdr, agent, step, 0, 0.0, np.zeros(1, np.int8), [], declared, 0.001
             )
             put(f'/agent_{agent}/action', 'coopsearch_msgs/msg/AgentAction', msg)
+    for action in late:
+        put_action(*action)
     if belief:
         layers = np.zeros((3, 8, W), np.float32)
         layers[0, 2, 3] = 0.9
@@ -236,3 +257,104 @@ def test_summary_png_leaves_pyplot_alone(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / 's.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+# ----------------------------------------------------------------------------- hostile input
+# Statuses and actions anyone on the domain could publish into the mission, recorded with it
+# (a transient-local one, latched by an earlier launch in the same domain, comes first).
+FAR_FUTURE = _rec(4_000_000_000, RUNNING, 0, 0, {1: (0.5, 0.5, 2)})
+#: step 1 again with agent 2's arrays one entry short: zipped, it would drop agent 2's columns
+SHORT_ARRAYS = (
+    RECORDS[1],
+    {'x': np.array([0.5], np.float64), 'heading_index': np.array([1], np.int32)},
+)
+
+
+@pytest.mark.parametrize(
+    'statuses,dropped',
+    [
+        pytest.param(
+            [(RECORDS[1], {'state': 9})] + RECORDS, {'malformed': 1}, id='latched-unknown-state'
+        ),
+        pytest.param(RECORDS + [FAR_FUTURE], {'not this mission': 1}, id='far-future-step'),
+        pytest.param(RECORDS[:2] + [SHORT_ARRAYS] + RECORDS[2:], {'malformed': 1}, id='short'),
+        pytest.param(
+            RECORDS + [_rec(4, RUNNING, 2, 0, {1: (2.0, 1.0, 7)})],
+            {'after the end': 1},
+            id='a-step-after-the-end',
+        ),
+        pytest.param(
+            RECORDS[:2] + [_rec(1, RUNNING, 0, 0, {1: (0.5, 0.5, 2)})] + RECORDS[2:],
+            {'a second status of its step': 1},
+            id='another-status-of-a-step',
+        ),
+        pytest.param(
+            [_rec(2, RUNNING, 0, 0, {1: (0.5, 0.5, 2), 7: (0.5, 0.5, 2)})] + RECORDS,
+            {'not this mission': 1},
+            id='an-agent-the-mission-has-not',
+        ),
+        pytest.param(
+            RECORDS + [_rec(2, RUNNING, 0, 0, {1: (10.0, 0.5, 2)})],
+            {'not this mission': 1},
+            id='outside-the-grid',
+        ),
+    ],
+)
+def test_statuses_not_of_the_mission_leave_the_rebuild_unchanged(tmp_path, statuses, dropped):
+    _write_bag(tmp_path / 'bag', statuses, ACTIONS)
+    got = Counter()
+    summary = outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {}, got)
+    assert (tmp_path / 'out' / 'steps.csv').read_bytes() == EXPECTED_CSV.encode()
+    assert dict(got) == dropped and summary['steps'] == 3
+
+
+def test_the_same_step_again_ending_the_mission_is_its_final_status(tmp_path):
+    """The chapter 4 simulator ends a search still running with a second status of the last
+    step: that one, not the first, is the final row."""
+    running = _rec(3, RUNNING, 2, 0, {1: (2.0, 1e-17, 7)})
+    _write_bag(tmp_path / 'bag', RECORDS[:3] + [running, RECORDS[3]], ACTIONS)
+    got = Counter()
+    outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {}, got)
+    assert (tmp_path / 'out' / 'steps.csv').read_bytes() == EXPECTED_CSV.encode()
+    assert not got
+
+
+def test_a_bag_without_the_final_status_is_refused(tmp_path):
+    _write_bag(tmp_path / 'bag', RECORDS[:3] + [FAR_FUTURE], ACTIONS)
+    with pytest.raises(RuntimeError, match=r'misses mission status steps: no FINISHED or TIMED'):
+        outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {})
+    assert not (tmp_path / 'out' / 'steps.csv').exists()
+
+
+def test_the_rebuild_cli_fails_loudly_when_the_missions_steps_are_missing(tmp_path, capsys):
+    from coopsearch_agent.mission_io import dump_mission
+    from coopsearch_tools.results import main
+
+    _write_bag(tmp_path / 'bag', [RECORDS[0], RECORDS[3], FAR_FUTURE], ACTIONS)
+    (tmp_path / 'config.yaml').write_text(dump_mission(_mission()))
+    assert main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert 'misses mission status steps: got [0, 3]... up to the final step 3' in err, err
+
+
+@pytest.mark.parametrize(
+    'forged,late',
+    [
+        pytest.param([(1, 99, 0, 0, [(2, 67)])], [], id='agent-99-on-agent-1s-topic'),
+        pytest.param([(1, 0, 0, 0, [(2, 67)])], [], id='agent-0-on-agent-1s-topic'),
+        pytest.param([(1, 1, 1, 5, [(2, 67)])], [], id='a-bad-turn'),
+        pytest.param([(2, 2, 1, 0, [(2, 67)])], [], id='an-agent-that-failed-in-the-step'),
+        pytest.param([], [(1, 1, 0, 0, [(1, 23), (2, 67)])], id='a-second-action-of-a-step'),
+    ],
+)
+def test_the_found_list_holds_only_what_the_simulator_accepted(tmp_path, forged, late):
+    """Each forged action, if taken, would find target 2 at its true cell before agent 1 does
+    at step 2; the simulator refused them all (agent 2 dropped out during step 1: it is not in
+    the record of step 2)."""
+    _write_bag(tmp_path / 'bag', RECORDS, ACTIONS, forged=forged, late=late)
+    outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {})
+    metrics = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
+    found = [
+        (f['target_id'], f['cell'], f['step'], f['agent_id'], f['true']) for f in metrics['found']
+    ]
+    assert found == [(1, 23, 1, 1, True), (2, 67, 2, 1, True)]

@@ -11,6 +11,8 @@ this node only converts, checks and publishes.
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 from nav_msgs.msg import OccupancyGrid, Path
 from rclpy.node import Node
@@ -21,8 +23,9 @@ from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent.core.lockstep import StepAssembler, StepInputs
 from coopsearch_agent.core.mission.schema import Mission, parse_mission, to_dict
 from coopsearch_agent.core.mission.world import resolve
-from coopsearch_agent.core.search.agent import AgentCore
+from coopsearch_agent.core.search.agent import AgentCore, Rejected
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused, drop_summary
 from coopsearch_msgs.msg import (
     AgentAction,
     AgentState,
@@ -35,8 +38,14 @@ from coopsearch_msgs.msg import (
 
 #: Seconds between throttled warnings (dropped input, cooperation fallback).
 WARN_PERIOD_S = 5.0
-#: Where each step input comes from, for the drop warnings.
-TOPIC_OF = {'state': topics.SIM_STATE, 'reading': topics.SIM_READING, 'inbox': topics.INBOX}
+#: Where each input comes from, for the drop warnings; its keys name the inputs in
+#: :attr:`AgentNode.dropped`.
+TOPIC_OF = {
+    'state': topics.SIM_STATE,
+    'reading': topics.SIM_READING,
+    'inbox': topics.INBOX,
+    'status': topics.STATUS,
+}
 #: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
 
@@ -118,6 +127,11 @@ class AgentNode(Node):
         self.last_state = None
         self.done = Future()
         self.drop_count = 0
+        #: (input, reason) -> how many were refused: inputs from TOPIC_OF, reasons from
+        #: Refused, lockstep.Why and search.agent.Rejected (the warnings are throttled).
+        self.dropped: Counter = Counter()
+        #: (input, reason) -> what the last such input was (same keys: bounded too).
+        self.last_drop: dict = {}
 
         self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
         self.pub_share = self.create_publisher(TeamShare, topics.OUTBOX, qos.STEP)
@@ -144,57 +158,74 @@ class AgentNode(Node):
         )
 
     # ---- defensive input handling --------------------------------------------------------
-    def _drop(self, why: str) -> None:
+    def _drop(self, kind: str, why, detail: str) -> None:
+        """Count one refused input by (``kind``, ``why``) and log ``detail`` (throttled)."""
         self.drop_count += 1
-        self.core.dropped[why] += 1
+        self.dropped[(kind, why)] += 1
+        self.last_drop[(kind, why)] = detail
         self.get_logger().warning(
-            f'dropped input: {why} ({self.drop_count} dropped so far)',
+            f'dropped input on {TOPIC_OF[kind]}: {detail} ({self.drop_count} dropped so far)',
             throttle_duration_sec=WARN_PERIOD_S,
         )
 
     def _add(self, kind: str, step: int, value) -> None:
         drop = self.steps.add(kind, step, value)
         if drop is not None:
-            return self._drop(f'{TOPIC_OF[kind]}: {drop}')
+            return self._drop(kind, drop.why, str(drop))
         self._try_step()
 
     def _on_state(self, msg: AgentState) -> None:
         try:
             agent_id, step, x, y, h = conv.state_from_msg(msg, self.res)
         except conv.ConversionError as exc:
-            return self._drop(f'sim/state: {exc}')
-        if agent_id != self.agent_id or not 0 <= h < self.nh:
-            return self._drop(f'sim/state for agent {agent_id} heading {h}')
+            return self._drop('state', Refused.MALFORMED, str(exc))
+        if agent_id != self.agent_id:
+            return self._drop('state', Refused.WRONG_AGENT, f'state of agent {agent_id}')
+        reason = self.core.check_state(x, y, h)
+        if reason is not None:
+            return self._drop('state', reason, f'{reason.value}: ({x}, {y}) heading {h} [cells]')
         self._add('state', step, (x, y, h))
 
     def _on_reading(self, msg: SensorReading) -> None:
         try:
             reading = conv.reading_from_msg(msg, self.res, self.nh)
         except conv.ConversionError as exc:
-            return self._drop(f'sim/reading: {exc}')
+            return self._drop('reading', Refused.MALFORMED, str(exc))
         if reading.agent_id != self.agent_id:
-            return self._drop(f'sim/reading from agent {reading.agent_id}')
+            return self._drop('reading', Refused.WRONG_AGENT, f'from agent {reading.agent_id}')
         reason = self.core.check_reading(reading)
         if reason is not None:
-            return self._drop(f'sim/reading: {reason}')
+            detail = self.core.maps.check(reading) if reason is Rejected.BAD_READING else None
+            return self._drop(
+                'reading',
+                reason,
+                f'{detail or reason.value} (step {reading.step}, seq {reading.seq})',
+            )
         self._add('reading', reading.step, reading)
 
     def _on_inbox(self, msg: TeamInbox) -> None:
         if msg.agent_id != self.agent_id:
-            return self._drop(f'comms/inbox addressed to agent {msg.agent_id}')
-        shares = []
-        for m in msg.messages:
-            try:
-                shares.append(conv.share_from_msg(m, self.res, self.nh))
-            except conv.ConversionError as exc:
-                self._drop(f'comms/inbox share from agent {m.agent_id}: {exc}')
-        self._add('inbox', msg.step, tuple(shares))
+            return self._drop('inbox', Refused.WRONG_AGENT, f'addressed to agent {msg.agent_id}')
+        try:
+            shares = tuple(conv.share_from_msg(m, self.res, self.nh) for m in msg.messages)
+        except conv.ConversionError as exc:
+            # the simulator relays only shares it could convert (sim_node._on_share), so an
+            # inbox with a malformed one is not the simulator's: refused whole, it cannot take
+            # the slot of the genuine inbox of its step
+            return self._drop('inbox', Refused.MALFORMED, f'for step {msg.step}: {exc}')
+        for share in shares:
+            reason = self.core.check_share(share, msg.step)
+            if reason is not None:
+                return self._drop(
+                    'inbox', reason, f'for step {msg.step}: share of agent {share.agent_id}'
+                )
+        self._add('inbox', msg.step, shares)
 
     def _on_status(self, msg: MissionStatus) -> None:
         try:
             over = conv.mission_over(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'{topics.STATUS}: {exc}')
+            return self._drop('status', Refused.MALFORMED, str(exc))
         if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self._publish_belief(msg.step)
@@ -217,6 +248,7 @@ class AgentNode(Node):
             self.get_logger().info(
                 f'mission over at step {msg.step}: {msg.found_true} found, '
                 f'{msg.found_false} falsely found; {self.drop_count} inputs dropped'
+                f'{drop_summary(self.dropped, self.last_drop)}'
             )
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))

@@ -17,7 +17,13 @@ from geometry_msgs.msg import Point, Pose, Pose2D, PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
 
 from coopsearch_agent.core.types import Decision, Found, Reading, Share
-from coopsearch_agent.readers import ConversionError, belief_layers  # noqa: F401 (re-exported)
+from coopsearch_agent.readers import (  # noqa: F401 (re-exported)
+    ConversionError,
+    _finite,
+    action_from_msg,
+    belief_layers,
+    found_from_msg,
+)
 from coopsearch_msgs.msg import (
     AgentAction,
     AgentState,
@@ -42,12 +48,6 @@ def _array(typecode: str, values, dtype) -> array:
     out = array(typecode)
     out.frombytes(np.ascontiguousarray(values, dtype=dtype).tobytes())
     return out
-
-
-def _finite(name: str, *values: float) -> None:
-    for v in values:
-        if not math.isfinite(v):
-            raise ConversionError(f'{name} is not finite ({v!r})')
 
 
 def state_msg(
@@ -138,17 +138,6 @@ def found_msg(f: Found) -> FoundTarget:
     )
 
 
-def found_from_msg(msg: FoundTarget) -> Found:
-    _finite('found.probability', msg.probability)
-    return Found(
-        target_id=int(msg.target_id),
-        cell=int(msg.cell),
-        probability=float(msg.probability),
-        step=int(msg.step),
-        agent_id=int(msg.agent_id),
-    )
-
-
 def share_msg(
     s: Share, res: float, dt_s: float, n_headings: int, speed: float, mode: int
 ) -> TeamShare:
@@ -207,21 +196,6 @@ def action_msg(agent_id: int, d: Decision, res: float, dt_s: float) -> AgentActi
     ]
     msg.newly_found = [found_msg(f) for f in d.newly_found]
     return msg
-
-
-def action_from_msg(msg: AgentAction) -> tuple:
-    """``(agent_id, step, turn, newly_found)`` of an action: what the simulator applies.
-
-    ``turn`` must be -1, 0 or +1; ``newly_found`` is a tuple of :class:`Found`.
-    """
-    if msg.turn not in (-1, 0, 1):
-        raise ConversionError(f'turn must be -1, 0 or +1, got {msg.turn}')
-    return (
-        int(msg.agent_id),
-        int(msg.step),
-        int(msg.turn),
-        tuple(found_from_msg(f) for f in msg.newly_found),
-    )
 
 
 #: MissionStatus states after which nothing more happens.

@@ -11,25 +11,41 @@ from coopsearch_sim.core.world import MissionState, StepRecord
 
 def status_from_msg(msg) -> StepRecord:
     """The step record of a MissionStatus; a state not in :class:`MissionState` (a newer
-    simulator's) is a ConversionError naming the known ones."""
+    simulator's) is a ConversionError naming the known ones, and so are per-agent arrays that
+    are not each ``live_agents`` long, agent ids not distinct and ascending, and non-finite
+    positions (the simulator never publishes those)."""
     try:
         state = MissionState(int(msg.state))
     except ValueError:
         known = ', '.join(f'{s.name} ({s.value})' for s in MissionState)
         raise ConversionError(f'state must be one of {known}, got {msg.state}') from None
+    ids = tuple(int(i) for i in msg.agent_ids)
+    x_m, y_m = tuple(float(v) for v in msg.x), tuple(float(v) for v in msg.y)
+    heading = tuple(int(v) for v in msg.heading_index)
+    n = int(msg.live_agents)
+    if not len(ids) == len(x_m) == len(y_m) == len(heading) == n:
+        # steps.csv zips these arrays: a short one would silently drop an agent's columns
+        raise ConversionError(
+            f'agent_ids ({len(ids)}), x ({len(x_m)}), y ({len(y_m)}) and heading_index '
+            f'({len(heading)}) must each have live_agents ({n}) entries'
+        )
+    if list(ids) != sorted(set(ids)):
+        raise ConversionError(f'agent_ids must be distinct and ascending, got {list(ids)}')
+    if not all(math.isfinite(v) for v in x_m + y_m):
+        raise ConversionError('agent positions x and y must be finite')
     return StepRecord(
         step=int(msg.step),
         state=state,
         n_targets=int(msg.n_targets),
         found_true=int(msg.found_true),
         found_false=int(msg.found_false),
-        live_agents=int(msg.live_agents),
+        live_agents=n,
         positives=int(msg.positives),
         cells_sensed=int(msg.cells_sensed),
-        agent_ids=tuple(int(i) for i in msg.agent_ids),
-        x_m=tuple(float(v) for v in msg.x),
-        y_m=tuple(float(v) for v in msg.y),
-        heading_index=tuple(int(v) for v in msg.heading_index),
+        agent_ids=ids,
+        x_m=x_m,
+        y_m=y_m,
+        heading_index=heading,
     )
 
 

@@ -21,7 +21,9 @@ from rosgraph_msgs.msg import Clock
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent.core.lockstep import Start, StartGate, StepBarrier
+from coopsearch_agent.core.search.agent import share_problem
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused, drop_summary
 from coopsearch_msgs.msg import (
     AgentAction,
     AgentState,
@@ -82,8 +84,12 @@ class SimNode(Node):
         self.gate = StartGate(self.sim.ids, m.timing.start_timeout_s, now_s=monotonic())
         self.barrier = StepBarrier(m.timing.agent_timeout_s)
         self.drop_count = 0
-        #: Every refused input's reason -> how often (the warnings are throttled).
+        #: (input, reason) -> how many were refused: inputs 'state', 'action' and 'share'
+        #: (of any agent), reasons from Refused, lockstep.Why and search.agent.Rejected, a
+        #: fixed set (the warnings, throttled, say which agent and what was wrong).
         self.dropped: Counter = Counter()
+        #: (input, reason) -> what the last such input was (same keys: bounded too).
+        self.last_drop: dict = {}
 
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
@@ -127,18 +133,21 @@ class SimNode(Node):
     def started(self) -> bool:
         return self.gate.state is Start.OPEN
 
-    def _drop(self, why: str) -> None:
+    def _drop(self, kind: str, why, detail: str) -> None:
         self.drop_count += 1
-        self.dropped[why] += 1
+        self.dropped[(kind, why)] += 1
+        self.last_drop[(kind, why)] = detail
         self.get_logger().warning(
-            f'dropped input: {why} ({self.drop_count} dropped so far)',
+            f'dropped input: {detail} ({self.drop_count} dropped so far)',
             throttle_duration_sec=WARN_PERIOD_S,
         )
 
     # ---- input ---------------------------------------------------------------------------
     def _on_agent_state(self, i: int, msg: AgentState) -> None:
         if msg.agent_id != i:
-            return self._drop(f'state on /agent_{i} claims agent {msg.agent_id}')
+            return self._drop(
+                'state', Refused.WRONG_AGENT, f'state on /agent_{i} claims agent {msg.agent_id}'
+            )
         if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
             n_ready, n = len(self.gate.ready_ids), len(self.gate.ids)
             self.get_logger().info(f'agent {i} ready ({n_ready}/{n})')
@@ -147,21 +156,34 @@ class SimNode(Node):
         try:
             agent_id, step, turn, found = conv.action_from_msg(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'action on /agent_{i}: {exc}')
+            return self._drop('action', Refused.MALFORMED, f'action on /agent_{i}: {exc}')
         if agent_id != i:
-            return self._drop(f'action on /agent_{i} claims agent {agent_id}')
+            return self._drop(
+                'action', Refused.WRONG_AGENT, f'action on /agent_{i} claims agent {agent_id}'
+            )
         self._add('action', i, step, (turn, found))
 
     def _on_share(self, i: int, msg: TeamShare) -> None:
         if msg.agent_id != i:
-            return self._drop(f'share on /agent_{i} claims agent {msg.agent_id}')
-        # the channel relays the message itself; the receiving agents convert it
+            return self._drop(
+                'share', Refused.WRONG_AGENT, f'share on /agent_{i} claims agent {msg.agent_id}'
+            )
+        # the channel relays the message itself (the receiving agents convert it), but only a
+        # share its receivers will take: else a malformed one, first for its step, would take
+        # the genuine share's place in the barrier and its receivers would refuse the inbox
+        try:
+            share = conv.share_from_msg(msg, self.res, self.nh)
+        except conv.ConversionError as exc:
+            return self._drop('share', Refused.MALFORMED, f'share on /agent_{i}: {exc}')
+        reason = share_problem(self.sim.mission, share, share.step + 1)
+        if reason is not None:
+            return self._drop('share', reason, f'share on /agent_{i}: {reason.value}')
         self._add('share', i, msg.step, msg)
 
     def _add(self, kind: str, i: int, step: int, value) -> None:
         drop = self.barrier.add(kind, i, step, value)
         if drop is not None:
-            return self._drop(str(drop))
+            return self._drop(kind, drop.why, str(drop))
         self._try_advance()
 
     # ---- start gate and clock ------------------------------------------------------------
@@ -234,7 +256,7 @@ class SimNode(Node):
             self.get_logger().info(
                 f'mission {rec.state.name} at step {rec.step}: {rec.found_true} found, '
                 f'{rec.found_false} falsely found; channel sent {sim.channel.sent}, '
-                f'dropped {sim.channel.dropped}'
+                f'dropped {sim.channel.dropped}{drop_summary(self.dropped, self.last_drop)}'
             )
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))

@@ -307,27 +307,55 @@ class Progress:
             self.bar = None
 
 
-def _monitor_node():
-    """An rclpy node of our own that follows /mission/status for the progress line."""
-    import rclpy
+class StatusMonitor:
+    """Follows ``/mission/status`` on ``node`` for the progress line: :attr:`latest` is the
+    newest record of ``mission`` received.
 
-    from coopsearch_agent import qos, topics
-    from coopsearch_agent.readers import ConversionError
-    from coopsearch_msgs.msg import MissionStatus
-    from coopsearch_sim.conversions import status_from_msg
+    Anyone on the domain can publish there, and a status latched (transient-local) by an
+    earlier launch reaches a later one in the same domain: a message that is malformed (an
+    unknown state, mismatched arrays) or cannot be this mission's
+    (:func:`coopsearch_tools.results.status_problem`) is left out and counted in
+    :attr:`dropped` by reason (:data:`coopsearch_tools.results.STATUS_DROPS`), and the monitor
+    carries on.
+    """
+
+    def __init__(self, node, mission: Mission):
+        from collections import Counter
+
+        from coopsearch_agent import qos, topics
+        from coopsearch_msgs.msg import MissionStatus
+
+        self.mission = mission
+        self.latest = None
+        self.dropped: Counter = Counter()
+        self.sub = node.create_subscription(
+            MissionStatus, topics.STATUS, self._on_status, qos.STEP
+        )
+
+    def _on_status(self, msg) -> None:
+        from coopsearch_agent.readers import ConversionError
+        from coopsearch_sim.readers import status_from_msg
+        from coopsearch_tools.results import status_problem
+
+        try:
+            rec = status_from_msg(msg)
+        except ConversionError:
+            self.dropped['malformed'] += 1
+            return
+        why = status_problem(rec, self.mission)
+        if why is not None:
+            self.dropped[why] += 1
+            return
+        self.latest = rec
+
+
+def _monitor_node(mission: Mission):
+    """An rclpy node of our own with a :class:`StatusMonitor`, for the progress line."""
+    import rclpy
 
     rclpy.init()
     node = rclpy.create_node('launcher')
-    latest = {}
-
-    def on_status(msg) -> None:
-        try:
-            latest.update(rec=status_from_msg(msg))
-        except ConversionError:  # a state this launcher does not know: not for the progress bar
-            latest['skipped'] = latest.get('skipped', 0) + 1
-
-    node.create_subscription(MissionStatus, topics.STATUS, on_status, qos.STEP)
-    return rclpy, node, latest
+    return rclpy, node, StatusMonitor(node, mission)
 
 
 def _exit_text(code: int) -> str:
@@ -384,12 +412,12 @@ def launch(
     t0 = time.perf_counter()
     status = 1
     codes = {}
-    rclpy, node, latest = _monitor_node()
+    rclpy, node, monitor = _monitor_node(mission)
     shown = None
 
     def show_latest() -> None:
         nonlocal shown
-        rec = latest.get('rec')
+        rec = monitor.latest
         if rec is not None and rec is not shown:
             progress(rec)
             shown = rec
@@ -472,7 +500,7 @@ def launch(
             if shown is None or shown.state.name not in _FINAL_STATES:
                 # the live feed missed the end (our monitor matched the simulator late, or
                 # not at all before it left): the bag has every step, show the last one
-                progress(step_records(read_topic(bag_dir, topics.STATUS), bag_dir)[-1])
+                progress(step_records(read_topic(bag_dir, topics.STATUS), bag_dir, mission)[-1])
             extra = {
                 'mode': 'launch',
                 'wall_time_s': wall,
@@ -484,6 +512,13 @@ def launch(
             stream.write(f'launch: cannot rebuild the results: {exc}\n')
             return 1
         lines[-2] += f', wall time {wall:.1f} s'
+        if monitor.dropped:
+            why = ', '.join(f'{n} {reason}' for reason, n in sorted(monitor.dropped.items()))
+            lines.insert(
+                0,
+                f'the progress line ignored {sum(monitor.dropped.values())} '
+                f'/mission/status messages ({why})',
+            )
         stream.write(''.join(f'launch: {line}\n' for line in lines))
     elif status == 0:
         (out / 'metrics.json').write_text(

@@ -18,6 +18,7 @@ import argparse
 import json
 import pathlib
 import sys
+from collections import Counter
 
 from rosbags.highlevel import AnyReader
 
@@ -27,8 +28,9 @@ from coopsearch_agent.core.mission.schema import MissionError
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.types import Found
 from coopsearch_agent.mission_io import load_mission
-from coopsearch_agent.readers import belief_layers
+from coopsearch_agent.readers import ConversionError, action_from_msg, belief_layers
 from coopsearch_sim.core.truth import Scoreboard
+from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.readers import status_from_msg
 from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
 
@@ -62,29 +64,128 @@ def bag_counts(bag_dir: pathlib.Path) -> dict:
         return {c.topic: c.msgcount for c in reader.connections}
 
 
-def step_records(status, bag_dir) -> list:
+#: Why the rebuild left a /mission/status message out (the keys of :func:`step_records`'s
+#: count): a fixed set, the offending values are not kept.
+STATUS_DROPS = (
+    'malformed',  # an unknown state, per-agent arrays of the wrong length, ...
+    'not this mission',  # agents, targets, positions or step outside the mission
+    'after the end',  # a step beyond the first FINISHED or TIMED_OUT one
+    'a second status of its step',  # not the first well-formed one, nor one ending it
+)
+_FINAL = (MissionState.FINISHED, MissionState.TIMED_OUT)
+
+
+def status_problem(rec, mission) -> str | None:
+    """Why a well-formed step record cannot be one of ``mission``'s (an entry of
+    :data:`STATUS_DROPS`), or None: more steps than the mission runs, another number of
+    targets, agents it has not, positions outside its grid, heading indices out of range.
+    Chapter 5 and 6 missions are not judged here: their simulators' statuses have positions
+    in hex and continuous coordinates and a time cap of their own (their rebuilds do not read
+    step records)."""
+    if mission.hex.enabled or mission.vorsearch.enabled:
+        return None
+    g, a = mission.grid, mission.agents
+    ok = (
+        rec.step <= mission.steps
+        and rec.n_targets == mission.targets.count
+        and all(1 <= i <= a.count for i in rec.agent_ids)
+        and all(0 <= x < g.width * g.resolution_m for x in rec.x_m)
+        and all(0 <= y < g.height * g.resolution_m for y in rec.y_m)
+        and all(0 <= h < a.n_headings for h in rec.heading_index)
+    )
+    return None if ok else 'not this mission'
+
+
+def step_records(status, bag_dir, mission, dropped=None) -> list:
     """The mission's step records from its ``/mission/status`` messages ``[(t_ns, msg), ...]``:
-    one per step (a repeated step counts once), in step order.  Raises ``RuntimeError`` naming
-    ``bag_dir`` unless they are steps 0..N without a gap."""
+    one per step, in step order, from step 0 to the first FINISHED or TIMED_OUT one.
+
+    Only well-formed statuses of ``mission`` count (:func:`status_problem`), the first of
+    each step (or a later one of it that ends the mission), none after the end; the others
+    are counted by reason into ``dropped`` (a Counter, if given), so a message published into
+    the mission by anyone else neither breaks nor rewrites the rebuild.  Raises
+    ``RuntimeError`` naming ``bag_dir`` when the mission's own steps are missing: no final
+    status, or a gap before it."""
+    dropped = Counter() if dropped is None else dropped
     by_step = {}
     for _, msg in status:
-        by_step[int(msg.step)] = status_from_msg(msg)
-    records = [by_step[k] for k in sorted(by_step)]
-    if not records or [r.step for r in records] != list(range(records[-1].step + 1)):
+        try:
+            rec = status_from_msg(msg)
+        except ConversionError:
+            dropped['malformed'] += 1
+            continue
+        why = status_problem(rec, mission)
+        if why is not None:
+            dropped[why] += 1
+        elif rec.step not in by_step:
+            by_step[rec.step] = rec
+        elif rec.state in _FINAL and by_step[rec.step].state not in _FINAL:
+            # the chapter 4 simulator ends a search still running at its last step: the same
+            # step again, timed out
+            by_step[rec.step] = rec
+        elif rec != by_step[rec.step]:  # a repeat of the same status is no news
+            dropped['a second status of its step'] += 1
+    final = min((k for k, r in by_step.items() if r.state in _FINAL), default=None)
+    if final is None:
         raise RuntimeError(
-            f'the bag {bag_dir} misses mission status steps: got {sorted(by_step)[:10]}...'
+            f'the bag {bag_dir} misses mission status steps: no FINISHED or TIMED_OUT status '
+            f'among steps {sorted(by_step)[:10]}...'
         )
-    return records
+    late = sum(1 for k in by_step if k > final)
+    if late:
+        dropped['after the end'] += late
+    got = sorted(k for k in by_step if k <= final)
+    if got != list(range(final + 1)):
+        raise RuntimeError(
+            f'the bag {bag_dir} misses mission status steps: got {got[:10]}... '
+            f'up to the final step {final}'
+        )
+    return [by_step[k] for k in got]
 
 
-def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: dict) -> dict:
+def accepted_found(records, actions: dict) -> list:
+    """The found declarations the simulator accepted, from the agents' actions in the bag
+    (``{agent_id: [(t_ns, AgentAction), ...]}``) and its own step records.
+
+    The simulator applies at step k, k < the final step, the first valid action for k of each
+    agent that is still live after it (in the record of k + 1), sent on the agent's own topic
+    with its own id; everything else it refused (a stale, duplicated or future step, another
+    agent's id, a bad turn, a non-finite probability), and so does this rebuild."""
+    after = {r.step - 1: set(r.agent_ids) for r in records[1:]}
+    taken = {}
+    for i, msgs in sorted(actions.items()):
+        for _, msg in msgs:
+            try:
+                agent_id, step, _, newly = action_from_msg(msg)
+            except ConversionError:
+                continue
+            if agent_id == i and i in after.get(step, ()) and (i, step) not in taken:
+                taken[(i, step)] = [
+                    Found(
+                        target_id=f.target_id,
+                        cell=f.cell,
+                        probability=f.probability,
+                        step=step,
+                        agent_id=i,
+                    )
+                    for f in newly
+                ]
+    return [f for _, fs in sorted(taken.items(), key=lambda kv: (kv[0][1], kv[0][0])) for f in fs]
+
+
+def outputs_from_bag(
+    mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: dict, dropped=None
+) -> dict:
     """Write steps.csv, metrics.json (with ``extra``) and summary.png into ``out`` from the
     mission's bag; returns the mission summary.  Raises ``RuntimeError`` if the bag misses a
-    step of ``/mission/status``."""
-    actions = [f'{topics.agent_ns(i)}/{topics.ACTION}' for i in range(1, mission.agents.count + 1)]
+    step of ``/mission/status``; the statuses left out are counted into ``dropped``
+    (:func:`step_records`)."""
+    actions = {
+        i: f'{topics.agent_ns(i)}/{topics.ACTION}' for i in range(1, mission.agents.count + 1)
+    }
     belief_topic = f'{topics.agent_ns(1)}/{topics.BELIEF}'
-    bag = read_topics(bag_dir, [topics.STATUS, topics.TARGETS, belief_topic, *actions])
-    records = step_records(bag[topics.STATUS], bag_dir)
+    bag = read_topics(bag_dir, [topics.STATUS, topics.TARGETS, belief_topic, *actions.values()])
+    records = step_records(bag[topics.STATUS], bag_dir, mission, dropped)
     res, w = mission.grid.resolution_m, mission.grid.width
     targets = bag[topics.TARGETS]
     truth = (
@@ -92,19 +193,7 @@ def outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: d
         if targets
         else []
     )
-    found = []
-    for name in actions:
-        for _, msg in bag[name]:
-            found.extend(
-                Found(
-                    target_id=int(f.target_id),
-                    cell=int(f.cell),
-                    probability=float(f.probability),
-                    step=int(msg.step),
-                    agent_id=int(msg.agent_id),
-                )
-                for f in msg.newly_found
-            )
+    found = accepted_found(records, {i: bag[name] for i, name in actions.items()})
     score = Scoreboard(truth, mission.belief.scenario in KNOWN_NUMBER)
     for step in sorted({f.step for f in found}):  # step by step, as the simulator scored them
         score.declare([f for f in found if f.step == step])
@@ -177,8 +266,12 @@ def mission_outputs(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: di
             f'{summary["fuel_outs"]} fuel-outs',
             f'results in {out}/ (steps.csv, agents.csv, metrics.json, bag/)',
         ]
-    summary = outputs_from_bag(mission, bag_dir, out, extra)
+    dropped = Counter()
+    summary = outputs_from_bag(mission, bag_dir, out, extra, dropped)
     lines = []
+    if dropped:
+        why = ', '.join(f'{n} {reason}' for reason, n in sorted(dropped.items()))
+        lines.append(f'left out {sum(dropped.values())} /mission/status messages ({why})')
     if mission.coverage.service_count:
         from coopsearch_tools.coverage_outputs import records_from_metrics, write_coverage_outputs
 

@@ -1,9 +1,13 @@
-"""The agent core (core/search/agent.py): the 'full' cooperation fallback."""
+"""The agent core (core/search/agent.py): the 'full' cooperation fallback, and input a hostile
+or broken peer sends (dropped whole, counted by a fixed reason, the plan unchanged)."""
+
+import numpy as np
+import pytest
 
 from coopsearch_agent.core.mission.schema import parse_mission
 from coopsearch_agent.core.mission.world import resolve
-from coopsearch_agent.core.search.agent import AgentCore
-from coopsearch_agent.core.types import Share
+from coopsearch_agent.core.search.agent import AgentCore, Rejected
+from coopsearch_agent.core.types import Found, Reading, Share
 
 
 def _team_mission(cooperation, n=3):
@@ -40,3 +44,89 @@ def test_core_full_plans_as_none_while_a_teammate_is_silent():
     # with agent 2 on the same pose, the joint plan is not the plan alone (the mode reaches it)
     alone2 = AgentCore(_team_mission('none'), 1).decide(2, 3.0, 1.5, 2, [], both)
     assert (joint.turn, joint.plan) != (alone2.turn, alone2.plan)
+
+
+# ---------------------------------------------------------------------------- hostile input
+def _pair(cooperation):
+    """Two agents on a 16 x 16 grid, agent 2 starting at (12, 0.5) heading 2."""
+    raw = {
+        'name': 'hostile',
+        'seed': 5,
+        'steps': 8,
+        'grid': {'width': 16, 'height': 16},
+        'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
+        'agents': {'count': 2, 'start': [[3.0, 0.5, 2], [12.0, 0.5, 2]]},
+        'planner': {'cooperation': cooperation, 'T': 2},
+    }
+    return resolve(parse_mission(raw))
+
+
+def _reading(agent_id, step, seq, cells, outcomes):
+    return Reading(agent_id, step, seq, 12.0, 0.5, 2, np.array(cells), np.array(outcomes))
+
+
+@pytest.mark.parametrize(
+    'share,why',
+    [
+        pytest.param(Share(2, 0, 1e6, -50.0, 2), Rejected.OUTSIDE_GRID, id='outside-grid'),
+        pytest.param(Share(2, 0, 16.0, 0.5, 2), Rejected.OUTSIDE_GRID, id='on-the-far-edge'),
+        pytest.param(Share(2, 0, 12.0, 0.5, 8), Rejected.BAD_HEADING, id='heading-8-of-8'),
+        pytest.param(Share(2, 1, 12.0, 0.5, 2), Rejected.FUTURE_STEP, id='sent-at-delivery'),
+        pytest.param(Share(1, 0, 12.0, 0.5, 2), Rejected.OWN_AGENT, id='own-id'),
+        pytest.param(Share(7, 0, 12.0, 0.5, 2), Rejected.UNKNOWN_AGENT, id='unknown-id'),
+        pytest.param(
+            Share(2, 0, 12.0, 0.5, 2, found=(Found(1, 256, 0.9, 0, 2),)),
+            Rejected.BAD_FOUND,
+            id='found-cell-outside-grid',
+        ),
+    ],
+)
+@pytest.mark.parametrize('cooperation', ['none', 'probabilistic', 'full', 'intent'])
+def test_a_share_the_planner_cannot_take_is_dropped_whole(cooperation, share, why):
+    """Every agent of the team decides as if the share had not come, and counts it."""
+    mission = _pair(cooperation)
+    core = AgentCore(mission, 1)
+    got = core.decide(1, 3.0, 1.5, 2, [], [share])
+    assert dict(core.dropped) == {why: 1}
+    want = AgentCore(mission, 1).decide(1, 3.0, 1.5, 2, [], [])
+    assert _decision_key(got) == _decision_key(want)
+    assert core.teammates == {} and core.delay_estimates == {}
+
+
+def test_a_teammate_reading_with_seq_two_to_the_63_does_not_silence_the_teammate():
+    mission = _pair('none')
+    core, clean = AgentCore(mission, 1), AgentCore(mission, 1)
+    forged = Share(2, 0, 12.0, 0.5, 2, readings=(_reading(2, 0, 2**63, [28], [1]),))
+    core.decide(1, 3.0, 1.5, 2, [], [forged])
+    assert dict(core.dropped) == {Rejected.IMPLAUSIBLE_SEQ: 1}
+    for k, seq in ((1, 2), (2, 3)):  # the genuine readings of agent 2 go on being fused
+        share = Share(2, k, 12.0, 0.5, 2, readings=(_reading(2, k, seq, [44 + k], [1]),))
+        core.decide(k + 1, 3.0, 1.5, 2, [], [share])
+        clean.decide(k + 1, 3.0, 1.5, 2, [], [share])
+    assert core.last_seq[2] == 3 and core.applied == clean.applied == 2
+    np.testing.assert_array_equal(core.maps.probabilities(), clean.maps.probabilities())
+
+
+@pytest.mark.parametrize(
+    'seq,step,last,why',
+    [
+        pytest.param(16, 0, None, None, id='first-at-the-window-edge'),
+        pytest.param(17, 0, None, Rejected.IMPLAUSIBLE_SEQ, id='first-beyond-the-window'),
+        pytest.param(5 + 16 * 3, 5, (5, 2), None, id='three-steps-later-at-the-edge'),
+        pytest.param(5 + 16 * 3 + 1, 5, (5, 2), Rejected.IMPLAUSIBLE_SEQ, id='just-beyond'),
+        pytest.param(5, 5, (5, 2), Rejected.STALE_SEQ, id='the-same-seq'),
+    ],
+)
+def test_sequence_numbers_must_fall_in_the_window_after_the_last(seq, step, last, why):
+    """Within MAX_READINGS_PER_STEP (16) per step since the sender's last reading."""
+    core = AgentCore(_pair('none'), 1)
+    if last is not None:
+        core.last_seq[2], core.last_seq_step[2] = last
+    assert core.check_reading(_reading(2, step, seq, [28], [1])) is why
+
+
+def test_a_reading_of_a_later_step_than_the_one_decided_is_not_fused():
+    core = AgentCore(_pair('none'), 1)
+    share = Share(2, 0, 12.0, 0.5, 2, readings=(_reading(2, 5, 1, [28], [1]),))
+    core.decide(1, 3.0, 1.5, 2, [], [share])
+    assert dict(core.dropped) == {Rejected.FUTURE_STEP: 1} and core.applied == 0

@@ -2,11 +2,13 @@
 
 The agent node and the in-process runner both drive this class, so a
 distributed run and an in-process run with the same inputs take the same
-decisions.  Malformed input is dropped and counted, never applied.
+decisions.  Malformed input is dropped and counted, never applied: :class:`Rejected` names
+the reasons (a fixed set, so the counters stay bounded whatever a hostile peer sends).
 """
 
 from __future__ import annotations
 
+import enum
 import time
 from collections import Counter
 
@@ -26,6 +28,28 @@ from coopsearch_agent.core.types import Decision, Found, Reading, Share
 #: SeedSequence key of the stream that learns the probabilistic transition kernel.
 _STREAM_KERNEL = 5
 
+#: How many readings one agent may take per step, for the plausibility window of sequence
+#: numbers.  The simulator takes one per step (seq = step + 1); the margin allows a robot's
+#: sensor driver a few more.  A reading whose seq jumps further ahead than this many per step
+#: since the sender's last reading is refused: accepted, a corrupt seq (2^63, say) would make
+#: every later genuine reading of that sender look stale, for good.
+MAX_READINGS_PER_STEP = 16
+
+
+class Rejected(enum.Enum):
+    """Why the core refused an input: the keys of :attr:`AgentCore.dropped`."""
+
+    UNKNOWN_AGENT = 'unknown agent id'
+    OWN_AGENT = 'a share with our own agent id'
+    NON_FINITE = 'non-finite pose'
+    OUTSIDE_GRID = 'pose outside the grid'
+    BAD_HEADING = 'heading index out of range'
+    FUTURE_STEP = 'a step not reached yet'
+    STALE_SEQ = 'duplicate or stale sequence number'
+    IMPLAUSIBLE_SEQ = 'sequence number beyond the plausible window'
+    BAD_READING = 'cells or outcomes that do not fit the maps'
+    BAD_FOUND = 'a found target outside the mission'
+
 
 def mission_kernel(mission: Mission, motion: MotionModel):
     """The probabilistic method's transition kernel (3-18): the mission's kernel file, learned
@@ -41,6 +65,29 @@ def mission_kernel(mission: Mission, motion: MotionModel):
     )
 
 
+def share_problem(mission: Mission, s: Share, step: int) -> Rejected | None:
+    """Why a share delivered at ``step`` must be dropped whole, or None: an unknown sender, a
+    send step not before ``step``, a pose the planner refuses (non-finite, outside the grid, a
+    bad heading index), a found target the mission has not.  Its readings are checked one by
+    one when they are fused; the intent may leave the grid (a plan's forced moves are clipped
+    when it is used).  The simulator relays only shares without a problem."""
+    g = mission.grid
+    if not 1 <= s.agent_id <= mission.agents.count:
+        return Rejected.UNKNOWN_AGENT
+    if not s.step < step:  # sent at s, delivered at s + 1 + delay
+        return Rejected.FUTURE_STEP
+    if not (np.isfinite(s.x) and np.isfinite(s.y)):
+        return Rejected.NON_FINITE
+    if not (0 <= s.x < g.width and 0 <= s.y < g.height):
+        return Rejected.OUTSIDE_GRID
+    if not 0 <= s.heading_index < mission.agents.n_headings:
+        return Rejected.BAD_HEADING
+    n_cells, n_real = g.width * g.height, mission.targets.count
+    if any(not (0 <= f.target_id <= n_real and 0 <= f.cell < n_cells) for f in s.found):
+        return Rejected.BAD_FOUND
+    return None
+
+
 class AgentCore:
     """The decision core of agent ``agent_id`` (1-based) for one mission."""
 
@@ -54,8 +101,10 @@ class AgentCore:
         self.n_real = mission.targets.count
         self.found: dict[tuple, Found] = {}  # (target_id, cell if target_id == 0 else -1) -> Found
         self.last_seq: dict[int, int] = {}
+        self.last_seq_step: dict[int, int] = {}  # the step of each sender's last reading
+        self.step: int | None = None  # the step being decided (None before the first)
         self.teammates: dict[int, Share] = {}
-        self.dropped: Counter = Counter()
+        self.dropped: Counter = Counter()  # Rejected -> count
         self.applied = 0
         p = mission.planner
         self.horizon = 1 if p.kind == 'greedy' else p.T
@@ -80,19 +129,49 @@ class AgentCore:
         self.silent_teammates: tuple = ()
 
     # ---- input ---------------------------------------------------------------------------
-    def check_reading(self, r: Reading) -> str | None:
-        """Why a reading must be dropped, or None if it is acceptable."""
+    def check_state(self, x: float, y: float, heading_index: int) -> Rejected | None:
+        """Why a pose [cells] must be dropped (non-finite, outside the grid, a heading index
+        not in ``[0, n_headings)``), or None: the planner refuses such a pose with an error."""
+        if not (np.isfinite(x) and np.isfinite(y)):
+            return Rejected.NON_FINITE
+        if not (0 <= x < self.motion.width and 0 <= y < self.motion.height):
+            return Rejected.OUTSIDE_GRID
+        if not 0 <= heading_index < self.motion.n_headings:
+            return Rejected.BAD_HEADING
+        return None
+
+    def check_reading(self, r: Reading) -> Rejected | None:
+        """Why a reading must be dropped, or None if it is acceptable.
+
+        Its sequence number must follow the sender's last one within the plausible window
+        (:data:`MAX_READINGS_PER_STEP` per step since that reading).
+        """
         if not 1 <= r.agent_id <= self.mission.agents.count:
-            return 'unknown agent id'
+            return Rejected.UNKNOWN_AGENT
         if not (np.isfinite(r.x) and np.isfinite(r.y)):
-            return 'non-finite sensor pose'
+            return Rejected.NON_FINITE
         if r.seq <= self.last_seq.get(r.agent_id, -1):
-            return 'duplicate or stale sequence number'
-        return self.maps.check(r)
+            return Rejected.STALE_SEQ
+        last = self.last_seq.get(r.agent_id, 0)  # the simulator numbers readings from 1
+        since = max(1, r.step - self.last_seq_step.get(r.agent_id, -1))
+        if r.seq > last + MAX_READINGS_PER_STEP * since:
+            return Rejected.IMPLAUSIBLE_SEQ
+        if self.maps.check(r) is not None:
+            return Rejected.BAD_READING
+        return None
+
+    def check_share(self, s: Share, step: int) -> Rejected | None:
+        """:func:`share_problem` of a teammate's share delivered to this agent at ``step``."""
+        if s.agent_id == self.agent_id:
+            return Rejected.OWN_AGENT
+        return share_problem(self.mission, s, step)
 
     def apply_reading(self, r: Reading) -> bool:
-        """Fuse one reading (own or a teammate's) into the maps; False if dropped."""
+        """Fuse one reading (own or a teammate's) into the maps; False if dropped (also a
+        reading of a step later than the one being decided)."""
         reason = self.check_reading(r)
+        if reason is None and self.step is not None and r.step > self.step:
+            reason = Rejected.FUTURE_STEP
         if reason is not None:
             self.dropped[reason] += 1
             return False
@@ -103,22 +182,18 @@ class AgentCore:
                 self.uncertainty[r.cells], 1, self.mission.belief.mu
             )
         self.last_seq[r.agent_id] = r.seq
+        self.last_seq_step[r.agent_id] = r.step
         self.applied += 1
         return True
 
     def apply_share(self, s: Share) -> None:
-        """Fuse a teammate's share: its readings, its found targets, its state."""
-        if not 1 <= s.agent_id <= self.mission.agents.count or s.agent_id == self.agent_id:
-            self.dropped['unknown or own agent id in share'] += 1
-            return
-        if not (np.isfinite(s.x) and np.isfinite(s.y)):
-            self.dropped['non-finite teammate pose'] += 1
-            return
+        """Fuse a teammate's share (already checked): its readings, its found targets, its
+        state."""
         for r in sorted(s.readings, key=lambda r: (r.step, r.agent_id, r.seq)):
             self.apply_reading(r)
         for f in s.found:
             key = (f.target_id, f.cell if f.target_id == 0 else -1)
-            if 0 <= f.target_id <= self.n_real and key not in self.found:
+            if key not in self.found:
                 self.found[key] = f
                 self.maps.mark_found(f)
         prev = self.teammates.get(s.agent_id)
@@ -181,10 +256,14 @@ class AgentCore:
         readings, so every process that sees the same input holds the same map.
         """
         t0 = time.perf_counter()
+        self.step = step
         for s in sorted(inbox, key=lambda s: (s.step, s.agent_id)):
-            if 1 <= s.agent_id <= self.mission.agents.count:
-                est = self.delay_estimates.get(s.agent_id, DelayEstimate(()))
-                self.delay_estimates[s.agent_id] = update_delay_estimate(est, s.step + 1, step)
+            reason = self.check_share(s, step)
+            if reason is not None:
+                self.dropped[reason] += 1
+                continue
+            est = self.delay_estimates.get(s.agent_id, DelayEstimate(()))
+            self.delay_estimates[s.agent_id] = update_delay_estimate(est, s.step + 1, step)
             self.apply_share(s)
         for r in own:
             self.apply_reading(r)
