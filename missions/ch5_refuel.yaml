@@ -31,6 +31,6 @@ hex:
   refuelling: true
   mu_f: 1.2
   refuel_steps: 5
-  fuel_estimate: exact                   # O5-10
+  fuel_estimate: visited                 # O5-10; beyond the thesis: over visited cells
   comm_range: 0.0                        # no limit (run A)
   comm_constraint: none

@@ -19,6 +19,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from coopsearch_agent.core.hex import fuel as hex_fuel
 from coopsearch_agent.core.hex.agent import HexAgentCore, hex_params
 from coopsearch_agent.core.hex.graph import action_model
+from coopsearch_agent.core.hex.grid import state
 from coopsearch_agent.core.hex.types import (
     HexActionKind,
     HexMode,
@@ -452,7 +453,8 @@ def test_a_normal_agent_on_a_refuelling_teammates_way_leaves_it_at_once(heading)
     """Agent 0 stands on teammate 1's way home with all the uncertainty in its own cell, so
     the DP alone would turn on the spot.  Giving way, it turns only as often as it must to
     face a cell off the way, moves there, and stays off the way."""
-    m = mission(width=8, height=6, agents=2, bases=[[0, 5], [3, 0]])
+    # placed agents have no trail home: the ways over the known map ('exact')
+    m = mission(width=8, height=6, agents=2, bases=[[0, 5], [3, 0]], fuel_estimate='exact')
     a0, _ = cores(m)
     nb = O.neighbour_table(8, 6)
     mate, base = 4 * 8 + 3, 3  # teammate 1 at (3, 4), base (3, 0): its way goes up column 3
@@ -502,7 +504,15 @@ def test_two_refuelling_agents_on_each_others_base_both_get_home(ties):
     """Adjacent bases, each agent on the other's, both out of fuel for any plan (REFUEL at
     once): each way home is the other's cell and the world refuses swaps, so without giving
     way both turn until the fuel is gone.  The lower-ranked one steps aside."""
-    m = mission(width=8, height=6, agents=2, steps=30, bases=[[2, 0], [3, 0]], ties=ties)
+    m = mission(
+        width=8,
+        height=6,
+        agents=2,
+        steps=30,
+        bases=[[2, 0], [3, 0]],
+        ties=ties,
+        fuel_estimate='exact',  # placed agents: no trail home
+    )
     agents = cores(m)
     world = _placed_world(m, [3, 2], [3, 0], 6.5)  # facing each other; 6.5: no plan is feasible
     log = _run_world(world, agents, 30)
@@ -523,7 +533,9 @@ def test_a_refuelling_agent_boxed_in_by_normal_agents_gets_home():
     """Agent 2 (REFUEL) two cells from its base; normal agents stand on the middle cell of its
     way and on the base itself, each with all its uncertainty in its own cell (so the DP alone
     keeps them there), and a third beside it.  They give way; it gets home."""
-    m = mission(width=8, height=6, agents=4, steps=25, bases=[[0, 5], [7, 5], [2, 0], [7, 0]])
+    bases = [[0, 5], [7, 5], [2, 0], [7, 0]]
+    # placed agents have no trail home: the ways over the known map ('exact')
+    m = mission(width=8, height=6, agents=4, steps=25, bases=bases, fuel_estimate='exact')
     agents = cores(m)
     start = 2 * 8 + 2  # (2, 2)
     way = _way_cells(m, agents[2], start * 6 + 2, 2)
@@ -541,6 +553,87 @@ def test_a_refuelling_agent_boxed_in_by_normal_agents_gets_home():
     assert any(row[2] == (2, REFUELLING) for row in log), [row[2] for row in log]
     last = world.metrics()
     assert (last.fuel_outs, last.collision, last.refused) == (0, 0, 0)
+
+
+# ----------------------------------------------------------------------------- 6b. visited
+
+
+UNSEEN_W, UNSEEN_H, UNSEEN_BASE = 9, 7, 4  # base (4, 0)
+UNSEEN_WALL = [[c, 2] for c in range(8)]  # row 2 walled but for its last cell
+UNSEEN_START = 4 * 9 + 4  # (4, 4): straight home is 4 moves, but through the wall
+
+
+def _unseen_wall_run(fuel_estimate, fuel, refuel):
+    """One agent below a wall it has never faced; it got there by the true shortest way (its
+    trail, the oracle's), through the wall's gap.  ``refuel``: already on its way home."""
+    m = mission(
+        width=UNSEEN_W,
+        height=UNSEEN_H,
+        agents=1,
+        steps=60,
+        structure='cells',
+        obstacles=UNSEEN_WALL,
+        bases=[[UNSEEN_BASE, 0]],
+        fuel_estimate=fuel_estimate,
+    )
+    (core,) = cores(m)
+    true = np.zeros(UNSEEN_W * UNSEEN_H, dtype=bool)
+    true[[r * UNSEEN_W + c for c, r in UNSEEN_WALL]] = True
+    s0 = state(UNSEEN_START, 1)
+    trail = O.home_path(O.Hex(UNSEEN_W, UNSEEN_H, true), 'A', s0, UNSEEN_BASE)
+    core.visited[[s // 6 for s in trail]] = True
+    if refuel:
+        core.mode = REFUEL
+    world = _placed_world(m, [UNSEEN_START], [1], fuel)
+    log = _run_world(world, [core], 40)
+    return world.metrics().fuel_outs, [row[0] for row in log]
+
+
+@pytest.mark.parametrize('refuel', [True, False], ids=['on-the-way', 'fuel-rule'])
+def test_a_wall_never_seen_strands_the_exact_estimate_not_the_visited_one(refuel):
+    """d~ on the known map (no wall seen) is 5.5 against 12 on the true map; over the visited
+    cells it is the trail's 12.  With fuel for the trail (``refuel``: just above 12, already
+    going home; else the fuel rule's 1.2 x 12 + 5 and a little to explore), the visited way home
+    gets the agent to its base; the exact one runs into the wall, learns it one cell at a time
+    and runs out of fuel."""
+    true = np.zeros(UNSEEN_W * UNSEEN_H, dtype=bool)
+    true[[r * UNSEEN_W + c for c, r in UNSEEN_WALL]] = True
+    s0 = state(UNSEEN_START, 1)
+    on_true = O.home_costs(O.Hex(UNSEEN_W, UNSEEN_H, true), 'A', UNSEEN_BASE)[s0]
+    on_known = O.home_costs(O.Hex(UNSEEN_W, UNSEEN_H, np.zeros_like(true)), 'A', UNSEEN_BASE)[s0]
+    assert (on_known, on_true) == (5.5, 12.0)
+    fuel = on_true + 1.0 if refuel else 1.2 * on_true + 5.0 + 4.0
+    outs, visited_log = _unseen_wall_run('visited', fuel, refuel)
+    assert outs == 0 and (UNSEEN_BASE, REFUELLING) in visited_log, visited_log
+    outs, exact_log = _unseen_wall_run('exact', fuel, refuel)
+    assert outs > 0 and all(cell != UNSEEN_BASE for cell, _ in exact_log), exact_log
+
+
+def test_the_visited_cells_are_the_bases_the_trail_and_the_teammates_cells():
+    m = mission(
+        width=8, height=6, agents=3, bases=[[0, 0], [7, 0], [0, 5]], fuel_estimate='visited'
+    )
+    a0, _, _ = cores(m)
+    assert np.flatnonzero(a0.visited).tolist() == [0, 7, 40]
+    sense(a0, 0, 0, 0)
+    a0.decide([share(1, 0, 15), share(2, 0, 40)])
+    sense(a0, 1, 1, 0)
+    a0.decide([share(1, 1, 22)])
+    assert np.flatnonzero(a0.visited).tolist() == [0, 1, 7, 15, 22, 40]
+
+
+def test_with_visited_an_agent_at_its_base_has_d_zero_and_its_way_home_is_its_trail():
+    """At the base every heading costs 0; one cell out over its own trail, the way back is the
+    trail (the cost of a wall-free row), and a free cell off the trail has no cost at all."""
+    m = mission(width=8, height=6, agents=1, bases=[[0, 0]], fuel_estimate='visited')
+    (a0,) = cores(m)
+    sense(a0, 0, 0, 0)
+    a0.decide([])
+    assert np.all(a0._home[0:6] == 0.0)
+    sense(a0, 1, 1, 0)  # heading 0 east along row 0, so heading 3 faces the base
+    a0.decide([])
+    assert a0._home[state(1, 3)] == 1.0 and a0._home[state(1, 0)] == 2.5
+    assert np.all(np.isinf(a0._home[state(2, 0) : state(2, 5) + 1]))
 
 
 # ----------------------------------------------------------------------------- 7. parameters

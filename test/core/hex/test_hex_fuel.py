@@ -51,6 +51,78 @@ def replay_cost(grid, blocked, start_state, cells):
     return cost
 
 
+# ----------------------------------------------------------------------------- visited
+
+
+def random_trail(grid, blocked, base, rng, n_moves):
+    """The cells of a random walk from the base over truly free cells (the oracle's geometry):
+    what an agent that started at its base has stood in."""
+    nb = O.neighbour_table(grid.width, grid.height)
+    cell, trail = base, [base]
+    for _ in range(n_moves):
+        options = [nb[(cell, h)] for h in range(6)]
+        options = [c for c in options if c is not None and not blocked[c]]
+        if not options:
+            break
+        cell = int(options[rng.integers(len(options))])
+        trail.append(cell)
+    return trail
+
+
+@HYP
+@given(maps_with_base(), st.integers(0, 30), st.sampled_from([0.0, 0.3, 1.0]))
+def test_visited_home_cost_bounds_the_true_one_which_bounds_the_known_maps(m, n_moves, seen):
+    """True walls ``blocked``; the agent knows a share ``seen`` of them.  Over its trail
+    (a subgraph of the true free graph, itself a subgraph of the known one):
+    visited >= true >= exact-on-the-known-map, and the trail always leads home."""
+    grid, blocked, base, rng = m
+    known = blocked & (rng.random(grid.n_cells) < seen)
+    trail = random_trail(grid, blocked, base, rng, n_moves)
+    visited = np.zeros(grid.n_cells, dtype=bool)
+    visited[trail] = True
+    got = F.visited_home_costs(grid, known, visited, base)
+    true = np.asarray(O.home_costs(O.Hex(grid.width, grid.height, blocked), 'A', base))
+    exact = F.home_costs(grid, known, base)
+    on = np.repeat(visited, N_HEADINGS)
+    assert np.all(got[on] >= true[on]) and np.all(true >= exact)
+    assert np.all(np.isfinite(got[on]))  # every trail cell is joined to the base by the trail
+    assert np.all(np.isinf(got[~on]))  # never through a cell nobody stood in
+    assert np.all(got[6 * base : 6 * base + 6] == 0.0)
+    assert not got.flags.writeable
+
+
+@HYP
+@given(maps_with_base())
+def test_visited_home_costs_over_every_free_cell_are_the_exact_ones(m):
+    grid, blocked, base, _ = m
+    got = F.visited_home_costs(grid, blocked, ~blocked, base)
+    assert_array_equal(got, O.home_costs(O.Hex(grid.width, grid.height, blocked), 'A', base))
+
+
+def test_visited_home_costs_restrict_the_graph_to_the_trail():
+    """A 5 x 1 row, base 0: over the trail {0, 1, 2} the costs are the row's (the trail is the
+    way), a cell off the trail is unreachable though free, and the base counts as visited even
+    when the mask leaves it out."""
+    grid = HexGrid(5, 1)
+    free = np.zeros(5, dtype=bool)
+    visited = np.array([False, True, True, False, False])
+    got = F.visited_home_costs(grid, free, visited, 0)
+    # heading 3 points west (towards the base) in the row; east-facing turns about (3 x 0.5)
+    assert got[state(2, 3)] == 2.0 and got[state(2, 0)] == 3.5
+    assert got[state(1, 3)] == 1.0 and np.all(got[0:6] == 0.0)
+    assert np.all(np.isinf(got[state(3, 0) : state(4, 5) + 1]))
+    assert_array_equal(got[: 3 * 6], F.home_costs(grid, free, 0)[: 3 * 6])
+
+
+def test_visited_home_costs_need_the_agents_trail_to_join_its_cell_to_the_base():
+    """A trail with a hole (a teammate's cell heard far away): that cell is visited, yet no
+    way over visited cells joins it to the base, so its cost is inf, not a guess."""
+    grid = HexGrid(6, 1)
+    visited = np.array([True, True, False, False, True, False])
+    got = F.visited_home_costs(grid, None, visited, 0, graph=P.prepare(grid, np.zeros(6, bool)))
+    assert np.isfinite(got[state(1, 3)]) and np.all(np.isinf(got[state(4, 0) : state(4, 5) + 1]))
+
+
 # ----------------------------------------------------------------------------- exact
 
 
@@ -256,6 +328,12 @@ BLOCK4[4] = True
             id='approx-mask',
         ),
         pytest.param(lambda: F.approximate_home_costs(GRID, BLOCK4[:5], 0), 'shape', id='table'),
+        pytest.param(
+            lambda: F.visited_home_costs(GRID, BLOCK4, np.ones(5, bool), 0), 'visited', id='vis'
+        ),
+        pytest.param(
+            lambda: F.visited_home_costs(GRID, BLOCK4, ~BLOCK4, 4), 'blocked', id='vis-base'
+        ),
     ],
 )
 def test_fuel_rejects(call, match):

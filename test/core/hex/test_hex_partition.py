@@ -400,3 +400,33 @@ def test_partition_rejects_a_graph_of_another_map():
     graph = P.prepare(G56, FREE)
     with pytest.raises(ValueError, match='another blocked map'):
         P.partition(G56, ONE_BLOCKED, [0], graph=graph)
+
+
+def test_with_free_cells_the_ways_home_run_over_them_and_may_cross_where_they_did_not():
+    """An open 10 x 8 grid; agent 0's shortest way home runs up the left edge, but only a
+    U-shaped trail (along row 5 to column 4, up column 4, back along row 0) is known free: its
+    way follows the trail and claims the trail's cells; agent 1, standing on the shortest way
+    in row 2, is then off agent 0's way and goes too (without ``free`` it would yield)."""
+    grid = HexGrid(10, 8)
+    blocked = np.zeros(grid.n_cells, dtype=bool)
+    bases = np.array([grid.index(0, 0), grid.index(9, 7)])
+    s0 = state(grid.index(0, 5), 0)
+    straight = O.home_path(O.Hex(10, 8, blocked), 'A', s0, int(bases[0]))
+    middle = next(s // 6 for s in straight if s // 6 // 10 == 2)  # its cell in row 2
+    agents = np.array([s0, state(middle, 0)])
+    trail = {grid.index(c, 5) for c in range(5)} | {grid.index(4, r) for r in range(6)}
+    trail |= {grid.index(c, 0) for c in range(5)} | {int(agents[1] // 6)}
+    free = np.zeros(grid.n_cells, dtype=bool)
+    free[list(trail)] = True
+    refuel = np.array([True, True])
+    plain = P.right_of_way(grid, blocked, agents, refuel, bases)
+    assert plain.going.tolist() == [True, False]  # agent 1 is on agent 0's straight way
+    way = P.right_of_way(grid, blocked, agents, refuel, bases, free=free)
+    assert way.going.tolist() == [True, True]
+    cells0 = {int(s) // 6 for s in way.paths[0]}
+    assert cells0 <= trail and agents[1] // 6 not in cells0
+    assert {grid.index(4, 3), grid.index(2, 0)} <= cells0  # up column 4, back along row 0
+    hexmap = O.Hex(grid.width, grid.height, ~free)  # the oracle on the trail as the only map
+    assert way.paths[0].tolist() == O.home_path(hexmap, 'A', int(agents[0]), int(bases[0]))
+    with pytest.raises(ValueError, match='free'):
+        P.right_of_way(grid, blocked, agents, refuel, bases, free=free[:5])

@@ -573,3 +573,69 @@ def test_the_decision_is_frozen():
     assert not d.states.flags.writeable
     with pytest.raises(AttributeError):
         d.action = 1
+
+
+# ----------------------------------------------------------------------------- trail bound
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 4), st.integers(0, 25))
+def test_the_trail_bound_is_an_upper_bound_of_the_way_home_over_the_plans_own_cells(
+    seed, horizon, n_moves
+):
+    """For every sequence, at each step up to its first impossible action, the bound is >= the
+    least cost home over the visited cells plus the cells the plan has entered so far (what the
+    agent will have stood in): computed by a restricted Dijkstra, not by the bound's recursion.
+    Where the plan stays on visited cells with the trail's cost, it is that cost exactly."""
+    from coopsearch_agent.core.hex import fuel as hex_fuel
+
+    rng = np.random.default_rng(seed)
+    grid = HexGrid(int(rng.integers(3, 7)), int(rng.integers(3, 7)))
+    blocked = rng.random(grid.n_cells) < 0.2
+    base = int(rng.choice(np.flatnonzero(~blocked)))
+    succ = transitions(grid, blocked, 'A')
+    s, trail = state(base, int(rng.integers(6))), {base}
+    for _ in range(n_moves):  # a random walk from the base: the agent's trail
+        nxt = succ[s, int(rng.integers(3))]
+        s = s if nxt < 0 else int(nxt)
+        trail.add(s // 6)
+    visited = _mask(grid, trail)
+    home = hex_fuel.visited_home_costs(grid, blocked, visited, base)
+    c = P._common(grid, succ, s, action_model('A').cost, np.ones(grid.n_cells, bool), home,
+                  (), (), math.inf, 'none')  # fmt: skip
+    seq = P.sequences(horizon)
+    states = P._rollout(c, seq)
+    bound = P._trail_bound(c, seq, np.where(states < 0, s, states))
+    assert bound.shape == seq.shape
+    for i in range(0, seq.shape[0], max(1, seq.shape[0] // 20)):
+        stood = visited.copy()
+        for t in range(horizon):
+            if states[i, t] < 0:
+                break
+            stood[states[i, t] // 6] = True
+            truth = hex_fuel.visited_home_costs(grid, blocked, stood, base)[states[i, t]]
+            assert np.isfinite(bound[i, t]) and bound[i, t] >= truth, (i, t)
+            if np.isfinite(home[states[i, t]]):
+                assert bound[i, t] <= home[states[i, t]]
+
+
+def test_the_trail_bound_lets_an_agent_explore_where_the_visited_costs_alone_would_not():
+    """On an open row of visited cells, the cells off it have no visited cost: with
+    ``home`` alone every plan that leaves the trail breaks the fuel rule (inf), so the agent
+    only turns in place; the trail bound prices the way back over the plan's own cells."""
+    from coopsearch_agent.core.hex import fuel as hex_fuel
+
+    grid, succ = _open()
+    visited = _mask(grid, range(0, 5))  # the first row, base 0
+    home = hex_fuel.visited_home_costs(grid, np.zeros(grid.n_cells, bool), visited, 0)
+    s0 = state(4, 1)  # heading 1 leaves the row
+    zeta = np.ones(grid.n_cells)
+    zeta[:5] = 0.0  # nothing left to learn on the trail
+    kw = dict(home=home, fuel=100.0, zeta=zeta)
+    plain = _plan(grid, succ, s0, **kw)
+    trail = _plan(grid, succ, s0, trail=True, **kw)
+    assert plain.mode == HexMode.NORMAL and all(st_ // 6 < 5 for st_ in plain.states)
+    assert trail.mode == HexMode.NORMAL and trail.plan[0] == 0 and trail.states[0] // 6 >= 5
+    # and the bound still binds: with little fuel the same agent goes home
+    low = _plan(grid, succ, s0, trail=True, **{**kw, 'fuel': 1.2 * home[s0] + 5.0 - 0.5})
+    assert low.mode == HexMode.REFUEL and low.value == pytest.approx(home[s0])

@@ -130,7 +130,18 @@ REFUSED = [
         '>= planner.T = 4, got 3',
         id='region-shorter-than-horizon',
     ),
+    pytest.param(
+        _with(hex={'enabled': True, 'action_model': 'B'}),
+        "hex.fuel_estimate: 'visited' (the default) walks the plan back with turns on the spot "
+        "(action model A); with hex.action_model 'B' set it to 'exact' or 'approximate'",
+        id='visited-needs-model-a',
+    ),
     # the keys' own ranges and choices
+    pytest.param(
+        _with(hex={'enabled': True, 'fuel_estimate': 'guess'}),
+        "hex.fuel_estimate: must be one of ['exact', 'approximate', 'visited'], got 'guess'",
+        id='fuel-estimate',
+    ),
     pytest.param(
         _with(hex={'enabled': True, 'structure': 'maze'}),
         "hex.structure: must be one of ['open', 'scattered', 'rooms', 'cells'], got 'maze'",

@@ -225,6 +225,7 @@ def test_one_agent_moves_rotates_and_pays_exactly(model, fuel, kinds):
             targets={'count': 1, 'region_size': 1},
             hex={
                 'action_model': model,
+                'fuel_estimate': 'exact',  # the default 'visited' needs model A
                 'fuel': fuel,
                 'structure': 'cells',
                 'obstacles': obstacles,
@@ -266,7 +267,7 @@ def test_fuel_out_is_refused_and_counted_and_fuel_stays_non_negative():
 
 def test_fuel_is_exact_in_model_a_and_b():
     for model, want in (('A', 150 - 1 - 0.5 - 0.5), ('B', 150 - 1 - 1.5 - 1.5)):
-        w = HexWorld(mission(10, 10, 1, hex={'action_model': model}))
+        w = HexWorld(mission(10, 10, 1, hex={'action_model': model, 'fuel_estimate': 'exact'}))
         for kind in (F, L, R):
             (out,) = w.apply(act(w, [kind]))
             assert out.accepted

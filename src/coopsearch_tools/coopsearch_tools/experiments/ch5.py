@@ -689,7 +689,7 @@ def acceptance(exp: HexExperiment, finals: Mapping, inv_totals: Mapping | None =
         t = inv_totals['all']
         for key, text in (
             ('fuel_non_negative', 'fuel never negative'),
-            ('no_fuel_outs', 'no fuel-outs (exact d~)'),
+            ('no_fuel_outs', 'no fuel-outs (d~ of hex.fuel_estimate)'),
             ('refuel_ends_at_base', 'every REFUEL episode ends at the base'),
             ('refuel_restores_fuel', 'every refuel restores the fuel after the countdown'),
             ('no_obstacle_entered', 'no agent enters an obstacle'),

@@ -28,6 +28,13 @@ The same object runs inside ``hex_agent_node`` and inside the in-process runner;
    it at the earliest action (giving way), NORMAL or REFUEL alike.  Every agent computes the
    same from the same shares, so the team agrees who goes.
 
+   The way home (``hex.fuel_estimate``): ``visited`` (the default, beyond the thesis,
+   docs/models.md) computes ``d~`` and the REFUEL way over the cells known to be free, the
+   bases, the agent's own trail and the teammates' cells heard in their shares
+   (:attr:`HexAgentCore.visited`), every step, and the right of way runs the ways over the
+   same cells; the DP's fuel rule walks its plans back over their own cells (the planner's
+   trail bound).  ``exact`` and ``approximate`` use the known map, rebuilt when a wall is seen.
+
 Ageing (5-1) counts a cell once per step however many agents stand on it; a teammate's visit
 learned late (a delayed share) is applied when it arrives: by the closed form
 ``zeta0 mu^v eta^(t-v)`` that is one factor ``mu / eta`` on that cell, unless the visit was
@@ -175,6 +182,10 @@ class HexAgentCore:
         self._visits: dict[int, set] = {}  # step -> cells counted as visited at that step
         self._found: list[int] = []
         self._new_obstacles: tuple[int, ...] = ()
+        # cells certainly free (hex.fuel_estimate visited): the bases, the agent's own trail,
+        # the teammates' cells heard in their shares
+        self.visited = np.zeros(g.n_cells, dtype=bool)
+        self.visited[list(params.bases)] = True
         self._rebuild_graph()
 
     # ---- step 1 ----
@@ -187,6 +198,7 @@ class HexAgentCore:
                 f'(step {state.step}, cell {state.cell})'
             )
         self.state = state
+        self.visited[state.cell] = True
         if state.refuel_left > 0:
             self.mode = HexMode.REFUELLING
         elif self.mode == HexMode.REFUELLING:
@@ -224,6 +236,7 @@ class HexAgentCore:
             cells = [c for c, _ in m.readings]
             self.prob.update(cells, [o for _, o in m.readings])
             self._add_obstacles(m.obstacles)
+            self.visited[m.cell] = True
             latest = self.known.get(m.sender)
             if latest is None or m.step >= latest.step:
                 self.known[m.sender] = m
@@ -243,6 +256,11 @@ class HexAgentCore:
         me = idx.index(self.agent)
         refuelling = np.array([mode == HexMode.REFUEL for _, _, mode in team])
         bases = np.array([self.p.bases[a] for a in idx])
+        trail = self.p.fuel_estimate == 'visited'
+        if trail:
+            self._home = _fuel.visited_home_costs(
+                self.p.grid, None, self.visited, self.base, self.p.model, graph=self._graph
+            )
         way = _partition.right_of_way(
             self.p.grid,
             None,
@@ -252,6 +270,7 @@ class HexAgentCore:
             model=self.p.model,
             ties=self.p.ties,
             graph=self._graph,
+            free=self.visited if trail else None,
         )
         part = _partition.partition(
             self.p.grid,
@@ -329,6 +348,7 @@ class HexAgentCore:
                 home=self._home if p.refuelling else None,
                 mu_f=p.mu_f,
                 t_ref=p.refuel_steps,
+                trail=p.fuel_estimate == 'visited',
                 **common,
             )
             if d.mode == HexMode.NORMAL or not p.refuelling:
@@ -395,6 +415,8 @@ class HexAgentCore:
         self._graph = _partition.prepare(p.grid, self.blocked, p.model)
         if p.fuel_estimate == 'exact':
             self._home = _fuel.home_costs(p.grid, self.blocked, self.base, p.model)
+        elif p.fuel_estimate == 'visited':  # the visited cells change every step: decide()
+            self._home = None
         else:
             self._home = _fuel.approximate_home_costs(p.grid, self.blocked, self.base)
 

@@ -8,6 +8,11 @@ feasible only if the agent can still get home (L1861):
 * :func:`home_costs`, the **exact** ``d~`` (O5-10 default): the least sum of ``c_o`` from every
   state to the base cell with any heading, by one reverse Dijkstra (the transposed graph, the
   base's six states as sources) on the known map.
+* :func:`visited_home_costs`, the **visited** ``d~`` (``hex.fuel_estimate: visited``, beyond
+  the thesis, docs/models.md): the same reverse Dijkstra on the graph restricted to the cells
+  somebody has stood in (certainly free), so that no wall not yet seen can block the way it
+  gives: ``visited >= true >= exact`` (the exact one is on the known map, where unseen walls
+  count as free).
 * :func:`home_path`: a shortest way home, deterministic: from each state the first action in
   the order F, L, R whose successor ``s'`` has ``home[s'] + c_o == home[s]`` (within
   :data:`PATH_RTOL`; model A and B costs are multiples of 0.5, so exact in float64).
@@ -42,6 +47,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.sparse import csgraph
 
 from coopsearch_agent.core.hex.graph import NO_STATE, HexGraph, action_model, graph_for
@@ -102,6 +108,61 @@ def home_costs(
     base = _check_cell(base_cell, graph.blocked, 'base_cell')
     costs = csgraph.dijkstra(
         graph.reverse_c_o, indices=base * N_HEADINGS + np.arange(N_HEADINGS), min_only=True
+    )
+    costs.flags.writeable = False
+    return costs
+
+
+def visited_home_costs(
+    grid: HexGrid,
+    blocked,
+    visited,
+    base_cell: int,
+    model: str = 'A',
+    *,
+    graph: HexGraph | None = None,
+) -> np.ndarray:
+    """Cost ``sum c_o`` home over the **visited** cells only (``hex.fuel_estimate: visited``).
+
+    The reverse Dijkstra of :func:`home_costs` on the (cell, heading) graph restricted to the
+    cells of ``visited`` and the base: no edge enters or leaves another cell.  A visited cell
+    is certainly free (an agent stood in it), so the way home this gives cannot meet a wall
+    nobody has seen, and its cost bounds the true way home's from above.
+
+    Parameters
+    ----------
+    grid : HexGrid
+    blocked : (n_cells,) or (height, width) bool, or None with ``graph``
+        The known obstacles.
+    visited : (n_cells,) or (height, width) bool
+        Cells known to be free: the agent's trail, its teammates' shared cells, the bases (the
+        agent's current cell must be in it for its own way home); the base is added.
+    base_cell : int
+        A free cell.
+    model : {'A', 'B'}
+    graph : HexGraph, optional
+        The prebuilt graph of ``grid``, ``blocked`` and ``model``.
+
+    Returns
+    -------
+    (n_states,) float
+        [fuel units]; 0 at the base's states, inf outside the visited cells and where the base
+        cannot be reached over them; read-only.
+    """
+    graph = graph_for(grid, blocked, model, graph)
+    base = _check_cell(base_cell, graph.blocked, 'base_cell')
+    free = check_mask(visited, grid, 'visited') & ~graph.blocked
+    free[base] = True
+    keep_state = np.repeat(free, N_HEADINGS)
+    rev = graph.reverse_c_o
+    rows = np.repeat(np.arange(grid.n_states), np.diff(rev.indptr))
+    keep = keep_state[rows] & keep_state[rev.indices]
+    n = grid.n_states
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows[keep], minlength=n), out=indptr[1:])
+    restricted = sp.csr_matrix((rev.data[keep], rev.indices[keep], indptr), shape=(n, n))
+    costs = csgraph.dijkstra(
+        restricted, indices=base * N_HEADINGS + np.arange(N_HEADINGS), min_only=True
     )
     costs.flags.writeable = False
     return costs

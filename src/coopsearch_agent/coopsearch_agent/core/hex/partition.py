@@ -60,7 +60,7 @@ from scipy.sparse import coo_matrix, csgraph
 
 from coopsearch_agent.core.hex import fuel
 from coopsearch_agent.core.hex.graph import HexGraph, edge_costs, graph_for, hex_graph
-from coopsearch_agent.core.hex.grid import N_HEADINGS, HexGrid, check_states
+from coopsearch_agent.core.hex.grid import N_HEADINGS, HexGrid, check_mask, check_states
 
 TIES = ('lowest_id', 'highest_id')
 
@@ -223,6 +223,7 @@ def right_of_way(
     model: str = 'A',
     ties: str = 'lowest_id',
     graph: HexGraph | None = None,
+    free=None,
 ) -> RightOfWay:
     """Which refuelling agents go home this step and which give way (module docstring).
 
@@ -234,6 +235,10 @@ def right_of_way(
         Agents in REFUEL mode.
     home : (n_agents,) int
         Each agent's base cell (free); may be None when no agent is refuelling.
+    free : (n_cells,) bool, optional
+        Cells known to be free (``hex.fuel_estimate: visited``): the ways home run over these
+        cells only (:func:`~coopsearch_agent.core.hex.fuel.visited_home_costs`), as the agents
+        follow them; None: over the whole known map.
 
     Returns
     -------
@@ -249,6 +254,8 @@ def right_of_way(
         raise ValueError(f'ties must be one of {list(TIES)}, got {ties!r}')
     refuel = _check_refuelling(refuelling, n)
     bases = _check_home(home, graph, n, required=bool(refuel.any()))
+    if free is not None:
+        free = check_mask(free, grid, 'free')
     cells = states // N_HEADINGS
     order = np.flatnonzero(refuel)
     if ties == 'highest_id':
@@ -262,7 +269,7 @@ def right_of_way(
         if claim[cells[i]] >= 0 and cells[i] != bases[i]:
             continue  # on a higher agent's way: it yields this step
         going[i] = True
-        path = np.asarray(_home_way(graph, states[i], bases[i]), dtype=np.int64)
+        path = np.asarray(_home_way(graph, states[i], bases[i], free), dtype=np.int64)
         path.flags.writeable = False
         paths[i] = path
         way = np.unique(path // N_HEADINGS)
@@ -425,9 +432,13 @@ def _resolve_ties(graph: HexGraph, tight, heads, sources, ranks, state_rank) -> 
     state_rank[region] = csgraph.dijkstra(g, indices=n)[:n] - 1.0
 
 
-def _home_way(graph: HexGraph, state: int, base: int) -> list[int]:
-    """A refuelling agent's path (L1902): its shortest way home, or its own state if none."""
-    costs = fuel.home_costs(graph.grid, None, base, graph.model, graph=graph)
+def _home_way(graph: HexGraph, state: int, base: int, free=None) -> list[int]:
+    """A refuelling agent's path (L1902): its shortest way home (over ``free`` cells only when
+    given), or its own state if none."""
+    if free is None:
+        costs = fuel.home_costs(graph.grid, None, base, graph.model, graph=graph)
+    else:
+        costs = fuel.visited_home_costs(graph.grid, None, free, base, graph.model, graph=graph)
     if np.isfinite(costs[state]):
         return fuel.home_path(graph.grid, None, state, base, graph.model, graph=graph, costs=costs)
     return [int(state)]

@@ -24,7 +24,13 @@ Python loop).
   range to the teammates' **current** cells (O5-9): ``'all'`` every teammate within ``R``,
   ``'any'`` at least one (relay), ``'none'`` no test (without teammates the range holds
   vacuously); fuel (L1861): ``mu_f home[s'] + t_ref <= f0 - sum of c_o so far`` when ``home``
-  is given.  Distances are Euclidean between centres; "within R" is ``d <= R (1 + RANGE_RTOL)``.
+  is given.  With ``trail`` (``hex.fuel_estimate: visited``, model A) ``home`` is finite only on
+  the visited cells, and the rule uses the *trail bound* instead of ``home[s']``: the cost of
+  walking the plan back over its own cells (a turn undone by the opposite turn, a move by
+  turning about, moving back and turning about again, 4 in model A; or, after moving back,
+  ``home`` there) until a visited cell, whichever is cheaper.  The cells a plan enters are
+  ones the agent will have stood in, so the bound is an upper bound of the way home whenever
+  ``home`` is.  Distances are Euclidean between centres; "within R" is ``d <= R (1 + RANGE_RTOL)``.
 * **Ties** (O5-7): sequences are ordered lexicographically by actions F < L < R (index 0, 1, 2),
   the first action most significant; the chosen one is the first whose value is within
   :data:`TIE_RTOL` of the best (relative to the largest absolute stage sum), so exactly equal
@@ -402,6 +408,35 @@ def _give_way_choice(c: _Common) -> HexDecision | None:
     return None
 
 
+def _trail_bound(c: _Common, seq: np.ndarray, safe: np.ndarray) -> np.ndarray:
+    """``(N, T)`` upper bound of the cost home from each planned state over the cells whose
+    ``home`` is finite plus the plan's own cells up to that state (model A; module docstring).
+
+    ``b_0 = home[s0]``; after action ``a_t`` into ``s_t``:
+    ``b_t = min(home[s_t], undo(a_t) + b_{t-1})``, where a turn is undone by the opposite turn
+    and a move F from ``(c, h)`` by turning about in the new cell (three turns) and moving back
+    into ``c``, arriving at ``(c, h + 3)``: ``about + c_F + min(home[(c, h + 3)], about +
+    b_{t-1})``.  Every term is the cost of a walk over cells the agent will have stood in, so
+    ``b_t`` bounds the way home from above whenever ``home`` does.
+    """
+    n_seq, t_len = seq.shape
+    about = 3.0 * min(c.costs[1], c.costs[2])
+    undo_turn = np.array([math.inf, c.costs[2], c.costs[1]])
+    out = np.empty((n_seq, t_len))
+    prev_state = np.full(n_seq, c.s0, dtype=np.int64)
+    prev = np.full(n_seq, c.home[c.s0])
+    for k in range(t_len):
+        a = seq[:, k]
+        turned_about = (prev_state // N_HEADINGS) * N_HEADINGS + (
+            prev_state % N_HEADINGS + N_HEADINGS // 2
+        ) % N_HEADINGS
+        moved_back = about + c.costs[0] + np.minimum(c.home[turned_about], about + prev)
+        back = np.where(a == 0, moved_back, undo_turn[a] + prev)
+        out[:, k] = np.minimum(c.home[safe[:, k]], back)
+        prev, prev_state = out[:, k], safe[:, k]
+    return out
+
+
 def _refuel_choice(c: _Common) -> HexDecision:
     leave = not c.region[c.s0 // N_HEADINGS]
     if leave:
@@ -538,6 +573,7 @@ def decide(
     mu_f=1.2,
     t_ref=5.0,
     forbidden=(),
+    trail=False,
 ) -> HexDecision:
     """One NORMAL-mode decision: the DP (5-5)-(5-7)* over every action sequence.
 
@@ -579,6 +615,11 @@ def decide(
         Fuel rule ``mu_f home[s'] + t_ref <= fuel after the action`` (L1956: 1.2, 5).
     forbidden : (k,) int, optional
         More cells never to enter.
+    trail : bool
+        The fuel rule's cost home at each planned state is the trail bound
+        (``_trail_bound``, model A only) instead of ``home[s']``: with ``home`` over the
+        visited cells only (``hex.fuel_estimate: visited``), the plan's own new cells get a
+        finite, still upper, cost.
 
     Returns
     -------
@@ -618,7 +659,8 @@ def decide(
         fuel_ok = np.ones(n_seq, dtype=bool)
     else:
         left = f0 - np.cumsum(c.costs[seq], axis=1)
-        fuel_ok = (mu_f * c.home[safe] + t_ref <= left).all(axis=1)
+        bound = _trail_bound(c, seq, safe) if trail else c.home[safe]
+        fuel_ok = (mu_f * bound + t_ref <= left).all(axis=1)
 
     # --- values: in-plan zeta is mu^(earlier visits of the cell on this plan) zeta
     earlier = np.tril(np.ones((t_len, t_len), dtype=bool), -1)  # [k, j]: j < k

@@ -407,8 +407,9 @@ class HexConfig(Section):
     refuelling: Bool = True  # false: no REFUEL mode (the thesis's fuel 1000 runs)
     mu_f: Float = Field(1.2, ge=1)  # safety factor on the way home (L1956)
     refuel_steps: Int = Field(5, ge=1, le=1000)  # steps at the base to refuel (L1956)
-    # d~ of the fuel rule: 'exact' reverse Dijkstra or the thesis's 'approximate' geodesic (O5-10)
-    fuel_estimate: _choice('exact', 'approximate') = 'exact'
+    # d~ of the fuel rule: 'exact' reverse Dijkstra on the known map, the thesis's 'approximate'
+    # geodesic (O5-10), or 'visited': over the cells the team has stood in (beyond the thesis)
+    fuel_estimate: _choice('exact', 'approximate', 'visited') = 'visited'
     comm_range: Float = Field(0.0, ge=0)  # radio range [cells, Euclidean]; 0 = unlimited
     # the range in the DP (5-6): 'none', 'all' (every teammate in range) or 'any' (a relay)
     comm_constraint: _choice('none', 'all', 'any') = 'none'
@@ -931,6 +932,12 @@ def _check_hex(m: Mission) -> None:
     if x.vor_w_e == 0 and x.vor_w_f == 0:
         raise MissionError(
             'hex.vor_w_f: the partition needs a cost; hex.vor_w_e and hex.vor_w_f are both 0'
+        )
+    if x.fuel_estimate == 'visited' and x.action_model != 'A':
+        raise MissionError(
+            "hex.fuel_estimate: 'visited' (the default) walks the plan back with turns on the "
+            f"spot (action model A); with hex.action_model {x.action_model!r} set it to 'exact' "
+            "or 'approximate'"
         )
     if x.region_actions and x.region_actions < m.planner.T:
         raise MissionError(
