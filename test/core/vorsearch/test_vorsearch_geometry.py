@@ -109,6 +109,19 @@ def test_owners_are_the_nearest_agent_lowest_index_on_ties(layout):
     assert_array_equal(G.owners(pts, grid), owner)
 
 
+@HYP
+@given(layouts(), st.sampled_from([0, 1 << 30]))
+def test_both_ways_of_finding_owners_agree_with_the_oracle(layout, broadcast):
+    # 0: one pass per agent (a large grid's way), 2^30: one broadcast argmin (a small one's)
+    grid, pts, phi, _ = layout
+    owner, _ = oracle_cells(grid, [tuple(p) for p in pts], phi, 1.0, 0.0, 1.0)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(G, 'BROADCAST_FLOATS', broadcast)
+        assert_array_equal(G.owners(pts, grid), owner)
+        tied = np.repeat(pts[:1], 2, axis=0)  # two agents on one point: every tie to index 0
+        assert (G.owners(tied, grid) == 0).all()
+
+
 def test_an_exact_tie_goes_to_the_lower_index():
     grid = GridSpec(1, 3, 1.0)  # centres at x = 0.5, 1.5, 2.5
     assert G.owners([[2.5, 0.5], [0.5, 0.5]], grid).tolist() == [1, 0, 0]

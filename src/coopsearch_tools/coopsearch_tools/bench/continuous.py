@@ -152,25 +152,27 @@ def _rngs(n: int, seed: int):
     return [np.random.default_rng([seed, 63, i + 1]) for i in range(n)]
 
 
-def production_step(state: dict, seed: int = 0, outer: bool = False) -> dict:
+def production_step(state: dict, seed: int = 0, outer: bool = False, rngs=None) -> dict:
     """One control step of the team with the core's functions (module docstring): the scan
     once, then each agent's cell, potential and command from a fresh latch (NOMINAL).
 
     ``outer``: also read every agent's ``e_i`` and ``q*_i`` afterwards (for the comparison;
-    not part of the timed step).
+    not part of the timed step).  ``rngs``: the agents' generators, made once by the caller as
+    the agents hold theirs (a redraw, which these states never need, would then change them);
+    default: fresh ones from ``seed``.
     """
     prm = state['params']
     grid, pts, vel = prm.grid, state['positions'], state['velocities']
     phi = _sen._sense(state['phi'], grid, pts, prm.mu0, prm.r_gamma_m)
     out = {'phi': phi, 'cells': [], 'commands': []}
-    for k, rng in enumerate(_rngs(len(pts), seed)):
+    for k, rng in enumerate(_rngs(len(pts), seed) if rngs is None else rngs):
         cell = _geo._limited_cell(k, pts, phi, grid, prm.r_gamma_m, prm.phi_star, prm.mass_scale)
         rep = _col._repulsion(k, pts, prm.r_o_m, prm.r_gamma_m)
         rep2 = rep
         if prm.r_gamma_prime_m != prm.r_gamma_m:
             rep2 = _col._repulsion(k, pts, prm.r_o_m, prm.r_gamma_prime_m)
         outranked = bool(len(rep2.interacting) and rep2.interacting[0] < k)
-        cmd = _ctl.command(
+        cmd = _ctl._command(
             _ctl.LatchState(), cell, vel[k], rep.gradient, rep2.gradient, prm.gains, prm.rule,
             rng, outranked,
         )  # fmt: skip
@@ -460,9 +462,9 @@ def breakdown(state: dict, **kw) -> dict:
     def switch():
         for k, rng in enumerate(_rngs(n, 0)):
             rep = _col._repulsion(k, pts, prm.r_o_m, prm.r_gamma_m)
-            _ctl.command(
+            _ctl._command(
                 _ctl.LatchState(), known[k], vel[k], rep.gradient, rep.gradient, prm.gains,
-                prm.rule, rng,
+                prm.rule, rng, False,
             )  # fmt: skip
 
     def sense():
@@ -486,7 +488,8 @@ def bench_case(side: int, n_agents: int, kind: str, seed: int = 0, reference: bo
 
     state = make_state(kind, side, n_agents, seed)
     prm = state['params']
-    team = _figure(lambda: production_step(state, seed), [()], **kw)
+    gens = _rngs(len(state['positions']), seed)  # made once, as the agents hold theirs
+    team = _figure(lambda: production_step(state, seed, rngs=gens), [()], **kw)
     cores = agent_cores(state, seed)
     agents = _figure(lambda: agents_step(cores, state), [()], **kw)
     world = VorSearchWorld(prm, state['phi'], state['positions'], state['velocities'])

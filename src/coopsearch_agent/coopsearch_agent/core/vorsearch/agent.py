@@ -312,7 +312,7 @@ class VorSearchAgentCore:
         else:
             rep_prime = _col._repulsion(k, pts, prm.r_o_m, prm.r_gamma_prime_m)
         outranked = bool(len(rep_prime.interacting) and rep_prime.interacting[0] < k)
-        cmd = _ctl.command(
+        cmd = _ctl._command(
             self._state,
             cell,
             v,

@@ -397,7 +397,13 @@ def command(state, cell, velocity, gradient, gradient_prime, gains, rule, rng, o
     v = _vec(velocity, 'velocity').reshape(2)
     g = _vec(gradient, 'gradient').reshape(2)
     g2 = _vec(gradient_prime, 'gradient_prime').reshape(2)
-    p = np.asarray(cell.position, dtype=float)
+    return _command(state, cell, v, g, g2, gains, rule, rng, outranked)
+
+
+def _command(state, cell, v, g, g2, gains, rule, rng, outranked) -> Command:
+    """The maths of :func:`command` on checked input (``v``, ``g``, ``g2``: finite (2,)
+    float arrays; the agent core's own, already checked)."""
+    p = cell.position
     ubar = _nominal(p, v, cell.mass, cell.centroid, g, gains.k_c, gains.k_p, gains.k_u)
     tol = rule.e_tol
     mode, q, rank = state.mode, state.q_star, state.rank

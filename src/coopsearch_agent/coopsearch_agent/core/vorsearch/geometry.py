@@ -221,12 +221,23 @@ def owners(points, grid) -> np.ndarray:
     return _owners_of(grid, np.arange(grid.n_cells), pts)
 
 
+#: Up to this many cells x agents, :func:`_owners_of` takes one broadcast argmin (fewer numpy
+#: calls); beyond it, one pass per agent (no (cells, agents) temporaries).
+BROADCAST_FLOATS = 1 << 14
+
+
 def _owners_of(grid: GridSpec, cells: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Owner index of each flat cell of ``cells``: one pass per agent keeping the running
-    minimum, so a later agent takes a cell only when strictly nearer (ties: the lowest index)."""
+    """Owner index of each flat cell of ``cells``: the agent at the smallest squared distance,
+    the lowest index on exact ties (a broadcast argmin, whose first minimum is the lowest
+    index, or one pass per agent keeping the running minimum, where a later agent takes a cell
+    only when strictly nearer: the same owners, from the same ``dx*dx + dy*dy``)."""
     r, c = np.divmod(cells, grid.cols)
     x, y = axes(grid)
     xs, ys = x[c], y[r]
+    if len(cells) * len(pts) <= BROADCAST_FLOATS:
+        dx = xs[:, None] - pts[None, :, 0]
+        dy = ys[:, None] - pts[None, :, 1]
+        return np.argmin(dx * dx + dy * dy, axis=1)
     out = np.zeros(len(cells), dtype=np.int64)
     best = None
     for j, p in enumerate(pts):
