@@ -206,8 +206,10 @@ def test_the_agent_commands_as_its_core_on_the_same_inputs(ros, ch6_mission):
         u = [_accel(got) if i == ME else team.true_command(i).command for i in team.setup.ids]
         team.world.advance(np.stack(u))
     wait_for(
-        lambda: sim.markers
-        and cconv.time_to_ns(sim.markers[-1].markers[0].header.stamp) == (steps - 1) * DT_NS,
+        lambda: (
+            sim.markers
+            and cconv.time_to_ns(sim.markers[-1].markers[0].header.stamp) == (steps - 1) * DT_NS
+        ),
         10,
         ros.spin,
         'the last markers',

@@ -181,7 +181,7 @@ class HexAgentNode(Node):
             self.heartbeat.cancel()
 
     def _state_msg(self, step: int, cell: int, heading: int) -> AgentState:
-        (x, y), = self.grid.map_xy([cell], 1.0)
+        ((x, y),) = self.grid.map_xy([cell], 1.0)
         return conv.state_msg(
             self.agent_id, step, x, y, heading, 6, 1.0, self.mode, self.res, self.dt
         )

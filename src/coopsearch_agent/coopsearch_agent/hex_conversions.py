@@ -220,10 +220,7 @@ AGENT_COLOURS = (
 
 #: Corners of a pointy-top hexagon of unit centre spacing (circumradius 1/sqrt(3)).
 _CORNERS = np.array(
-    [
-        (math.cos(math.radians(30 + 60 * k)), math.sin(math.radians(30 + 60 * k)))
-        for k in range(6)
-    ]
+    [(math.cos(math.radians(30 + 60 * k)), math.sin(math.radians(30 + 60 * k))) for k in range(6)]
 ) / math.sqrt(3.0)
 
 

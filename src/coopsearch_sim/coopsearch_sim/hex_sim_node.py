@@ -81,9 +81,7 @@ class HexSimNode(Node):
         self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
         self.pub_metrics = self.create_publisher(HexMetrics, topics.METRICS_HEX, qos.STEP)
         self.pub_targets = self.create_publisher(PoseArray, topics.TARGETS, qos.LATCHED)
-        self.pub_obstacles = self.create_publisher(
-            MarkerArray, topics.HEX_OBSTACLES, qos.LATCHED
-        )
+        self.pub_obstacles = self.create_publisher(MarkerArray, topics.HEX_OBSTACLES, qos.LATCHED)
         self.pub = {}
         for i in self.ids:
             ns = topics.agent_ns(i)
@@ -92,15 +90,21 @@ class HexSimNode(Node):
                 self.create_publisher(HexInbox, f'{ns}/{topics.HEX_INBOX}', qos.STEP),
             )
             self.create_subscription(
-                HexShare, f'{ns}/{topics.HEX_SHARE}', lambda msg, i=i: self._on_share(i, msg),
+                HexShare,
+                f'{ns}/{topics.HEX_SHARE}',
+                lambda msg, i=i: self._on_share(i, msg),
                 qos.STEP,
             )
             self.create_subscription(
-                HexAction, f'{ns}/{topics.HEX_ACTION}', lambda msg, i=i: self._on_action(i, msg),
+                HexAction,
+                f'{ns}/{topics.HEX_ACTION}',
+                lambda msg, i=i: self._on_action(i, msg),
                 qos.STEP,
             )
             self.create_subscription(
-                AgentState, f'{ns}/{topics.STATE}', lambda msg, i=i: self._on_agent_state(i, msg),
+                AgentState,
+                f'{ns}/{topics.STATE}',
+                lambda msg, i=i: self._on_agent_state(i, msg),
                 qos.STEP,
             )
         self.pub_targets.publish(sconv.hex_targets_msg(self.grid, list(w.targets), self.res))
@@ -166,8 +170,7 @@ class HexSimNode(Node):
         )
         return (
             per_agent
-            and self.pub_status.get_subscription_count()
-            >= self.n + self.extra + self.status_extra
+            and self.pub_status.get_subscription_count() >= self.n + self.extra + self.status_extra
         )
 
     def _on_timer(self) -> None:
@@ -205,8 +208,9 @@ class HexSimNode(Node):
             self.phase = 'action'
             self.actions.begin(self.world.step, self.ids, self.monotonic())
             for i in self.ids:
-                self.pub[i][1].publish(hconv.inbox_msg(i - 1, self.world.step, inboxes[i - 1],
-                                                       self.dt))
+                self.pub[i][1].publish(
+                    hconv.inbox_msg(i - 1, self.world.step, inboxes[i - 1], self.dt)
+                )
         elif self.phase == 'action' and self.actions.complete:
             (actions,) = self.actions.take()
             for i in self.ids:

@@ -122,9 +122,7 @@ class VorSearchSimNode(Node):
                     qos.STEP,
                 )
         p = s.params
-        self.pub_prior.publish(
-            vconv.prior_msg(s.phi0, p.grid, p.phi_star, s.scenario, s.centres)
-        )
+        self.pub_prior.publish(vconv.prior_msg(s.phi0, p.grid, p.phi_star, s.scenario, s.centres))
         self.timer = self.create_timer(0.05, self._on_timer)
         x = m.vorsearch
         self.get_logger().info(

@@ -205,9 +205,7 @@ def vorsearch_summary(records, agent_records, n_agents: int, dt_s: float) -> dic
         'mode_switches': [
             sum(a != b for a, b in zip(m, m[1:])) for _, m in sorted(switches.items())
         ],
-        'mode_steps': {
-            mode.name: sum(r.mode == mode for r in agent_records) for mode in Mode
-        },
+        'mode_steps': {mode.name: sum(r.mode == mode for r in agent_records) for mode in Mode},
     }
 
 

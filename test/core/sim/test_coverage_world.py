@@ -18,7 +18,7 @@ def mission(**coverage):
             'targets': {'count': 2, 'region_size': 5},
             'agents': {'count': 2, 'speed': 2.0, 'phi_deg': 15, 'n_headings': 24},
             'sensor': {'footprint': 2},
-        'record': {'belief_every': 1},
+            'record': {'belief_every': 1},
             'coverage': {
                 'service_count': 3,
                 'search_start_s': 2.0,

@@ -162,13 +162,13 @@ class HexMetrics:
     shares_refused: int  # shares of a wrong sender or step, never sent
 
 
-
 class HexRecord(NamedTuple):
     """One step's record: the world at the start of the step and the finds declared before it
     (one row of ``steps.csv``, one ``/metrics/hex`` message)."""
 
     metrics: HexMetrics
     score: HexScore
+
 
 def _read_only(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False

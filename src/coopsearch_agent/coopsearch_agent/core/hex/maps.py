@@ -85,8 +85,6 @@ RESYNC_EVERY = 1000
 # ----------------------------------------------------------------------------- validation
 
 
-
-
 def _check_map(values, grid: HexGrid, name: str, lo=0.0, hi=np.inf) -> np.ndarray:
     v = np.asarray(values, dtype=np.float64)
     if v.shape not in ((grid.n_cells,), grid.shape):
