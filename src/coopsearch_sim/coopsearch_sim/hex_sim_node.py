@@ -40,14 +40,14 @@ from coopsearch_msgs.msg import (
 )
 from coopsearch_sim import hex_conversions as sconv
 from coopsearch_sim.core.hex_world import HexRecord, HexWorld
+from coopsearch_sim.gated_sim import GatedSim
 
 #: Seconds between throttled warnings about dropped input.
-WARN_PERIOD_S = 5.0
 #: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
 
 
-class HexSimNode(Node):
+class HexSimNode(GatedSim, Node):
     """``monotonic``: the clock of the start and agent timeouts [s] (tests pass a fake one)."""
 
     def __init__(self, *, monotonic=time.monotonic, **kwargs):
@@ -118,25 +118,7 @@ class HexSimNode(Node):
             f'{len(w.targets)} targets'
         )
 
-    @property
-    def started(self) -> bool:
-        return self.gate.state is Start.OPEN
-
-    def _drop(self, why: str) -> None:
-        self.drop_count += 1
-        self.dropped[why] += 1
-        self.get_logger().warning(
-            f'dropped input: {why} ({self.drop_count} dropped so far)',
-            throttle_duration_sec=WARN_PERIOD_S,
-        )
-
     # ---- input ---------------------------------------------------------------------------
-    def _on_agent_state(self, i: int, msg: AgentState) -> None:
-        if msg.agent_id != i:
-            return self._drop(f'state on /agent_{i} claims agent {msg.agent_id}')
-        if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
-            self.get_logger().info(f'agent {i} ready ({len(self.gate.ready_ids)}/{self.n})')
-
     def _on_share(self, i: int, msg: HexShare) -> None:
         try:
             share = hconv.share_from_msg(msg, self.grid, self.n)

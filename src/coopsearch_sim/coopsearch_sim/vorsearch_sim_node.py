@@ -48,15 +48,15 @@ from coopsearch_msgs.msg import (
     VorSearchPrior,
 )
 from coopsearch_sim import vorsearch_conversions as sconv
+from coopsearch_sim.gated_sim import GatedSim
 from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
 
 #: Seconds between throttled warnings about dropped input.
-WARN_PERIOD_S = 5.0
 #: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
 
 
-class VorSearchSimNode(Node):
+class VorSearchSimNode(GatedSim, Node):
     """``monotonic``: the clock of the start and agent timeouts [s] (tests pass a fake one)."""
 
     def __init__(self, *, monotonic=time.monotonic, **kwargs):
@@ -132,25 +132,7 @@ class VorSearchSimNode(Node):
             f'; wheeled robots: {sorted(self.wheeled) or "none"}'
         )
 
-    @property
-    def started(self) -> bool:
-        return self.gate.state is Start.OPEN
-
-    def _drop(self, why: str) -> None:
-        self.drop_count += 1
-        self.dropped[why] += 1
-        self.get_logger().warning(
-            f'dropped input: {why} ({self.drop_count} dropped so far)',
-            throttle_duration_sec=WARN_PERIOD_S,
-        )
-
     # ---- input ----------------------------------------------------------------------------
-    def _on_agent_state(self, i: int, msg: AgentState) -> None:
-        if msg.agent_id != i:
-            return self._drop(f'state on /agent_{i} claims agent {msg.agent_id}')
-        if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
-            self.get_logger().info(f'agent {i} ready ({len(self.gate.ready_ids)}/{len(self.ids)})')
-
     def _on_accel(self, i: int, msg: AccelStamped) -> None:
         try:
             stamp_ns, u = sconv.accel_value(msg)
