@@ -18,7 +18,6 @@ over time), ``<name>_snapshot.png`` (the team at two moments of the first run) a
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
 import json
 import math
@@ -29,9 +28,9 @@ import types
 from collections.abc import Mapping
 
 import numpy as np
-from tqdm import tqdm
 
 from coopsearch_tools.experiments import statistics
+from coopsearch_tools.experiments.jobs import run_jobs
 from coopsearch_tools.experiments.spec import merge, read_mission_file
 
 #: Table 4-1 (L1659-L1666): H at 0, 120, 160, 200, 240 s per service communication range.
@@ -424,17 +423,7 @@ def run_coverage_experiment(
     (out / 'runs').mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     stream.write(f'experiment {name}: {len(exp.variants)} rows x {runs} runs on {jobs} job(s)\n')
-    rows = []
-    with tqdm(total=len(jobs_list), desc=name, unit='run', file=stream) as bar:
-        if jobs > 1:
-            with cf.ProcessPoolExecutor(max_workers=jobs) as pool:
-                for row in pool.map(run_one, jobs_list, chunksize=1):
-                    rows.append(row)
-                    bar.update()
-        else:
-            for job in jobs_list:
-                rows.append(run_one(job))
-                bar.update()
+    rows = run_jobs(run_one, jobs_list, jobs, name, stream)
     from coopsearch_tools.experiments.run import slug
 
     for row in rows:

@@ -28,7 +28,6 @@ structure and pooled), ``<name>_snapshots.png`` (Fig 5-11, ``ch5-refuel``) and `
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
 import json
 import math
@@ -39,9 +38,9 @@ import types
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-from tqdm import tqdm
 
 from coopsearch_tools.experiments import statistics
+from coopsearch_tools.experiments.jobs import run_jobs
 from coopsearch_tools.experiments.spec import merge, read_mission_file
 
 #: The three obstacle layouts (O5-2), in the order of the figures.
@@ -981,17 +980,7 @@ def run_hex_experiment(
         f'experiment {name}: {len(structures)} structures x {len(exp.variants)} variants x '
         f'{runs} runs on {jobs} job(s)\n'
     )
-    rows = []
-    with tqdm(total=len(job_list), desc=name, unit='run', file=stream) as bar:
-        if jobs > 1:
-            with cf.ProcessPoolExecutor(max_workers=jobs) as pool:
-                for row in pool.map(run_one, job_list, chunksize=1):
-                    rows.append(row)
-                    bar.update()
-        else:
-            for job in job_list:
-                rows.append(run_one(job))
-                bar.update()
+    rows = run_jobs(run_one, job_list, jobs, name, stream)
     for row in rows:
         f = f'{row["structure"]}_{slug(row["variant"])}_seed{row["seed"]}.csv'
         (out / 'runs' / f).write_text(row.pop('csv'))

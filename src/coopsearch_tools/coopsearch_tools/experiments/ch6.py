@@ -57,7 +57,6 @@ and commands), ``<name>.png`` (E(t) mean with 95 % bands, 3 vs 5 agents, Figs 6-
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
 import io
 import json
@@ -69,9 +68,9 @@ import types
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-from tqdm import tqdm
 
 from coopsearch_tools.experiments import statistics
+from coopsearch_tools.experiments.jobs import run_jobs
 from coopsearch_tools.experiments.spec import merge, read_mission_file
 
 #: Team sizes of every experiment (L2317, L2361).
@@ -1367,17 +1366,7 @@ def run_vorsearch_experiment(
         f' + {len(exp.sensitivity)} mass scales x {len(exp.teams)} teams x {sens_runs} runs on '
         f'{jobs} job(s)\n'
     )
-    rows = []
-    with tqdm(total=len(job_list), desc=name, unit='run', file=stream) as bar:
-        if jobs > 1:
-            with cf.ProcessPoolExecutor(max_workers=jobs) as pool:
-                for row in pool.map(run_one, job_list, chunksize=1):
-                    rows.append(row)
-                    bar.update()
-        else:
-            for job in job_list:
-                rows.append(run_one(job))
-                bar.update()
+    rows = run_jobs(run_one, job_list, jobs, name, stream)
     for row in rows:
         (out / 'runs' / f'{slug(row["variant"])}_seed{row["seed"]}.csv').write_text(row.pop('csv'))
     base = read_mission_file(exp.mission_file)

@@ -10,7 +10,6 @@ per run, ``<name>.png`` and ``table.md``.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import csv
 import json
 import math
@@ -20,9 +19,9 @@ import sys
 import time
 
 import numpy as np
-from tqdm import tqdm
 
 from coopsearch_tools.experiments import statistics
+from coopsearch_tools.experiments.jobs import run_jobs
 from coopsearch_tools.experiments.registry import get
 from coopsearch_tools.experiments.spec import Experiment, base_mission, mission_for
 
@@ -293,21 +292,11 @@ def run_experiment(
     job_list = [(name, label, seed + r) for label in exp.variants for r in range(runs)]
     out = pathlib.Path(out)
     (out / 'runs').mkdir(parents=True, exist_ok=True)
-    rows = []
     t0 = time.monotonic()
     stream.write(
         f'experiment {name}: {len(exp.variants)} variants x {runs} runs on {jobs} job(s)\n'
     )
-    with tqdm(total=len(job_list), desc=name, unit='run', file=stream) as bar:
-        if jobs > 1:
-            with cf.ProcessPoolExecutor(max_workers=jobs) as pool:
-                for row in pool.map(run_one, job_list, chunksize=1):
-                    rows.append(row)
-                    bar.update()
-        else:
-            for job in job_list:
-                rows.append(run_one(job))
-                bar.update()
+    rows = run_jobs(run_one, job_list, jobs, name, stream)
     for row in rows:
         write_run_csv(out / 'runs' / f'{slug(row["variant"])}_seed{row["seed"]}.csv', row)
     summary = summarise(exp, rows)
