@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import math
 import os
 import pathlib
@@ -71,7 +70,7 @@ from coopsearch_agent.core.vorsearch import geometry as _geo
 from coopsearch_agent.core.vorsearch import sensing as _sen
 from coopsearch_agent.core.vorsearch.agent import VorSearchAgentCore, VorSearchParams
 from coopsearch_tools.argtypes import non_negative_int, positive_int
-from coopsearch_tools.bench.timing import median_time
+from coopsearch_tools.bench.timing import median_time, write_results
 
 #: The domain side [m] (L2311) and the goals of issue 10 [ms] by cells a side (5 agents).
 DOMAIN_M = 10.0
@@ -706,9 +705,7 @@ def main(args) -> int:
         print(f'coopsearch bench continuous: {exc}', file=sys.stderr)
         return 2
     print(format_table(results))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=1) + '\n')
+    write_results(args.json, results, indent=1)
     bad = [r for r in results['rows'] if r['comparison'] and not r['comparison']['agree']]
     if bad or not all(r['same_as_agent_cores'] for r in results['rows']):
         print('coopsearch bench continuous: production and reference disagree', file=sys.stderr)

@@ -58,6 +58,7 @@ from scipy.special import ndtr
 from coopsearch_agent.core.coverage import density as D
 from coopsearch_agent.core.coverage import voronoi as V
 from coopsearch_tools.argtypes import non_negative_int, positive_float, positive_int
+from coopsearch_tools.bench.timing import write_results
 
 #: The repository root (this file is src/coopsearch_tools/coopsearch_tools/bench/coverage.py).
 ROOT = pathlib.Path(__file__).resolve().parents[4]
@@ -518,9 +519,7 @@ def main(args) -> int:
         print(f'coopsearch bench coverage: {exc}', file=sys.stderr)
         return 1
     print(format_table(results))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=1) + '\n')
+    write_results(args.json, results, indent=1)
     if not all(c['ours']['apis_agree'] for c in results['cases']):
         print(
             'coopsearch bench coverage: grid_partition and partition gave different positions',

@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import copy
 import heapq
-import json
 import os
 import pathlib
 import platform
@@ -47,7 +46,7 @@ from coopsearch_agent.core.hex import partition as P
 from coopsearch_agent.core.hex.graph import NO_STATE, action_model, transitions
 from coopsearch_agent.core.hex.grid import N_HEADINGS, HexGrid
 from coopsearch_tools.argtypes import non_negative_int, positive_int
-from coopsearch_tools.bench.timing import median_time
+from coopsearch_tools.bench.timing import median_time, write_results
 
 #: Goal on the project's 2-core machine: a partition of 100 x 100 cells, 10 agents (6e4
 #: states) within one step's budget.
@@ -530,9 +529,7 @@ def main(args) -> int:
         print(f'coopsearch bench hex: {exc}', file=sys.stderr)
         return 2
     print(format_table(results))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=1) + '\n')
+    write_results(args.json, results, indent=1)
     if any(r['same_owners'] is False for r in results['rows']):
         print('coopsearch bench hex: partition and the reference disagree', file=sys.stderr)
         return 1

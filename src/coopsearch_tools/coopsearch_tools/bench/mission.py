@@ -25,7 +25,7 @@ import time
 import yaml
 
 from coopsearch_tools.argtypes import non_negative_int, positive_int
-from coopsearch_tools.bench.timing import median_time
+from coopsearch_tools.bench.timing import median_time, write_results
 
 
 def _mission(n_agents: int, steps: int, seed: int) -> dict:
@@ -145,9 +145,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args) -> int:
     results = run(args)
     print(format_table(results))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2) + '\n')
+    write_results(args.json, results, indent=2)
     if not all(r['agree'] for r in results['rows']):
         print(
             'coopsearch bench mission: distributed and in-process runs disagree', file=sys.stderr

@@ -21,7 +21,6 @@ miss-posterior after-look with g = 0.9, e = 0.1).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import pathlib
 import platform
@@ -34,7 +33,7 @@ from coopsearch_agent.core.search import planner as plan
 from coopsearch_agent.core.search.kernel import learn_transition_kernel
 from coopsearch_agent.core.search.motion import MotionModel
 from coopsearch_tools.argtypes import non_negative_int, positive_float, positive_int
-from coopsearch_tools.bench.timing import median_time
+from coopsearch_tools.bench.timing import median_time, write_results
 
 #: Goals on the project's 2-core machine (ms per decision, speed-up factor).
 GOAL_T5_MS = 2.0
@@ -332,9 +331,7 @@ def main(args) -> int:
         print(f'coopsearch bench planner: {exc}', file=sys.stderr)
         return 2
     print(format_tables(results))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2) + '\n')
+    write_results(args.json, results, indent=2)
     if any(r['agrees_with_recursive'] is False for r in results['horizon']):
         print(
             'coopsearch bench planner: the vectorised and the recursive planner disagree',

@@ -76,3 +76,15 @@ def median_time(
         fn(*case)
         times.append(time.perf_counter() - t0)
     return Timing(float(np.median(times)), len(times))
+
+
+def write_results(path, results: dict, indent: int = 1) -> None:
+    """A bench's results as JSON at ``path`` (its folder made), when ``--json`` asked for them."""
+    if path is None:
+        return
+    import json
+    import pathlib
+
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(results, indent=indent) + '\n')
