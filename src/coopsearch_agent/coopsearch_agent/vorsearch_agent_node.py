@@ -31,6 +31,7 @@ from coopsearch_agent import conversions as conv
 from coopsearch_agent import coverage_conversions as cconv
 from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent import vorsearch_conversions as vconv
+from coopsearch_agent.accel_agent import AccelAgent
 from coopsearch_agent.core.vorsearch.agent import VorSearchAgentCore, vorsearch_params
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_msgs.msg import (
@@ -42,14 +43,13 @@ from coopsearch_msgs.msg import (
 )
 
 #: Seconds between throttled warnings.
-WARN_PERIOD_S = 5.0
 #: Ticks ahead of the next expected one that are still buffered (older ones are stale).
 MAX_AHEAD = 1000
 #: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
 
 
-class VorSearchAgentNode(Node):
+class VorSearchAgentNode(AccelAgent, Node):
     def __init__(self, **kwargs):
         super().__init__('vorsearch_agent', **kwargs)
         self.agent_id = node_main.declare_int(
@@ -139,13 +139,6 @@ class VorSearchAgentNode(Node):
         )
 
     # ---- defensive input handling ---------------------------------------------------------
-    def _drop(self, why: str) -> None:
-        self.dropped[why] += 1
-        self.get_logger().warning(
-            f'dropped input: {why} ({sum(self.dropped.values())} dropped so far)',
-            throttle_duration_sec=WARN_PERIOD_S,
-        )
-
     def _on_prior(self, msg: VorSearchPrior) -> None:
         try:
             phi0 = vconv.prior_from_msg(msg, self.params.grid)
@@ -157,16 +150,6 @@ class VorSearchAgentNode(Node):
             self._prior = phi0
         elif not np.array_equal(phi0, self._prior):
             self._drop(f'{topics.VORSEARCH_PRIOR}: a different prior after the first')
-
-    def _on_odom(self, msg: Odometry) -> None:
-        try:
-            view = cconv.odom_view(msg)
-        except conv.ConversionError as exc:
-            return self._drop(f'{topics.ODOM}: {exc}')
-        if view.stamp_ns % self.dt_ns or view.stamp_ns < self.next_tick * self.dt_ns:
-            return self._drop(f'{topics.ODOM}: stamp {view.stamp_ns} ns is not a pending step')
-        self.odoms[view.stamp_ns] = view
-        self._try_tick()
 
     def _on_tick(self, msg: CoverageTick) -> None:
         try:
@@ -195,29 +178,10 @@ class VorSearchAgentNode(Node):
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
 
     # ---- start-up state machine -----------------------------------------------------------
-    def _matched(self) -> bool:
-        subs_ok = all(s.get_publisher_count() >= 1 for s in (self.sub_odom, self.sub_tick))
-        return (
-            self.core is not None
-            and subs_ok
-            and self.pub_accel.get_subscription_count() >= 1 + self.extra
-            and self.pub_state.get_subscription_count() >= 1 + self.extra
-        )
+    READY_NOTE = 'prior in, matched with the simulator: READY'
 
-    def _state_msg(self) -> AgentState:
-        msg = AgentState(agent_id=self.agent_id, step=self.next_tick, mode=self.mode)
-        msg.header.stamp = cconv.ns_to_time(self.next_tick * self.dt_ns)
-        msg.header.frame_id = conv.FRAME
-        return msg
-
-    def _on_heartbeat(self) -> None:
-        if self.mode == AgentState.MODE_STARTING and self._matched():
-            self.mode = AgentState.MODE_READY
-            self.get_logger().info('prior in, matched with the simulator: READY')
-        if self.mode == AgentState.MODE_READY:
-            self.pub_state.publish(self._state_msg())
-        elif self.mode != AgentState.MODE_STARTING:
-            self.heartbeat.cancel()
+    def _ready_to_match(self) -> bool:
+        return self.core is not None
 
     # ---- one control step -----------------------------------------------------------------
     def _try_tick(self) -> None:
