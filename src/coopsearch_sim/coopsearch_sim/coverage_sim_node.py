@@ -32,10 +32,13 @@ from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
 from coopsearch_msgs.msg import AgentState, CoverageMetrics, CoverageTick
 from coopsearch_sim.conversions import status_msg
 from coopsearch_sim.core.coverage_world import UNICYCLE, CoverageWorld
+from coopsearch_sim.gated_sim import CommandInput
 from coopsearch_sim.sim_node import LINGER_S, SimNode
 
 
-class CoverageSimNode(SimNode):
+class CoverageSimNode(CommandInput, SimNode):
+    COMMAND_PHASE = 'service'
+
     def __init__(self, *, monotonic=time.monotonic, **kwargs):
         super().__init__(monotonic=monotonic, **kwargs)
         m = self.sim.mission
@@ -98,20 +101,6 @@ class CoverageSimNode(SimNode):
         except conv.ConversionError as exc:
             return self._drop(f'accel_cmd on /agent_{j}: {exc}')
         self._add_command(j, cmd.stamp_ns, np.array([cmd.ux, cmd.uy]))
-
-    def _on_cmd_vel(self, j: int, msg: TwistStamped) -> None:
-        try:
-            stamp_ns, v, w = wconv.twist_from_msg(msg)
-        except conv.ConversionError as exc:
-            return self._drop(f'cmd_vel on /agent_{j}: {exc}')
-        self._add_command(j, stamp_ns, (v, w))
-
-    def _add_command(self, j: int, stamp_ns: int, value) -> None:
-        drop = self.commands.add(j, stamp_ns, value)
-        if drop is not None:
-            return self._drop(str(drop))
-        if self.phase == 'service' and self.commands.complete:
-            self._integrate()
 
     # ---- start gate -----------------------------------------------------------------------
     def _matched(self) -> bool:

@@ -1,5 +1,7 @@
-"""What the chapter 5 and chapter 6 simulator nodes share: the start gate's state, the drop
-counter of refused inputs and the agents' READY on their ``agent_state`` topics.
+"""What the simulator nodes of chapters 4 to 6 share: the start gate's state, the drop counter
+of refused inputs and the agents' READY on their ``agent_state`` topics (chapters 5 and 6,
+:class:`GatedSim`), and the robots' commands in lockstep (chapters 4 and 6,
+:class:`CommandInput`).
 
 A node using :class:`GatedSim` sets ``self.gate`` (a
 :class:`~coopsearch_agent.core.lockstep.StartGate` of the team's ids), ``self.dropped`` (a
@@ -8,6 +10,8 @@ A node using :class:`GatedSim` sets ``self.gate`` (a
 
 from __future__ import annotations
 
+from coopsearch_agent import conversions as conv
+from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core.lockstep import Start
 from coopsearch_msgs.msg import AgentState
 
@@ -37,3 +41,28 @@ class GatedSim:
             self.get_logger().info(
                 f'agent {i} ready ({len(self.gate.ready_ids)}/{len(self.gate.ids)})'
             )
+
+
+class CommandInput:
+    """Mixin of a simulator node that takes its robots' commands in lockstep: ``cmd_vel`` of a
+    wheeled robot (through its ``wmr_node``) or a double integrator's ``accel_cmd`` (the node's
+    own ``_on_accel``), gathered in ``self.commands`` (a
+    :class:`~coopsearch_agent.core.lockstep.CommandBarrier`); when all have come in the phase
+    ``COMMAND_PHASE``, ``self._integrate()``.  Refused inputs go to ``self._drop``."""
+
+    #: The value of ``self.phase`` in which the step waits for its commands.
+    COMMAND_PHASE = 'commands'
+
+    def _on_cmd_vel(self, i: int, msg) -> None:
+        try:
+            stamp_ns, v, w = wconv.twist_from_msg(msg)
+        except conv.ConversionError as exc:
+            return self._drop(f'cmd_vel on /agent_{i}: {exc}')
+        self._add_command(i, stamp_ns, (v, w))
+
+    def _add_command(self, i: int, stamp_ns: int, value) -> None:
+        drop = self.commands.add(i, stamp_ns, value)
+        if drop is not None:
+            return self._drop(str(drop))
+        if self.phase == self.COMMAND_PHASE and self.commands.complete:
+            self._integrate()

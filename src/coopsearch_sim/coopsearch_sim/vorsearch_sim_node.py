@@ -37,7 +37,6 @@ from coopsearch_agent import conversions as conv
 from coopsearch_agent import coverage_conversions as cconv
 from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent import vorsearch_conversions as vconv
-from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_msgs.msg import (
@@ -48,7 +47,7 @@ from coopsearch_msgs.msg import (
     VorSearchPrior,
 )
 from coopsearch_sim import vorsearch_conversions as sconv
-from coopsearch_sim.gated_sim import GatedSim
+from coopsearch_sim.gated_sim import CommandInput, GatedSim
 from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
 
 #: Seconds between throttled warnings about dropped input.
@@ -56,7 +55,7 @@ from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
 LINGER_S = 1.0
 
 
-class VorSearchSimNode(GatedSim, Node):
+class VorSearchSimNode(GatedSim, CommandInput, Node):
     """``monotonic``: the clock of the start and agent timeouts [s] (tests pass a fake one)."""
 
     def __init__(self, *, monotonic=time.monotonic, **kwargs):
@@ -139,20 +138,6 @@ class VorSearchSimNode(GatedSim, Node):
         except conv.ConversionError as exc:
             return self._drop(f'accel_cmd on /agent_{i}: {exc}')
         self._add_command(i, stamp_ns, u)
-
-    def _on_cmd_vel(self, i: int, msg: TwistStamped) -> None:
-        try:
-            stamp_ns, v, w = wconv.twist_from_msg(msg)
-        except conv.ConversionError as exc:
-            return self._drop(f'cmd_vel on /agent_{i}: {exc}')
-        self._add_command(i, stamp_ns, (v, w))
-
-    def _add_command(self, i: int, stamp_ns: int, value) -> None:
-        drop = self.commands.add(i, stamp_ns, value)
-        if drop is not None:
-            return self._drop(str(drop))
-        if self.phase == 'commands' and self.commands.complete:
-            self._integrate()
 
     # ---- the steps ------------------------------------------------------------------------
     def _matched(self) -> bool:
