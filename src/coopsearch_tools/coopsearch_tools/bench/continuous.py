@@ -412,8 +412,9 @@ def compare(prod: dict, ref: dict) -> dict:
 
 
 def _measure(fn, cases, min_time_s=MEASURE_S, min_repeats=MIN_REPS, max_repeats=MAX_REPS):
-    """``(median_ms, p90_ms, repeats)`` of ``fn(*case)`` by the house's timing rule (each
-    call also records its own duration, for the 90th percentile)."""
+    """``(median_ms, p90_ms, repeats)`` of ``fn(*case)``: as many calls as the house's timing
+    rule makes, each recording its own duration; both figures come from those durations (the
+    rule's own median times the wrapper too, and could exceed their 90th percentile)."""
     durations = []
 
     def timed(*case):
@@ -424,7 +425,8 @@ def _measure(fn, cases, min_time_s=MEASURE_S, min_repeats=MIN_REPS, max_repeats=
     timing = median_time(
         timed, cases, min_time_s=min_time_s, min_repeats=min_repeats, max_repeats=max_repeats
     )
-    return timing.median_ms, 1e3 * float(np.percentile(durations, 90)), timing.repeats
+    ms = 1e3 * np.asarray(durations)
+    return float(np.median(ms)), float(np.percentile(ms, 90)), timing.repeats
 
 
 def _figure(fn, cases, **kw) -> dict:
