@@ -24,6 +24,8 @@ $(STAMP_BUILD): $(STAMP_REQ) $(SRC)
 	    --event-handlers console_cohesion- console_direct- console_stderr+ \
 	    --cmake-args -DPython3_EXECUTABLE=$(VENV)/bin/python -DBUILD_TESTING=OFF
 	ln -sf ../../scripts/coopsearch $(VENV)/bin/coopsearch
+	@# compile the planner's kernel into numba's disk cache once, not in the first agent
+	$(ENV) python -c 'from coopsearch_agent.core.search import tree_kernel as k; k.warm_up()'
 	@touch $@
 
 build: $(STAMP_BUILD)

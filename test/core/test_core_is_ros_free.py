@@ -1,5 +1,5 @@
-"""Cores import numpy and scipy only (the mission schema also pydantic): checked statically
-and by importing them without ROS."""
+"""Cores import numpy and scipy only (the mission schema also pydantic, the chapter 3
+planner's compiled kernel numba): checked statically and by importing them without ROS."""
 
 import ast
 import pathlib
@@ -20,6 +20,8 @@ ALLOWED = {
     # the standard library
     *sys.stdlib_module_names,
 }
+#: Imports allowed in one core file only.
+ALLOWED_IN = {'numba': {'tree_kernel.py'}}  # the chapter 3 planner's compiled kernel
 
 
 def _package(path: pathlib.Path) -> str:
@@ -42,7 +44,9 @@ def test_core_imports_only_numpy_scipy(path):
             names = [node.module]
         for name in names:
             top = name.split('.')[0]
-            assert top in ALLOWED, f'{path.name} imports {name}'
+            assert top in ALLOWED or path.name in ALLOWED_IN.get(top, ()), (
+                f'{path.name} imports {name}'
+            )
             if top.startswith('coopsearch_'):
                 assert '.core' in name, f'{path.name} imports {name}, which is not a core module'
 

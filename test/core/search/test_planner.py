@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
 from coopsearch_agent.core.search import planner as P
+from coopsearch_agent.core.search import tree_kernel
 from coopsearch_agent.core.search.motion import TURNS, MotionModel
 
 HYP = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -130,37 +131,123 @@ def test_tree_swept_cells_equal_motion_model(scenario):
 # ----------------------------------------------------------------------------- vs reference
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: The production planner (the compiled kernel) and its two references.
+PLANNERS = [P.plan_kernel, P.plan_vectorised, P.plan_recursive]
+PLANNER_IDS = ['kernel', 'vec', 'rec']
+
+
+def _same_decision(a: P.Plan, b: P.Plan) -> None:
+    """The same path, value and states to the last bit: the three planners sum every gain
+    left to right in ascending cell order, so not even the rounding differs."""
+    assert (a.turn, a.turns, a.path_index, a.n_feasible_steps, a.n_paths) == (
+        b.turn,
+        b.turns,
+        b.path_index,
+        b.n_feasible_steps,
+        b.n_paths,
+    )
+    assert a.expected_gain.hex() == b.expected_gain.hex()
+    assert a.positions.tobytes() == b.positions.tobytes()
+    assert a.headings.tobytes() == b.headings.tobytes()
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios(max_horizon=4))
-def test_vectorised_equals_recursive(scenario):
+def test_kernel_equals_vectorised_and_recursive(scenario):
     model, state, maps, horizon, kwargs = scenario
+    kernel = P.plan_kernel(model, state, maps, horizon, **kwargs)
     fast = P.plan_vectorised(model, state, maps, horizon, **kwargs)
     ref = P.plan_recursive(model, state, maps, horizon, **kwargs)
-    assert fast.turn == ref.turn
-    assert fast.turns == ref.turns
-    assert fast.path_index == ref.path_index
-    assert fast.n_feasible_steps == ref.n_feasible_steps
-    assert fast.n_paths == ref.n_paths == 3**horizon
-    assert_allclose(fast.expected_gain, ref.expected_gain, rtol=0, atol=1e-9)
-    assert_array_equal(fast.positions, ref.positions)
+    assert kernel.n_paths == 3**horizon
+    _same_decision(kernel, ref)
+    _same_decision(fast, ref)
 
 
-def test_vectorised_equals_recursive_horizon_5_and_ties():
+@HYP
+@given(scenarios(max_horizon=7))
+def test_kernel_equals_vectorised_at_longer_horizons(scenario):
+    model, state, maps, horizon, kwargs = scenario
+    _same_decision(
+        P.plan_kernel(model, state, maps, horizon, **kwargs),
+        P.plan_vectorised(model, state, maps, horizon, **kwargs),
+    )
+
+
+def test_the_planners_agree_at_horizon_5_and_on_ties():
     model = _model(20, 20)
     rng = np.random.default_rng(3)
     maps = rng.random((2, 20, 20)) * 0.01
     al = P.miss_posterior_after_look(0.9, 0.1)
     for state in [(10.3, 10.7, 3), (1.2, 18.5, 6), (19.5, 0.4, 14)]:
-        a = P.plan_vectorised(model, state, maps, 5, after_look=al)
-        b = P.plan_recursive(model, state, maps, 5, after_look=al)
-        assert (a.path_index, a.turns) == (b.path_index, b.turns)
-        assert_allclose(a.expected_gain, b.expected_gain, rtol=0, atol=1e-9)
-    # An all-zero map ties every path: both pick the lowest feasible index.
+        a, b, c = (planner(model, state, maps, 5, after_look=al) for planner in PLANNERS)
+        _same_decision(a, c)
+        _same_decision(b, c)
+    # An all-zero map ties every path: all pick the lowest feasible index.
     zero = np.zeros((20, 20))
-    a = P.plan_vectorised(model, (10.5, 10.5, 0), zero, 3, after_look=al)
-    b = P.plan_recursive(model, (10.5, 10.5, 0), zero, 3, after_look=al)
-    assert a.path_index == b.path_index == 0
-    assert a.turns == (-1, -1, -1)
+    for planner in PLANNERS:
+        plan = planner(model, (10.5, 10.5, 0), zero, 3, after_look=al)
+        assert plan.path_index == 0 and plan.turns == (-1, -1, -1)
+
+
+def test_near_ties_go_to_the_lowest_index():
+    """Two paths whose values differ by less than TIE_RTOL: the lower index wins, whatever
+    comes first in the walk; a larger difference is not a tie."""
+    model = _corridor()
+    al = P.dempster_after_look(0.5)
+    # From x = 1.5 heading east, T = 1: index 0 and 2 (either reverse) reach cell a, index 1
+    # (straight) reaches cell c.
+    for c_value, want in [(0.4 * (1 + 1e-13), 0), (0.4 * (1 + 1e-9), 1), (0.4, 0)]:
+        grid = np.array([[0.4, 0.0, c_value, 0.0]])
+        for planner in PLANNERS:
+            assert planner(model, (1.5, 0.5, 0), grid, 1, after_look=al).path_index == want
+
+
+def _offer_all(value, depth):
+    rec_v = np.empty(tree_kernel._RECORDS)
+    rec_i = np.empty(tree_kernel._RECORDS, dtype=np.int64)
+    state = np.array([-1, 0, 0], dtype=np.int64)
+    best = -np.inf
+    for i in range(len(value)):
+        rec_v, rec_i, best = tree_kernel._offer(
+            rec_v, rec_i, state, best, i, value[i], int(depth[i]), P.TIE_RTOL
+        )
+    return int(state[0]), int(rec_i[state[1]]), rec_v.size
+
+
+@HYP
+@given(st.integers(0, 2**32 - 1), st.integers(1, 400), st.sampled_from([0.0, 1e-13, 1e-6]))
+def test_the_kernels_running_selection_equals_select(seed, n, spread):
+    """The kernel keeps only the leaves that can still win (records of the deepest class
+    within the tie tolerance of the running best) and must pick what ``_select`` picks from
+    all of them: deepest class first, then the lowest index within TIE_RTOL of the best.
+    Values rising in steps far below the tolerance overflow the initial buffer."""
+    rng = np.random.default_rng(seed)
+    depth = rng.integers(0, 3, n)
+    value = 1.0 + np.cumsum(rng.random(n)) * spread if spread else rng.random(n).round(1)
+    deepest, index, _ = _offer_all(value, depth)
+    assert deepest == depth.max()
+    assert index == P._select(value, depth, min_depth=0)
+
+
+def test_the_running_selection_grows_its_buffer():
+    """A hundred leaves, each a hair better than the last, all within the tie tolerance of
+    the best: every one is a candidate, the buffer grows past its initial size, and the
+    first still wins; past the tolerance the first candidates are dropped."""
+    value = 1.0 + 1e-15 * np.arange(100)
+    deepest, index, size = _offer_all(value, np.zeros(100, dtype=np.int64))
+    assert (deepest, index) == (0, 0) and size > tree_kernel._RECORDS
+    value = 1.0 + 1e-14 * np.arange(300)  # the best, 1 + 2.99e-12, is 3e-12 above the first
+    want = P._select(value, np.ones(300, dtype=np.int64))
+    assert want > 0 and _offer_all(value, np.ones(300, dtype=np.int64))[1] == want
+
+
+def test_a_last_step_off_the_grid_does_not_count_as_feasible():
+    """On an all-zero map every path is worth 0; the lowest index (a turn west, off the grid)
+    must still lose to the first path that stays in: feasibility comes before value."""
+    model = MotionModel(3, 3, 1.0, 4, 1, 1)
+    for planner in PLANNERS:
+        plan = planner(model, (0.5, 1.5, 3), np.zeros((3, 3)), 1, after_look=lambda v: v)
+        assert (plan.path_index, plan.n_feasible_steps, plan.turn) == (1, 1, 0)
 
 
 def test_reproducible_bit_for_bit_across_processes():
@@ -175,7 +262,7 @@ def test_reproducible_bit_for_bit_across_processes():
         'from coopsearch_agent.core.search.motion import MotionModel\n'
         'm = MotionModel(20, 20, 3.0, 8, 1, 2)\n'
         'maps = np.random.default_rng(7).random((3, 20, 20))\n'
-        'p = P.plan_vectorised(m, (4.2, 7.9, 5), maps, 6, after_look=P.dempster_after_look(0.5))\n'
+        'p = P.plan_kernel(m, (4.2, 7.9, 5), maps, 6, after_look=P.dempster_after_look(0.5))\n'
         'print(p.path_index, p.expected_gain.hex(), p.positions.tobytes().hex())\n'
     )
     src = [str(ROOT / 'src' / 'coopsearch_agent')]
@@ -190,7 +277,7 @@ def test_reproducible_bit_for_bit_across_processes():
     ]
     model = MotionModel(20, 20, 3.0, 8, 1, 2)
     maps = np.random.default_rng(7).random((3, 20, 20))
-    here = P.plan_vectorised(model, (4.2, 7.9, 5), maps, 6, after_look=P.dempster_after_look(0.5))
+    here = P.plan_kernel(model, (4.2, 7.9, 5), maps, 6, after_look=P.dempster_after_look(0.5))
     mine = f'{here.path_index} {here.expected_gain.hex()} {here.positions.tobytes().hex()}\n'
     assert runs[0] == runs[1] == mine
 
@@ -221,7 +308,7 @@ def test_no_double_counting_by_hand():
     grid = np.array([[0.1, 0.2, 0.8, 0.05]])
     assert_array_equal(model.swept_cells(1.5, 0.5, 2.5, 0.5), [2])
     assert_array_equal(model.swept_cells(2.5, 0.5, 1.5, 0.5), [1])
-    for planner in (P.plan_vectorised, P.plan_recursive):
+    for planner in PLANNERS:
         plan = planner(model, (1.5, 0.5, 0), grid, 3, after_look=P.dempster_after_look(0.5))
         assert plan.turns == (0, -1, -1)
         assert plan.path_index == 9
@@ -245,26 +332,24 @@ def test_value_table_sums_maps_after_looks():
     assert_allclose(v, [[[0.6, 0.2]], [[0.3, 0.1]], [[0.15, 0.05]]])
 
 
-def test_time_discount_and_delta_weights():
+@pytest.mark.parametrize('planner', PLANNERS, ids=PLANNER_IDS)
+def test_time_discount_and_delta_weights(planner):
     model = _corridor()
     grid = np.array([[0.1, 0.2, 0.8, 0.05]])
     al = P.dempster_after_look(0.5)
-    plan = P.plan_vectorised(
-        model, (1.5, 0.5, 0), grid, 2, after_look=al, discount=0.5, delta=[1.0, 0.5]
-    )
+    plan = planner(model, (1.5, 0.5, 0), grid, 2, after_look=al, discount=0.5, delta=[1.0, 0.5])
     # Second step weighted 0.5 * 0.5: (0, -1): 0.8 + 0.25 * 0.2 beats (0, 0): 0.8 + 0.25 * 0.05.
     assert plan.turns == (0, -1)
     assert_allclose(plan.expected_gain, 0.85, atol=1e-12)
 
 
-def test_rho_discounts_gain():
+@pytest.mark.parametrize('planner', PLANNERS, ids=PLANNER_IDS)
+def test_rho_discounts_gain(planner):
     model = _corridor()
     grid = np.array([[0.1, 0.2, 0.8, 0.05]])
     rho = np.ones((2, 1, 4))
     rho[:, 0, 2] = 0.0  # a teammate takes cell c
-    plan = P.plan_vectorised(
-        model, (1.5, 0.5, 0), grid, 2, after_look=P.dempster_after_look(0.5), rho=rho
-    )
+    plan = planner(model, (1.5, 0.5, 0), grid, 2, after_look=P.dempster_after_look(0.5), rho=rho)
     # (0, 0): 0 + 0.05; (0, -1): 0 + 0.2; (-1, -1): 0.1 + 0.2 = 0.3 -> best.
     assert plan.turns == (-1, -1)
     assert_allclose(plan.expected_gain, 0.3, atol=1e-12)
@@ -274,8 +359,8 @@ def test_rho_discounts_gain():
 
 
 @HYP
-@given(st.integers(0, 2**32 - 1), st.integers(1, 5))
-def test_infeasible_moves_never_chosen(seed, horizon):
+@given(st.integers(0, 2**32 - 1), st.integers(1, 5), st.sampled_from(PLANNERS[:2]))
+def test_infeasible_moves_never_chosen(seed, horizon, planner):
     model = _model(8, 8, speed=1.0)
     rng = np.random.default_rng(seed)
     # Near the border, heading roughly outward, so many paths leave the grid.
@@ -283,7 +368,7 @@ def test_infeasible_moves_never_chosen(seed, horizon):
     y = float(rng.uniform(0, 8))
     state = (x, y, int(rng.integers(16)))
     maps = rng.random((8, 8))
-    plan = P.plan_vectorised(model, state, maps, horizon, after_look=P.dempster_after_look(0.5))
+    plan = planner(model, state, maps, horizon, after_look=P.dempster_after_look(0.5))
     # Brute force: is there any path that stays in the grid?
     any_feasible = False
     for index in range(3**horizon):
@@ -301,7 +386,7 @@ def test_infeasible_moves_never_chosen(seed, horizon):
 def test_all_first_moves_infeasible_heads_for_centre():
     model = _model(8, 8, speed=1.0)
     # In the corner, heading 180 deg: every first move ends at x < 0.
-    for planner in (P.plan_vectorised, P.plan_recursive):
+    for planner in PLANNERS:
         plan = planner(
             model, (0.2, 0.2, 8), np.ones((8, 8)), 3, after_look=P.dempster_after_look(0.5)
         )
@@ -311,13 +396,12 @@ def test_all_first_moves_infeasible_heads_for_centre():
         assert plan.expected_gain == 0.0
 
 
-def test_boxed_in_takes_longest_feasible_prefix():
+@pytest.mark.parametrize('planner', PLANNERS, ids=PLANNER_IDS)
+def test_boxed_in_takes_longest_feasible_prefix(planner):
     model = _model(8, 8, speed=1.0)
     # Heading straight at the wall from 1.5 cells away: the first step is feasible, but with
     # 22.5 deg turns no 4-step path stays in the grid.
-    plan = P.plan_vectorised(
-        model, (1.5, 4.0, 8), np.ones((8, 8)), 4, after_look=P.dempster_after_look(0.5)
-    )
+    plan = planner(model, (1.5, 4.0, 8), np.ones((8, 8)), 4, after_look=P.dempster_after_look(0.5))
     assert 1 <= plan.n_feasible_steps < 4
     k = plan.n_feasible_steps
     assert np.all(model.inside(plan.positions[:k, 0], plan.positions[:k, 1]))
@@ -351,7 +435,7 @@ def test_boxed_in_takes_longest_feasible_prefix():
         pytest.param(dict(model='grid'), 'model', id='model'),
     ],
 )
-@pytest.mark.parametrize('planner', [P.plan_vectorised, P.plan_recursive], ids=['vec', 'rec'])
+@pytest.mark.parametrize('planner', PLANNERS, ids=PLANNER_IDS)
 def test_validation(planner, kwargs, match):
     args = dict(
         model=_model(),
@@ -398,8 +482,9 @@ def test_value_table_validation():
         P.value_table(np.ones((2, 2)), lambda v: v[..., :1], 2)
 
 
-def test_plan_is_frozen_and_read_only():
-    plan = P.plan_vectorised(
+@pytest.mark.parametrize('planner', PLANNERS, ids=PLANNER_IDS)
+def test_plan_is_frozen_and_read_only(planner):
+    plan = planner(
         _model(), (5.0, 5.0, 0), np.ones((10, 12)), 3, after_look=P.dempster_after_look(0.5)
     )
     with pytest.raises(AttributeError):

@@ -297,6 +297,42 @@ def test_full_equals_joint_brute_force(horizon):
         assert plan.turns == tuple(TURNS[d] for d in digits[self_index])
 
 
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 3),
+    st.integers(1, 3),
+    st.sampled_from([1, 2]),
+    st.booleans(),
+)
+def test_the_joint_kernel_equals_the_numpy_joint_tree(seed, n, horizon, footprint, with_rho):
+    """The compiled depth-first joint tree and the level-by-level numpy one: the same joint
+    plan, the same value and states to the last bit, for every agent of the team (near the
+    walls too, where the team's plans are cut short)."""
+    model = MotionModel(9, 8, 1.3, 8, 1, footprint)
+    rng = np.random.default_rng(seed)
+    agents = np.column_stack([rng.uniform(0, 9, n), rng.uniform(0, 8, n), rng.integers(0, 8, n)])
+    maps = rng.random((2, 8, 9)) * (rng.random((1, 8, 9)) < 0.6)
+    rho = rng.random((horizon, 8, 9)) if with_rho else None
+    al = P.miss_posterior_after_look(0.9, 0.05)
+    for self_index in range(n):
+        a, b = (
+            P.plan_joint(
+                model, agents, self_index, maps, horizon, after_look=al, rho=rho, engine=engine
+            )  # fmt: skip
+            for engine in ('kernel', 'numpy')
+        )
+        assert (a.path_index, a.turns, a.n_feasible_steps, a.n_paths) == (
+            b.path_index,
+            b.turns,
+            b.n_feasible_steps,
+            b.n_paths,
+        )
+        assert a.expected_gain.hex() == b.expected_gain.hex()
+        assert a.positions.tobytes() == b.positions.tobytes()
+        assert_array_equal(a.joint_turns, b.joint_turns)
+
+
 def test_full_agents_spread_out():
     """Two agents at the same spot: jointly they never sweep the same first cells."""
     model = _model(12, 12)
@@ -316,6 +352,8 @@ def test_full_validation():
         P.plan_joint(model, [[1.0, 1.0, 0]], 1, np.ones((20, 20)), 2, after_look=al)
     with pytest.raises(ValueError, match='n_agents'):
         P.plan_joint(model, [[1.0, 1.0, 0]] * 3, 0, np.ones((20, 20)), 5, after_look=al)
+    with pytest.raises(ValueError, match="engine must be 'kernel' or 'numpy'"):
+        P.plan_joint(model, [[1.0, 1.0, 0]], 0, np.ones((20, 20)), 2, after_look=al, engine='x')
 
 
 # ----------------------------------------------------------------------------- intent

@@ -2,14 +2,20 @@
 
 Measures, in one run on this machine:
 
-* the vectorised planner against horizon ``T = 3 .. 8`` (one agent, no cooperation);
-* the recursive reference at the horizons where it is affordable (``--ref-max-horizon``,
-  default 5: its cost grows as ``3**T`` Python calls, about 0.15 ms per tree node here), and
-  whether the two take the same decision on every timed state (``agrees_with_recursive``; the
-  command exits 1 if not);
+* the production planner, the compiled kernel (:func:`plan.plan_kernel`), against horizon
+  ``T = 3 .. 10`` (one agent, no cooperation), beside the vectorised numpy planner (up to
+  ``--numpy-max-horizon``) and the recursive reference (up to ``--ref-max-horizon``, default
+  5: its cost grows as ``3**T`` Python calls); whether the kernel takes the same decision as
+  each on every timed state, to the last bit of the value (``agrees_with_*``; the command
+  exits 1 if not);
+* the work a decision cannot avoid: the cells it reads (one per swept cell of every edge
+  walked), and ``limit_ms``, what reading them costs at the rate of a compiled loop that does
+  nothing but read and count cells (:func:`_read_rate`), measured here in the same run;
+* the joint ("full") tree of 2 and 3 agents, kernel beside the numpy engine;
 * each cooperation mode against the number of agents: the discount factor alone and the whole
-  decision (discount + plan); ``full`` expands the joint tree (``3**(n T)`` leaves) and is
-  run only where ``n * T <= --full-max-levels``.
+  decision (discount + plan); ``full`` runs only where ``n * T <= --full-max-levels``;
+* the first-call cost: compiling the kernel in a fresh process with an empty numba cache, and
+  loading it from the cache (what every later process pays), outside every timed decision.
 
 Every figure is the median of repeated timings (:func:`coopsearch_tools.bench.timing.median_time`,
 at least ``--min-repeats`` calls and ``--min-time`` seconds) over a fixed set of seeded random
@@ -24,25 +30,27 @@ import argparse
 import os
 import pathlib
 import platform
+import subprocess
 import sys
+import tempfile
 
+import numba
 import numpy as np
 
 from coopsearch_agent.core.search import cooperation as coop
 from coopsearch_agent.core.search import planner as plan
+from coopsearch_agent.core.search import tree_kernel
 from coopsearch_agent.core.search.kernel import learn_transition_kernel
 from coopsearch_agent.core.search.motion import MotionModel
 from coopsearch_tools.argtypes import non_negative_int, positive_float, positive_int
 from coopsearch_tools.bench.timing import median_time, write_results
 
 #: Goals on the project's 2-core machine (ms per decision, speed-up factor).
-GOAL_T5_MS = 2.0
-GOAL_T8_MS = 50.0
+GOAL_T5_MS = 0.25
+GOAL_T8_MS = 3.0
 GOAL_SPEEDUP_T5 = 100.0
+GOAL_JOINT_3X4_MS = 1000.0
 GOAL_GEOMETRIC_MS = 1.0
-#: Largest difference of expected gain [map probability] at which the vectorised and the
-#: recursive planner count as agreeing: they sum the same terms in another order.
-AGREE_ATOL = 1e-9
 
 
 def _horizon(text: str) -> int:
@@ -52,10 +60,29 @@ def _horizon(text: str) -> int:
     return value
 
 
+def _joint_case(text: str) -> tuple:
+    try:
+        n, horizon = (int(v) for v in text.lower().split('x'))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected AGENTSxT such as 3x4, got {text!r}') from None
+    if n < 1 or horizon < 1 or n * horizon > plan.MAX_JOINT_LEVELS:
+        raise argparse.ArgumentTypeError(
+            f'AGENTSxT needs agents >= 1, T >= 1 and agents * T <= {plan.MAX_JOINT_LEVELS}, '
+            f'got {text!r}'
+        )
+    return n, horizon
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--json', type=pathlib.Path, default=None, help='write results here')
     parser.add_argument('--min-horizon', type=_horizon, default=3)
-    parser.add_argument('--max-horizon', type=_horizon, default=8)
+    parser.add_argument('--max-horizon', type=_horizon, default=plan.MAX_HORIZON)
+    parser.add_argument(
+        '--numpy-max-horizon',
+        type=_horizon,
+        default=8,
+        help='largest horizon at which the vectorised numpy planner is timed',
+    )
     parser.add_argument(
         '--ref-max-horizon',
         type=_horizon,
@@ -77,6 +104,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_int,
         default=10,
         help="run 'full' only where n_agents * T <= this",
+    )
+    parser.add_argument(
+        '--joint',
+        type=_joint_case,
+        nargs='*',
+        default=[(2, 3), (2, 4), (2, 5), (3, 3), (3, 4)],
+        help='joint trees to time, as AGENTSxT (kernel beside the numpy engine)',
+    )
+    parser.add_argument(
+        '--joint-numpy-max-levels',
+        type=positive_int,
+        default=10,
+        help='time the numpy joint engine only where n_agents * T <= this',
+    )
+    parser.add_argument(
+        '--skip-first-call',
+        action='store_true',
+        help='do not measure the compilation in a fresh process (about 10 s)',
     )
     parser.add_argument(
         '--min-time',
@@ -121,13 +166,66 @@ def _median_ms(fn, cases, min_time, min_repeats, max_repeats=100000):
 
 
 def _agree(a: plan.Plan, b: plan.Plan) -> bool:
-    """The same decision: same path (index and turns), same gain to :data:`AGREE_ATOL`."""
+    """The same decision: same path (index and turns), same value to the last bit (the three
+    planners sum the same terms in the same order) and the same predicted states."""
     return (
         a.path_index == b.path_index
         and a.turns == b.turns
         and a.n_feasible_steps == b.n_feasible_steps
-        and abs(a.expected_gain - b.expected_gain) <= AGREE_ATOL
+        and a.expected_gain == b.expected_gain
+        and a.positions.tobytes() == b.positions.tobytes()
     )
+
+
+@numba.njit(cache=True)
+def _read_loop(vr, counts, locs, repeats):  # pragma: no cover - compiled
+    total = 0.0
+    for _ in range(repeats):
+        for k in range(locs.size):
+            loc = locs[k]
+            total += vr[counts[loc], loc]
+            counts[loc] += 1
+        for k in range(locs.size):
+            counts[locs[k]] -= 1
+    return total
+
+
+def _read_rate(n_slots: int, rng: np.random.Generator, min_time: float) -> float:
+    """Seconds per cell read of a compiled loop that only reads cells: a gather of a look
+    count and of a value, an add, and the count's increment and decrement (what the kernel
+    does per swept cell, without the geometry, the tree or the selection)."""
+    vr = rng.random((8, n_slots))
+    counts = np.zeros(n_slots, dtype=np.int64)
+    locs = rng.integers(0, n_slots, 4096)
+    _read_loop(vr, counts, locs, 1)  # compile (or load) outside the timing
+    timing = median_time(
+        lambda: _read_loop(vr, counts, locs, 64), [()], min_time_s=min_time, min_repeats=7,
+        max_repeats=10000,
+    )  # fmt: skip
+    return timing.median_s / (64 * locs.size)
+
+
+_PROBE = (
+    'import time; t0 = time.perf_counter()\n'
+    'from coopsearch_agent.core.search import tree_kernel as k\n'
+    't1 = time.perf_counter(); k.warm_up()\n'
+    'print(t1 - t0, k.first_call_s)\n'
+)
+
+
+def _first_call() -> dict:
+    """The kernel's first-call cost in fresh processes: with an empty numba cache (it
+    compiles) and then with that cache filled (it loads), and the import time."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, 'NUMBA_CACHE_DIR': cache}
+        for key in ('compile_s', 'cached_s'):
+            res = subprocess.run(
+                [sys.executable, '-c', _PROBE], env=env, capture_output=True, text=True, check=True
+            )
+            import_s, out[key] = (float(v) for v in res.stdout.split())
+    out['import_s'] = import_s
+    return out
 
 
 def run(args) -> dict:
@@ -139,24 +237,59 @@ def run(args) -> dict:
     model, maps = _scenario(rng)
     al = plan.miss_posterior_after_look(0.9, 0.1)
     cases = [tuple(s) for s in _states(rng, model, 16)]
-    results = {'horizon': [], 'coop': []}
+    results = {'horizon': [], 'joint': [], 'coop': []}
 
+    results['first_call'] = None if args.skip_first_call else _first_call()
+    tree_kernel.warm_up()
+    read_s = _read_rate(2048, np.random.default_rng(args.seed), args.min_time)
+    results['read_ns_per_cell'] = 1e9 * read_s
     for horizon in range(args.min_horizon, args.max_horizon + 1):
-        vec_ms, n_vec = _median_ms(
-            lambda s: plan.plan_vectorised(model, s, maps, horizon, after_look=al),
+        kernel_ms, n_kernel = _median_ms(
+            lambda s: plan.plan_kernel(model, s, maps, horizon, after_look=al),
             cases,
             args.min_time,
             args.min_repeats,
         )
+        reads = int(
+            np.median(
+                [plan.kernel_cell_reads(model, s, maps, horizon, after_look=al) for s in cases]
+            )
+        )
         row = {
             'T': horizon,
             'n_paths': 3**horizon,
-            'vectorised_ms': vec_ms,
-            'vectorised_repeats': n_vec,
+            'kernel_ms': kernel_ms,
+            'kernel_repeats': n_kernel,
+            'cells_read': reads,
+            'limit_ms': 1e3 * reads * read_s,
+            'vectorised_ms': None,
             'recursive_ms': None,
             'speedup': None,
+            'speedup_vs_vectorised': None,
+            'agrees_with_vectorised': None,
             'agrees_with_recursive': None,
         }
+        row['limit_ratio'] = kernel_ms / row['limit_ms']
+        if horizon <= args.numpy_max_horizon:
+            vec_ms, n_vec = _median_ms(
+                lambda s: plan.plan_vectorised(model, s, maps, horizon, after_look=al),
+                cases,
+                args.min_time,
+                min(3, args.min_repeats) if horizon > 7 else args.min_repeats,
+            )
+            agree = all(
+                _agree(
+                    plan.plan_kernel(model, s, maps, horizon, after_look=al),
+                    plan.plan_vectorised(model, s, maps, horizon, after_look=al),
+                )
+                for s in cases
+            )
+            row.update(
+                vectorised_ms=vec_ms,
+                vectorised_repeats=n_vec,
+                speedup_vs_vectorised=vec_ms / kernel_ms,
+                agrees_with_vectorised=agree,
+            )
         if horizon <= args.ref_max_horizon:
             ref_ms, n_ref = _median_ms(
                 lambda s: plan.plan_recursive(model, s, maps, horizon, after_look=al),
@@ -165,10 +298,10 @@ def run(args) -> dict:
                 3,
                 max_repeats=max(3, args.min_repeats),
             )
-            # outside the timed calls: the two planners decide alike on every case
+            # outside the timed calls: the kernel and the reference decide alike on every case
             agree = all(
                 _agree(
-                    plan.plan_vectorised(model, s, maps, horizon, after_look=al),
+                    plan.plan_kernel(model, s, maps, horizon, after_look=al),
                     plan.plan_recursive(model, s, maps, horizon, after_look=al),
                 )
                 for s in cases
@@ -176,10 +309,41 @@ def run(args) -> dict:
             row.update(
                 recursive_ms=ref_ms,
                 recursive_repeats=n_ref,
-                speedup=ref_ms / vec_ms,
+                speedup=ref_ms / kernel_ms,
                 agrees_with_recursive=agree,
             )
         results['horizon'].append(row)
+
+    results['joint'] = []
+    for n_agents, horizon in args.joint:
+        teams = [_states(rng, model, n_agents) for _ in range(4)]
+        row = {'n_agents': n_agents, 'T': horizon, 'n_paths': 3 ** (n_agents * horizon)}
+        big = 3 ** (n_agents * horizon) > 3**9
+        row['kernel_ms'], _ = _median_ms(
+            lambda team: plan.plan_joint(model, team, 0, maps, horizon, after_look=al),
+            teams,
+            0.0 if big else args.min_time,
+            1 if big else args.min_repeats,
+            max_repeats=len(teams) if big else 100000,
+        )
+        row['numpy_ms'] = row['agrees_with_numpy'] = None
+        if n_agents * horizon <= args.joint_numpy_max_levels:
+            row['numpy_ms'], _ = _median_ms(
+                lambda team: plan.plan_joint(
+                    model, team, 0, maps, horizon, after_look=al, engine='numpy'
+                ),
+                teams,
+                args.min_time,
+                min(3, args.min_repeats),
+            )
+            row['agrees_with_numpy'] = all(
+                _agree(
+                    plan.plan_joint(model, team, 0, maps, horizon, after_look=al),
+                    plan.plan_joint(model, team, 0, maps, horizon, after_look=al, engine='numpy'),
+                )
+                for team in teams
+            )
+        results['joint'].append(row)
 
     kernel = learn_transition_kernel(model, np.random.default_rng(args.seed), n_samples=2000)
     horizon = args.coop_horizon
@@ -268,17 +432,20 @@ def run(args) -> dict:
 
     by_t = {r['T']: r for r in results['horizon']}
     geo = [r['discount_ms'] for r in results['coop'] if r['mode'] == 'geometric']
+    joint_3x4 = [r['kernel_ms'] for r in results['joint'] if (r['n_agents'], r['T']) == (3, 4)]
     results['goals'] = {
-        'T5_ms<=2': None if 5 not in by_t else by_t[5]['vectorised_ms'] <= GOAL_T5_MS,
-        'T8_ms<=50': None if 8 not in by_t else by_t[8]['vectorised_ms'] <= GOAL_T8_MS,
+        'T5_ms<=0.25': None if 5 not in by_t else by_t[5]['kernel_ms'] <= GOAL_T5_MS,
+        'T8_ms<=3': None if 8 not in by_t else by_t[8]['kernel_ms'] <= GOAL_T8_MS,
         'speedup_T5>=100': None
         if 5 not in by_t or by_t[5]['speedup'] is None
         else by_t[5]['speedup'] >= GOAL_SPEEDUP_T5,
+        'joint_3x4_ms<=1000': None if not joint_3x4 else joint_3x4[0] <= GOAL_JOINT_3X4_MS,
         'geometric_ms<1': None if not geo else max(geo) < GOAL_GEOMETRIC_MS,
     }
     results['machine'] = {
         'python': platform.python_version(),
         'numpy': np.__version__,
+        'numba': numba.__version__,
         'cpus': os.cpu_count(),
         'platform': platform.platform(),
     }
@@ -298,15 +465,35 @@ def format_tables(results: dict) -> str:
     lines = [
         'Planner, one agent, no cooperation (ms per decision, median)',
         '',
-        '| T | paths | vectorised [ms] | recursive [ms] | speed-up | same decisions |',
-        '|---|------:|----------------:|---------------:|---------:|---|',
+        '| T | paths | kernel [ms] | numpy [ms] | recursive [ms] | vs recursive | vs numpy '
+        '| same decisions | cells read | read limit [ms] | kernel / limit |',
+        '|---|------:|------------:|-----------:|---------------:|-------------:|---------:'
+        '|---|-----------:|----------------:|---------------:|',
     ]
     agree_text = {None: '-', True: 'yes', False: 'NO'}
     for r in results['horizon']:
+        same = [r['agrees_with_recursive'], r['agrees_with_vectorised']]
+        same = [s for s in same if s is not None]
         lines.append(
-            f"| {r['T']} | {r['n_paths']} | {_fmt(r['vectorised_ms'])} | "
-            f"{_fmt(r['recursive_ms'], '.1f')} | {_fmt(r['speedup'], '.0f')} | "
-            f"{agree_text[r['agrees_with_recursive']]} |"
+            f"| {r['T']} | {r['n_paths']} | {_fmt(r['kernel_ms'])} | "
+            f"{_fmt(r['vectorised_ms'])} | {_fmt(r['recursive_ms'], '.1f')} | "
+            f"{_fmt(r['speedup'], '.0f')} | {_fmt(r['speedup_vs_vectorised'], '.1f')} | "
+            f"{agree_text[all(same) if same else None]} | {r['cells_read']} | "
+            f"{_fmt(r['limit_ms'], '.4f')} | {_fmt(r['limit_ratio'], '.1f')} |"
+        )
+    lines += [
+        '',
+        f"Cell reads of a compiled read-only loop: {results['read_ns_per_cell']:.2f} ns each",
+        '',
+        'Joint tree ("full", exact), ms per decision',
+        '',
+        '| agents | T | leaves | kernel [ms] | numpy [ms] | same decisions |',
+        '|-------:|--:|-------:|------------:|-----------:|---|',
+    ]
+    for r in results['joint']:
+        lines.append(
+            f"| {r['n_agents']} | {r['T']} | {r['n_paths']} | {_fmt(r['kernel_ms'])} | "
+            f"{_fmt(r['numpy_ms'])} | {agree_text[r['agrees_with_numpy']]} |"
         )
     lines += [
         '',
@@ -320,6 +507,13 @@ def format_tables(results: dict) -> str:
         lines.append(
             f"| {r['mode']} | {r['n_agents']} | {r['T']} | {_fmt(r['discount_ms'])} | {dec} |"
         )
+    first = results['first_call']
+    if first is not None:
+        lines += [
+            '',
+            f"First call (fresh process): compile {first['compile_s']:.2f} s, from the disk "
+            f"cache {first['cached_s']:.2f} s, import {first['import_s']:.2f} s",
+        ]
     lines += ['', 'Goals: ' + ', '.join(f'{k}: {v}' for k, v in results['goals'].items())]
     return '\n'.join(lines)
 
@@ -332,9 +526,20 @@ def main(args) -> int:
         return 2
     print(format_tables(results))
     write_results(args.json, results, indent=2)
-    if any(r['agrees_with_recursive'] is False for r in results['horizon']):
+    disagree = [
+        f"T = {r['T']} ({name})"
+        for r in results['horizon']
+        for name in ('recursive', 'vectorised')
+        if r[f'agrees_with_{name}'] is False
+    ] + [
+        f"joint {r['n_agents']}x{r['T']} (numpy)"
+        for r in results['joint']
+        if r['agrees_with_numpy'] is False
+    ]
+    if disagree:
         print(
-            'coopsearch bench planner: the vectorised and the recursive planner disagree',
+            'coopsearch bench planner: the kernel and a reference planner disagree at '
+            + ', '.join(disagree),
             file=sys.stderr,
         )
         return 1

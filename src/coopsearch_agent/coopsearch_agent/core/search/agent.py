@@ -17,6 +17,7 @@ import numpy as np
 from coopsearch_agent.core.belief.priors import uncertainty_prior
 from coopsearch_agent.core.belief.scenario import Belief, detection_rates
 from coopsearch_agent.core.mission.schema import Mission
+from coopsearch_agent.core.search import tree_kernel
 from coopsearch_agent.core.search.cooperation import CoopParams, plan_cooperative
 from coopsearch_agent.core.search.delay import DelayEstimate, update_delay_estimate
 from coopsearch_agent.core.search.kernel import learn_transition_kernel, load_kernel
@@ -127,6 +128,9 @@ class AgentCore:
         self.fallbacks = 0
         #: The teammates whose state the last plan lacked ('full' only; () when none was).
         self.silent_teammates: tuple = ()
+        # Compile the planner's kernel (or load it from the disk cache) now, before the first
+        # step: a decision must never pay for it (a lockstep simulator times decisions out).
+        tree_kernel.warm_up()
 
     # ---- input ---------------------------------------------------------------------------
     def check_state(self, x: float, y: float, heading_index: int) -> Rejected | None:

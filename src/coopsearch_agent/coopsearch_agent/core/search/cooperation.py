@@ -473,7 +473,8 @@ def plan_cooperative(
         For ``'probabilistic'``.
     delays : int or (N,) array_like of int
         Age of each teammate's information [steps].
-    Other parameters as :func:`coopsearch_agent.core.planner.plan_vectorised`.
+    Other parameters as :func:`coopsearch_agent.core.planner.plan_vectorised`; the decision is
+    taken by the compiled kernel (:func:`~coopsearch_agent.core.search.planner.plan_kernel`).
     """
     mode = params.mode
     mates = _teammates(model, [] if teammates is None else teammates)
@@ -525,6 +526,6 @@ def plan_cooperative(
             discount=discount,
             delta=delta,
         )
-    return _planner.plan_vectorised(
+    return _planner.plan_kernel(
         model, state, maps, horizon, after_look=after_look, rho=rho, discount=discount, delta=delta
     )

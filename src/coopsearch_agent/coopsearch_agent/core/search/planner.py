@@ -42,12 +42,15 @@ point is closest to the grid centre (the simulator then clips the move).
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 
+from coopsearch_agent.core.search import tree_kernel
 from coopsearch_agent.core.search.motion import TURNS, MotionModel
 from coopsearch_agent.core.types import readonly
 
@@ -189,6 +192,15 @@ def _check_model(model) -> MotionModel:
 def _check_states(model: MotionModel, states, name: str) -> tuple:
     """``(x, y, heading_index)`` or ``(N, 3)`` -> three ``(N,)`` arrays (heading as int)."""
     _check_model(model)
+    if isinstance(states, tuple) and len(states) == 3:  # one state: the same checks, scalar
+        try:
+            x, y, h = (float(v) for v in states)
+        except (TypeError, ValueError):
+            pass  # not three numbers: the array checks below say what is wrong
+        else:
+            if math.isfinite(x) and math.isfinite(y) and math.isfinite(h):
+                if h == round(h) and 0 <= h < model.n_headings and model.inside(x, y):
+                    return np.array([x]), np.array([y]), np.array([int(h)], dtype=np.int64)
     arr = np.asarray(states, dtype=float)
     if arr.ndim == 1:
         arr = arr[None, :]
@@ -226,9 +238,9 @@ def _check_maps(model: MotionModel, maps) -> np.ndarray:
     return arr
 
 
-def _check_rho(model: MotionModel, rho, horizon: int) -> np.ndarray:
+def _check_rho(model: MotionModel, rho, horizon: int) -> Optional[np.ndarray]:
     if rho is None:
-        return np.ones((horizon, model.height, model.width))
+        return None
     arr = np.asarray(rho, dtype=float)
     if arr.shape != (horizon, model.height, model.width):
         raise ValueError(
@@ -243,6 +255,17 @@ def _check_rho(model: MotionModel, rho, horizon: int) -> np.ndarray:
 def _step_weights(horizon: int, discount, delta) -> np.ndarray:
     """``lambda**(tau-1) * delta_tau`` for tau = 1..T (3-4); the first step is undiscounted,
     which only rescales the thesis's absolute ``lambda**k`` and leaves the argmax alone."""
+    if np.ndim(delta) == 0:  # the common case, computed once
+        return _scalar_step_weights(horizon, float(discount), float(delta)).copy()
+    return _step_weights_array(horizon, discount, delta)
+
+
+@functools.lru_cache(maxsize=256)
+def _scalar_step_weights(horizon: int, discount: float, delta: float) -> np.ndarray:
+    return readonly(_step_weights_array(horizon, discount, delta))
+
+
+def _step_weights_array(horizon: int, discount, delta) -> np.ndarray:
     lam = float(discount)
     if not 0.0 < lam <= 1.0:
         raise ValueError(f'discount (lambda) must be in (0, 1], got {discount!r}')
@@ -453,6 +476,47 @@ def _to_window(model: MotionModel, arr: np.ndarray, r0, c0, wh, ww) -> np.ndarra
     return np.concatenate([out.reshape(arr.shape[0], -1), np.zeros((arr.shape[0], 1))], axis=1)
 
 
+@functools.lru_cache(maxsize=64)
+def _step_tables(model: MotionModel):
+    """One step's displacement per heading, computed as :meth:`MotionModel.step` computes it
+    (``x + speed * cos`` with ``x = 0``), and the heading change of each turn."""
+    zero = np.zeros(model.n_headings)
+    step_x, step_y, _ = model.step(zero, zero, np.arange(model.n_headings), 0)
+    # writable (the kernel takes one array type), private to this module: never modified
+    return step_x, step_y, _TURNS * model.turn_steps
+
+
+@functools.lru_cache(maxsize=64)
+def _step_lists(model: MotionModel):
+    """:func:`_step_tables` as Python lists, for stepping one path."""
+    return tuple(a.tolist() for a in _step_tables(model))
+
+
+def _window_tables(model, xs, ys, horizon, maps, after_look, rho, n_looks):
+    """The search window and the gain table in window coordinates.
+
+    Returns ``(r0, c0, wh, ww, vr)``: window slot of grid cell (r, c) is
+    ``(r - r0) * ww + (c - c0)``, and one extra last (dummy) slot; ``vr`` is
+    ``(1 or T, n_looks, wh * ww + 1)``, ``rho_tau * V[m]`` per slot (zero off the grid and in
+    the dummy slot), one table when there is no cooperation discount.
+    """
+    r0, c0, wh, ww = _window(model, xs, ys, horizon)
+    # The value table only for the grid part of the window (after_look runs on real cells).
+    gr0, gc0 = max(r0, 0), max(c0, 0)
+    gr1, gc1 = min(r0 + wh, model.height), min(c0 + ww, model.width)
+    n_loc = wh * ww + 1
+    v_loc = np.zeros((n_looks, n_loc))
+    v_win = v_loc[:, :-1].reshape(n_looks, wh, ww)
+    if gr1 > gr0 and gc1 > gc0:
+        v_win[:, gr0 - r0 : gr1 - r0, gc0 - c0 : gc1 - c0] = value_table(
+            maps[:, gr0:gr1, gc0:gc1], after_look, n_looks
+        )
+    if rho is None or not np.any(rho != 1.0):  # no cooperation: the same table every step
+        return r0, c0, wh, ww, v_loc[None]
+    rho_loc = _to_window(model, rho, r0, c0, wh, ww)
+    return r0, c0, wh, ww, v_loc[None, :, :] * rho_loc[:, None, :]
+
+
 def _expand_tree(
     model, xs, ys, hs, horizon, maps, after_look, rho, weights, keep_cells=False
 ) -> _Tree:
@@ -461,22 +525,14 @@ def _expand_tree(
     Level ``l`` moves agent ``l % n`` for its step ``tau = l // n``; every node carries the
     number of looks each window cell has had on its path (``counts``), so a child reads the
     after-look value of its swept cells in one gather.  Work and memory are O(3**levels * E)
-    plus O(3**(levels-1) * window) for the counts.
+    plus O(3**(levels-1) * window) for the counts.  A gain is summed left to right in
+    ascending cell order (``cumsum``), as the recursive reference and the compiled kernel sum
+    it, so the three agree bit for bit.
     """
     n = len(xs)
     n_levels = n * horizon
-    r0, c0, wh, ww = _window(model, xs, ys, horizon)
-    # The value table only for the grid part of the window (after_look runs on real cells).
-    gr0, gc0 = max(r0, 0), max(c0, 0)
-    gr1, gc1 = min(r0 + wh, model.height), min(c0 + ww, model.width)
+    r0, c0, wh, ww, vr3 = _window_tables(model, xs, ys, horizon, maps, after_look, rho, n_levels)
     n_loc = wh * ww + 1
-    # value table straight into window coordinates (zero off the grid and in the dummy slot)
-    v_loc = np.zeros((n * horizon, n_loc))
-    v_win = v_loc[:, :-1].reshape(n * horizon, wh, ww)
-    if gr1 > gr0 and gc1 > gc0:
-        v_win[:, gr0 - r0 : gr1 - r0, gc0 - c0 : gc1 - c0] = value_table(
-            maps[:, gr0:gr1, gc0:gc1], after_look, n * horizon
-        )
     dummy = n_loc - 1  # slot for dropped samples; value 0
     s = model.footprint
     foot_r = np.repeat(np.arange(s), s)  # footprint offsets, row-major
@@ -487,12 +543,7 @@ def _expand_tree(
     ax = [np.array([x]) for x in xs]
     ay = [np.array([y]) for y in ys]
     ah = [np.array([h], dtype=np.int64) for h in hs]
-    # one step's displacement per heading, computed as MotionModel.step computes it
-    _, _, all_h = model.step(0.0, 0.0, np.arange(model.n_headings), 0)
-    step_x, step_y, _ = model.step(
-        np.zeros(model.n_headings), np.zeros(model.n_headings), all_h, 0
-    )
-    turn_offsets = _TURNS * model.turn_steps
+    step_x, step_y, turn_offsets = _step_tables(model)
     levels, seg0x, seg0y = [], [], []
     for lev in range(n_levels):
         a = lev % n
@@ -523,15 +574,7 @@ def _expand_tree(
     loc_all.sort(axis=1)  # swept_cells order; repeats adjacent
     first_all = np.ones(loc_all.shape, dtype=bool)
     first_all[:, 1:] = loc_all[:, 1:] != loc_all[:, :-1]
-    n_looks = v_loc.shape[0]
-    if rho is None or not np.any(rho != 1.0):  # no cooperation: the same table every step
-        vr, tau_stride = v_loc.ravel(), 0
-    else:
-        rho_loc = _to_window(model, rho, r0, c0, wh, ww)
-        vr, tau_stride = (
-            (v_loc[None, :, :] * rho_loc[:, None, :]).ravel(),
-            n_looks,
-        )  # (T, looks, window)
+    vr, tau_stride = vr3.ravel(), (vr3.shape[1] if vr3.shape[0] > 1 else 0)
 
     # Phase 3: look counts and gains, level by level.
     counts = np.zeros((1, n_loc), dtype=np.int16)
@@ -548,7 +591,8 @@ def _expand_tree(
         lo += n_child
         child = np.arange(n_child)[:, None]
         looks = counts[child // 3, loc].astype(np.intp)
-        g = np.where(first, vr[(tau * tau_stride + looks) * n_loc + loc], 0.0).sum(axis=1)
+        g = np.where(first, vr[(tau * tau_stride + looks) * n_loc + loc], 0.0)
+        g = np.cumsum(g, axis=1)[:, -1]  # left to right, as the reference and the kernel
         pdepth = np.repeat(depth, 3)
         step_ok = (pdepth == lev) & inside
         value = np.repeat(value, 3) + np.where(step_ok, weights[tau] * g, 0.0)
@@ -615,10 +659,12 @@ def _plan_from_digits(
             node = index // 3 ** (n_levels - 1 - lev)
             pos[tau] = (x1[node], y1[node])
             head[tau] = h1[node]
-    else:
-        cx, cy, ch = x, y, h
-        for i, u in enumerate(turns):
-            cx, cy, ch = model.step(cx, cy, ch, u)
+    else:  # x + step_x[h] step by step, as the tree and MotionModel.step compute it
+        step_x, step_y, turn_off = _step_lists(model)
+        cx, cy, ch = float(x), float(y), int(h)
+        for i, d in enumerate(digits_own):
+            ch = (ch + turn_off[d]) % model.n_headings
+            cx, cy = cx + step_x[ch], cy + step_y[ch]
             pos[i] = (cx, cy)
             head[i] = ch
     return Plan(
@@ -743,7 +789,9 @@ def plan_recursive(
     )
     values = value_table(maps, after_look, horizon)
     v_flat = values.reshape(values.shape[0], -1)
-    rho_flat = rho.reshape(horizon, -1)
+    rho_flat = (np.ones((horizon, model.height, model.width)) if rho is None else rho).reshape(
+        horizon, -1
+    )
     looks = np.zeros(model.n_cells, dtype=np.int64)
     leaf_value, leaf_depth = [], []
 
@@ -785,6 +833,68 @@ def plan_recursive(
     )
 
 
+def _kernel_search(model, xs, ys, hs, horizon, maps, after_look, rho, weights):
+    """``(leaf index, value, depth, cells read)`` of the chosen leaf of the (joint) tree, by
+    the compiled kernel (:func:`coopsearch_agent.core.search.tree_kernel.search_tree`)."""
+    n_levels = len(xs) * horizon
+    r0, c0, _, ww, vr = _window_tables(model, xs, ys, horizon, maps, after_look, rho, n_levels)
+    step_x, step_y, turn_off = _step_tables(model)
+    return tree_kernel.search_tree(
+        xs, ys, hs, n_levels, step_x, step_y, turn_off, model.width, model.height,
+        model.footprint, model.speed, r0, c0, ww, vr, weights, TIE_RTOL,
+    )  # fmt: skip
+
+
+def plan_kernel(
+    model: MotionModel,
+    state,
+    maps,
+    horizon: int,
+    *,
+    after_look: AfterLook,
+    rho=None,
+    discount: float = 1.0,
+    delta=1.0,
+) -> Plan:
+    """The production planner: :func:`plan_vectorised`'s decision by the compiled kernel.
+
+    The tree is walked depth first (:mod:`coopsearch_agent.core.search.tree_kernel`): the
+    same path, the same value bit for bit, the same :class:`Plan`; memory O(T * swept cells).
+    Same arguments as :func:`plan_vectorised`.
+    """
+    x, y, h = _check_states(model, state, 'state')
+    if x.size != 1:
+        raise ValueError(f'state must be a single (x, y, heading_index), got {x.size} states')
+    horizon, rho, weights, maps = _prepare(
+        model, state, maps, horizon, after_look, rho, discount, delta
+    )
+    n_paths = 3**horizon
+    index, value, depth, _ = _kernel_search(
+        model, x, y, h, horizon, maps, after_look, rho, weights
+    )
+    if depth < 1:
+        return _infeasible_plan(model, float(x[0]), float(y[0]), int(h[0]), horizon, n_paths)
+    return _plan_from_digits(
+        model,
+        float(x[0]),
+        float(y[0]),
+        int(h[0]),
+        _digits(index, horizon),
+        value,
+        depth,
+        index,
+        n_paths,
+    )
+
+
+def kernel_cell_reads(model: MotionModel, state, maps, horizon: int, *, after_look, rho=None):
+    """How many cell values the kernel reads for this decision (one per swept cell of every
+    edge it walks): the work a decision cannot avoid, for the benchmark's lower bound."""
+    x, y, h = _check_states(model, state, 'state')
+    horizon, rho, weights, maps = _prepare(model, state, maps, horizon, after_look, rho, 1.0, 1.0)
+    return _kernel_search(model, x, y, h, horizon, maps, after_look, rho, weights)[3]
+
+
 def plan_joint(
     model: MotionModel,
     agents,
@@ -796,6 +906,7 @@ def plan_joint(
     rho=None,
     discount: float = 1.0,
     delta=1.0,
+    engine: str = 'kernel',
 ) -> Plan:
     """Fully cooperative decision: expand the joint tree of the whole team (section 3.4.2.2).
 
@@ -803,8 +914,9 @@ def plan_joint(
     and executes its own first turn, so a team with the same maps agrees on one joint plan.
     Within a step, agents move in team order and a cell swept by several agents gets one
     look per agent (``mu**m`` for Dempster maps, 3-8).  The joint tree has ``3**(n T)``
-    leaves: exact and vectorised, but exponential; ``n * T`` is limited to
-    :data:`MAX_JOINT_LEVELS`.
+    leaves: exact, but exponential; ``n * T`` is limited to :data:`MAX_JOINT_LEVELS`.  The
+    compiled kernel walks it depth first in O(n T * swept cells) memory (its limit is time);
+    the numpy engine, the reference, holds a level's look counts, O(3**(n T - 1) * window).
 
     Parameters
     ----------
@@ -812,6 +924,9 @@ def plan_joint(
         ``(x, y, heading_index)`` of every team member, in team order.
     self_index : int
         Row of the planning agent in ``agents``.
+    engine : {'kernel', 'numpy'}
+        The compiled depth-first kernel (production) or the level-by-level numpy expansion
+        (the reference); the same decision, bit for bit.
     Other parameters as :func:`plan_vectorised`; ``rho`` (if given) discounts every agent.
 
     Returns
@@ -837,10 +952,23 @@ def plan_joint(
     horizon, rho_arr, weights, maps_arr = _prepare(
         model, agents, maps, horizon, after_look, rho, discount, delta
     )
-    tree = _expand_tree(model, xs, ys, hs, horizon, maps_arr, after_look, rho_arr, weights)
-    index = _select(tree.value, tree.depth, min_depth=self_index + 1)
+    n_paths = 3 ** (n * horizon)
+    if engine == 'kernel':
+        index, value, depth, _ = _kernel_search(
+            model, xs, ys, hs, horizon, maps_arr, after_look, rho_arr, weights
+        )
+        if depth < self_index + 1:
+            index = None
+    elif engine == 'numpy':
+        tree = _expand_tree(model, xs, ys, hs, horizon, maps_arr, after_look, rho_arr, weights)
+        index = _select(tree.value, tree.depth, min_depth=self_index + 1)
+        if index is not None:
+            value, depth = tree.value[index], tree.depth[index]
+    else:
+        raise ValueError(f"engine must be 'kernel' or 'numpy', got {engine!r}")
     if index is None:
-        return plan_vectorised(
+        solo = plan_kernel if engine == 'kernel' else plan_vectorised
+        return solo(
             model,
             (xs[self_index], ys[self_index], hs[self_index]),
             maps,
@@ -851,18 +979,16 @@ def plan_joint(
             delta=delta,
         )
     digits = _digits(index, n * horizon).reshape(horizon, n).T  # (n, T)
-    own_depth = int(np.clip((tree.depth[index] - self_index + n - 1) // n, 0, horizon))
+    own_depth = int(np.clip((depth - self_index + n - 1) // n, 0, horizon))
     return _plan_from_digits(
         model,
         float(xs[self_index]),
         float(ys[self_index]),
         int(hs[self_index]),
         digits[self_index],
-        tree.value[index],
+        value,
         own_depth,
         index,
-        tree.value.size,
+        n_paths,
         joint=_TURNS[digits],
-        tree=tree,
-        agent=self_index,
     )
