@@ -32,6 +32,7 @@ build: $(STAMP_BUILD)
 
 demo: setup
 	$(ENV) coopsearch launch missions/demo.yaml --out runs/demo
+	$(ENV) coopsearch render runs/demo/bag --out runs/demo/mission.gif
 
 # ruff (ruff.toml: 99 columns, pyflakes, pycodestyle, import order) before the tests
 lint: $(STAMP_REQ)

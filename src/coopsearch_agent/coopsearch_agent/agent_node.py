@@ -17,9 +17,10 @@ import numpy as np
 from nav_msgs.msg import OccupancyGrid, Path
 from rclpy.node import Node
 from rclpy.task import Future
+from visualization_msgs.msg import MarkerArray
 
 from coopsearch_agent import conversions as conv
-from coopsearch_agent import node_main, qos, topics
+from coopsearch_agent import markers, node_main, qos, topics
 from coopsearch_agent.core.lockstep import StepAssembler, StepInputs
 from coopsearch_agent.core.mission.schema import Mission, parse_mission, to_dict
 from coopsearch_agent.core.mission.world import resolve
@@ -139,6 +140,7 @@ class AgentNode(Node):
         self.pub_belief = self.create_publisher(BeliefMap, topics.BELIEF, qos.LATCHED)
         self.pub_grid = self.create_publisher(OccupancyGrid, topics.BELIEF_GRID, qos.LATCHED)
         self.pub_plan = self.create_publisher(Path, topics.PLAN, qos.STEP)
+        self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, qos.LATCHED)
         self.sub_state = self.create_subscription(
             AgentState, topics.SIM_STATE, self._on_state, qos.STEP
         )
@@ -318,9 +320,27 @@ class AgentNode(Node):
         )
         self.pub_action.publish(conv.action_msg(self.agent_id, decision, self.res, self.dt))
         self.pub_plan.publish(conv.plan_path(decision, x, y, self.res, self.dt))
+        self.pub_markers.publish(self._markers(step, x, y, h, decision))
         every = self.mission.record.belief_every
         if every and step % every == 0:
             self._publish_belief(step)
+
+    def _markers(self, step: int, x: float, y: float, h: int, decision) -> MarkerArray:
+        """The viewer's picture of this agent after deciding ``step`` (read-only on the core:
+        drawing it changes no decision)."""
+        return markers.agent_markers(
+            self.agent_id,
+            step,
+            (x, y, h),
+            self.nh,
+            decision.plan_positions,
+            self.core.motion.footprint_cells(x, y),
+            [self.core.found[k].cell for k in sorted(self.core.found)],
+            self.mission.targets.regions,
+            self.mission.grid.width,
+            self.res,
+            self.dt,
+        )
 
     def _publish_belief(self, step: int) -> None:
         names = list(self.core.maps.names)

@@ -12,6 +12,7 @@ ACTION = 'action'  # coopsearch_msgs/AgentAction    agent -> sim
 BELIEF = 'belief'  # coopsearch_msgs/BeliefMap      agent -> tools (latched)
 BELIEF_GRID = 'belief_grid'  # nav_msgs/OccupancyGrid         agent -> RViz / Foxglove (latched)
 PLAN = 'plan'  # nav_msgs/Path                  agent -> tools (the chosen plan)
+MARKERS = 'markers'  # visualization_msgs/MarkerArray agent -> RViz / Foxglove (markers.py)
 
 # chapter 4: the service team (and the wheeled robots' DFL node)
 ODOM = 'odom'  # nav_msgs/Odometry              sim (or a robot base) -> service agent, WMR
@@ -54,6 +55,7 @@ AGENT_TOPICS = {
     BELIEF: ('coopsearch_msgs/msg/BeliefMap', 'latched'),
     BELIEF_GRID: ('nav_msgs/msg/OccupancyGrid', 'latched'),
     PLAN: ('nav_msgs/msg/Path', 'step'),
+    MARKERS: ('visualization_msgs/msg/MarkerArray', 'latched'),
 }
 SERVICE_TOPICS = {
     ODOM: ('nav_msgs/msg/Odometry', 'step'),

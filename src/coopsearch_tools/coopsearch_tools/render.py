@@ -1,0 +1,448 @@
+"""Animate a recorded chapter 2-3 search mission from its bag alone: ``coopsearch render``.
+
+One frame per mission step, from step 0 (the start) to the final step, so a mission of N
+steps gives N + 1 frames.  Each frame shows, in the ``map`` frame [m]:
+
+* one agent's maps (its ``belief``, the latest one published at or before the step) on a
+  log scale (:func:`log_map`): light = a target is likely there, dark = searched;
+* the targets' uncertainty regions (dashed, from the agent's ``markers`` when the bag has them);
+* the true targets (white stars, ``/mission/targets``);
+* every agent's position (a disc in its colour) and its trail so far, from
+  ``/mission/status`` (the simulator's truth, one record per step);
+* the targets declared found so far, from the agents' actions (rings: green where a true
+  target lies in the cell, orange where none does), and the simulator's count in the title.
+
+Like :mod:`coopsearch_tools.results`, the bag is read with ``rosbags.highlevel.AnyReader``
+(message definitions from the bag), so rendering needs neither rclpy nor a sourced workspace.
+Frames are drawn with matplotlib (Agg) into numpy arrays; a GIF is written by Pillow, an MP4
+by the ffmpeg that the ``imageio-ffmpeg`` package ships (when installed).
+
+Bags of chapters 4 to 6 missions are refused (:data:`OTHER_CHAPTERS`): their positions are in
+hex and continuous coordinates, or the picture would leave out the service team.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from coopsearch_agent import topics
+from coopsearch_agent.readers import ConversionError, belief_layers
+from coopsearch_sim.core.world import MissionState
+from coopsearch_sim.readers import status_from_msg, targets_from_msg
+
+#: Output formats by file extension.
+FORMATS = ('.gif', '.mp4')
+#: Frames per second a GIF can hold: its frame delay is in hundredths of a second, and
+#: viewers slow delays under 20 ms down to 100 ms.
+FPS_RANGE = (1, 30)
+#: Frame width and height [px]: even (yuv420p MP4 needs even sides), within these bounds.
+SIZE_RANGE = (160, 4000)
+DEFAULT_SIZE = (720, 720)
+DEFAULT_FPS = 5
+DPI = 100
+#: The darkest value of a frame's map: log10 of a probability (or uncertainty) this small.
+LOG_FLOOR = -6.0
+#: Bags of these missions are not drawn: (topic that marks them, what they are).
+OTHER_CHAPTERS = (
+    (topics.METRICS_COVERAGE, 'chapter 4 (search and service coverage)'),
+    (topics.METRICS_HEX, 'chapter 5 (hex grid)'),
+    (topics.METRICS_VORSEARCH, 'chapter 6 (continuous Voronoi search)'),
+)
+SUPPORTED = 'the chapter 2-3 search missions of `coopsearch launch` (missions/demo.yaml, ...)'
+#: Colours of agents 1, 2, ... (matplotlib's tab10, as the markers' AGENT_COLOURS).
+_TAB10 = (
+    '#1f77b4',
+    '#ff7f0e',
+    '#2ca02c',
+    '#d62728',
+    '#9467bd',
+    '#8c564b',
+    '#e377c2',
+    '#7f7f7f',
+)
+_FOUND_TRUE, _FOUND_FALSE = '#00ff00', '#ffa500'
+
+
+# ---- argument checks (the verb's argparse types call these) -------------------------------
+def check_out(out) -> pathlib.Path:
+    path = pathlib.Path(out)
+    if path.suffix.lower() not in FORMATS:
+        raise ValueError(
+            f'--out: the extension must be one of {", ".join(FORMATS)}, got {path.name!r}'
+        )
+    return path
+
+
+def check_fps(fps) -> int:
+    lo, hi = FPS_RANGE
+    try:
+        value = int(fps)
+    except (TypeError, ValueError):
+        raise ValueError(f'--fps: must be an integer in [{lo}, {hi}], got {fps!r}') from None
+    if isinstance(fps, float) and fps != value or not lo <= value <= hi:
+        shown = fps if isinstance(fps, float) else value
+        raise ValueError(f'--fps: must be an integer in [{lo}, {hi}], got {shown}')
+    return value
+
+
+def check_size(size) -> tuple[int, int]:
+    """``'WxH'`` or ``(W, H)`` [px], each even and in :data:`SIZE_RANGE`."""
+    lo, hi = SIZE_RANGE
+    why = f'--size: must be WxH, two even integers in [{lo}, {hi}], got {size!r}'
+    try:
+        w, h = (int(v) for v in (size.lower().split('x') if isinstance(size, str) else size))
+    except (TypeError, ValueError):
+        raise ValueError(why) from None
+    if not all(lo <= v <= hi and v % 2 == 0 for v in (w, h)):
+        raise ValueError(why)
+    return w, h
+
+
+def find_bag(path) -> pathlib.Path:
+    """The rosbag2 folder ``path`` (with its metadata.yaml), or the ``bag/`` of a run folder."""
+    path = pathlib.Path(path)
+    for candidate in (path, path / 'bag'):
+        if (candidate / 'metadata.yaml').is_file():
+            return candidate
+    raise ValueError(
+        f'BAG: {path} is not a rosbag2 folder (no metadata.yaml) nor a run folder with a bag/'
+    )
+
+
+# ---- the mission as the bag tells it --------------------------------------------------------
+@dataclass(frozen=True)
+class Recording:
+    """What a frame needs, read from a bag.  Positions [m] in frame ``map``."""
+
+    steps: tuple  # (S,) steps 0 .. final
+    agent_ids: tuple  # every agent seen in the statuses, ascending
+    xy: np.ndarray  # (S, n_agents, 2) positions; NaN where the agent was not live
+    found_true: tuple  # (S,) the simulator's counts
+    found_false: tuple
+    n_targets: int
+    outcome: str  # the final status' state (RUNNING for a bag without a final one)
+    grid_steps: tuple  # (G,) steps of the maps below, ascending
+    grids: tuple  # (G,) (H, W) log_map of map_agent's maps
+    resolution_m: float
+    width: int
+    height: int
+    truth_xy: np.ndarray  # (K, 2) true targets
+    found: tuple  # ((step, x_m, y_m, true?), ...) declarations, in step order
+    regions: tuple  # ((x0, y0, x1, y1), ...) uncertainty regions [m]
+    map_agent: int
+    map_label: str  # what the map shows ('P(target)' or 'uncertainty')
+
+
+def _records(status) -> list:
+    """The first well-formed status of each step, from step 0 up to the first final one (a
+    later final status of a step replaces a running one: the chapter 4 simulator's rule) or,
+    in a bag that ends early, up to the last step without a gap.
+
+    :func:`coopsearch_tools.results.step_records` is the rule for results; it needs the mission
+    to judge a status, which a bag alone does not have."""
+    final_states = (MissionState.FINISHED, MissionState.TIMED_OUT)
+    by_step = {}
+    for _, msg in status:
+        try:
+            rec = status_from_msg(msg)
+        except ConversionError:
+            continue
+        old = by_step.get(rec.step)
+        if old is None or (rec.state in final_states and old.state not in final_states):
+            by_step[rec.step] = rec
+    out = []
+    for k in range(len(by_step)):
+        if k not in by_step:
+            break
+        out.append(by_step[k])
+        if by_step[k].state in final_states:
+            break
+    return out
+
+
+def log_map(layers: np.ndarray, names: list) -> np.ndarray:
+    """What a frame shows of an agent's maps, ``(H, W)``: ``log10`` of the probability of a
+    target (its layers summed, the virtual target's too) or, in a mission that reduces
+    uncertainty, of the uncertainty map, clipped to ``[LOG_FLOOR, 0]``.
+
+    A log scale because the maps change by factors: a look multiplies a cell's probability
+    (a miss) or its uncertainty (by mu, Dempster's rule); on a linear scale the few cells with
+    detections would take the whole colour range and the searched terrain would not show."""
+    keep = [k for k, n in enumerate(names) if n == 'uncertainty'] or list(range(len(names)))
+    value = np.asarray(layers, dtype=float)[keep].sum(axis=0)
+    with np.errstate(divide='ignore'):
+        return np.clip(np.log10(value), LOG_FLOOR, 0.0)
+
+
+def read_recording(bag, map_agent: int = 1) -> Recording:
+    """The mission of ``bag`` (a rosbag2 folder or a run folder) for :func:`frames`.
+
+    Raises ValueError naming what is missing: a bag of another chapter, no
+    ``/mission/status`` from step 0, no ``belief`` of agent ``map_agent``."""
+    from rosbags.highlevel import AnyReader
+
+    from coopsearch_tools.results import accepted_found, read_topics
+
+    bag = find_bag(bag)
+    with AnyReader([bag]) as reader:
+        present = {c.topic for c in reader.connections}
+    for topic, what in OTHER_CHAPTERS:
+        if topic in present:
+            raise ValueError(
+                f'BAG: {bag} is the bag of a {what} mission ({topic}); render draws {SUPPORTED}'
+            )
+    ns = topics.agent_ns(map_agent)
+    belief_topic, marker_topic = f'{ns}/{topics.BELIEF}', f'{ns}/{topics.MARKERS}'
+    for need in (topics.STATUS, belief_topic):
+        if need not in present:
+            raise ValueError(
+                f'BAG: {bag} has no {need} topic; render draws {SUPPORTED}, from their '
+                f'{topics.STATUS} and {belief_topic}'
+            )
+    action_topics = {
+        int(t.split('/')[1].removeprefix('agent_')): t
+        for t in present
+        if t.startswith('/agent_') and t.endswith(f'/{topics.ACTION}')
+    }
+    got = read_topics(
+        bag, [topics.STATUS, topics.TARGETS, belief_topic, marker_topic, *action_topics.values()]
+    )
+    records = _records(got[topics.STATUS])
+    if not records:
+        raise ValueError(f'BAG: {bag} has no {topics.STATUS} of step 0 to start from')
+    ids = tuple(sorted({i for r in records for i in r.agent_ids}))
+    xy = np.full((len(records), len(ids), 2), np.nan)
+    for k, r in enumerate(records):
+        for i, x, y in zip(r.agent_ids, r.x_m, r.y_m):
+            xy[k, ids.index(i)] = (x, y)
+
+    grids = {}
+    info = None
+    for _, msg in got[belief_topic]:
+        try:
+            layers = belief_layers(msg)
+        except ValueError:  # data of another size than its layers x height x width
+            continue
+        info = (float(msg.resolution), int(msg.width), int(msg.height))
+        names = list(msg.layer_names)
+        grids[int(msg.step)] = log_map(layers, names)
+        label = 'uncertainty' if 'uncertainty' in names else 'P(target)'
+    if info is None:
+        raise ValueError(f'BAG: {bag} has no {belief_topic} map to draw')
+    res, w, h = info
+
+    truth = got[topics.TARGETS]
+    truth_xy = np.array(
+        [(p.position.x, p.position.y) for p in truth[-1][1].poses] if truth else [], dtype=float
+    ).reshape(-1, 2)
+    truth_cells = set(targets_from_msg(truth[-1][1], w, res)) if truth else set()
+    declared = accepted_found(records, {i: got[t] for i, t in action_topics.items()})
+    found, seen = [], set()
+    for f in declared:
+        key = (f.target_id, f.cell if f.target_id == 0 else -1)
+        if key in seen:  # a teammate's later declaration of the same target
+            continue
+        seen.add(key)
+        row, col = divmod(int(f.cell), w)
+        found.append((int(f.step), (col + 0.5) * res, (row + 0.5) * res, f.cell in truth_cells))
+
+    regions = ()
+    if got[marker_topic]:
+        for mk in got[marker_topic][-1][1].markers:
+            # markers.NS_REGIONS: a LINE_LIST of 4 segments (8 points) per region
+            if mk.ns == 'regions' and len(mk.points) % 8 == 0:
+                pts = [(p.x, p.y) for p in mk.points]
+                regions = tuple(
+                    (
+                        min(x for x, _ in pts[j : j + 8]),
+                        min(y for _, y in pts[j : j + 8]),
+                        max(x for x, _ in pts[j : j + 8]),
+                        max(y for _, y in pts[j : j + 8]),
+                    )
+                    for j in range(0, len(pts), 8)
+                )
+    return Recording(
+        steps=tuple(r.step for r in records),
+        agent_ids=ids,
+        xy=xy,
+        found_true=tuple(r.found_true for r in records),
+        found_false=tuple(r.found_false for r in records),
+        n_targets=records[0].n_targets,
+        outcome=records[-1].state.name,
+        grid_steps=tuple(sorted(grids)),
+        grids=tuple(grids[k] for k in sorted(grids)),
+        resolution_m=res,
+        width=w,
+        height=h,
+        truth_xy=truth_xy,
+        found=tuple(found),
+        regions=regions,
+        map_agent=map_agent,
+        map_label=label,
+    )
+
+
+# ---- drawing ------------------------------------------------------------------------------
+def agent_colour(agent_id: int) -> str:
+    """The colour agent ``agent_id`` is drawn in (``#rrggbb``)."""
+    return _TAB10[(agent_id - 1) % len(_TAB10)]
+
+
+def frames(rec: Recording, size=DEFAULT_SIZE) -> Iterator[np.ndarray]:
+    """The frames of ``rec``, one per step: ``(H, W, 3) uint8`` RGB arrays of ``size`` [px]."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Rectangle
+
+    w_px, h_px = check_size(size)
+    res, w, h = rec.resolution_m, rec.width, rec.height
+    # a Figure of our own on an Agg canvas: no pyplot state, no GUI backend
+    fig = Figure(figsize=(w_px / DPI, h_px / DPI), dpi=DPI, facecolor='black')
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.06, 0.05, 0.8, 0.87), facecolor='black')
+    ax.set_xlim(0, w * res)
+    ax.set_ylim(0, h * res)
+    ax.set_aspect('equal')
+    ax.tick_params(colors='0.7', labelsize=8)
+    image = ax.imshow(
+        rec.grids[0],
+        origin='lower',
+        extent=(0, w * res, 0, h * res),
+        cmap='bone',
+        vmin=LOG_FLOOR,
+        vmax=0.0,
+        interpolation='nearest',
+    )
+    bar = fig.colorbar(image, cax=fig.add_axes((0.89, 0.05, 0.025, 0.87)))
+    bar.set_label(f'log10 {rec.map_label}', color='0.85')
+    bar.ax.tick_params(colors='0.7', labelsize=8)
+    for x0, y0, x1, y1 in rec.regions:
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec='0.85', ls='--', lw=1))
+    if len(rec.truth_xy):
+        ax.plot(*rec.truth_xy.T, '*', ms=14, mfc='white', mec='black', zorder=3)
+    ring = dict(ls='none', marker='o', ms=16, mfc='none', mew=2.5, zorder=4)
+    found_true = ax.plot([], [], mec=_FOUND_TRUE, **ring)[0]
+    found_false = ax.plot([], [], mec=_FOUND_FALSE, **ring)[0]
+    trails, discs = [], []
+    for i in rec.agent_ids:
+        c = agent_colour(i)
+        trails.append(ax.plot([], [], '-', color=c, lw=1.5, alpha=0.6, zorder=5)[0])
+        # solid, edge-less discs: their inner pixels are exactly the agent's colour
+        discs.append(ax.plot([], [], 'o', ms=11, mfc=c, mew=0, zorder=6)[0])
+    title = ax.set_title('', color='white', fontsize=11)
+    last = rec.steps[-1]
+    for k, step in enumerate(rec.steps):
+        g = np.searchsorted(rec.grid_steps, step, side='right') - 1
+        image.set_data(rec.grids[max(g, 0)])  # before the first map: the first
+        for a, (trail, disc) in enumerate(zip(trails, discs)):
+            path = rec.xy[: k + 1, a]
+            trail.set_data(path[:, 0], path[:, 1])
+            here = rec.xy[k, a]  # NaN while the agent is not live: nothing drawn
+            disc.set_data([here[0]], [here[1]])
+        for line, truly in ((found_true, True), (found_false, False)):
+            pts = [(x, y) for s, x, y, ok in rec.found if s <= step and ok == truly]
+            line.set_data([p[0] for p in pts], [p[1] for p in pts])
+        state = f'  [{rec.outcome}]' if step == last else ''
+        title.set_text(
+            f'step {step}/{last}  found {rec.found_true[k]}/{rec.n_targets} '
+            f'(+{rec.found_false[k]} false)  map: agent {rec.map_agent}{state}'
+        )
+        canvas.draw()
+        yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+# ---- writers ------------------------------------------------------------------------------
+def _write_gif(path: pathlib.Path, images, fps: int) -> None:
+    from PIL import Image
+
+    pil = (Image.fromarray(a) for a in images)
+    first = next(pil)
+    # every frame differs from the last (the title holds the step), so Pillow merges none
+    first.save(path, save_all=True, append_images=pil, duration=round(1000 / fps), loop=0)
+
+
+def _ffmpeg():
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise ValueError(
+            '--out: an .mp4 needs the imageio-ffmpeg package (pip install imageio-ffmpeg), '
+            'which is not installed; --out mission.gif works without it'
+        ) from None
+    return imageio_ffmpeg
+
+
+def _write_mp4(path: pathlib.Path, images, fps: int, size) -> None:
+    ffmpeg = _ffmpeg()
+    writer = ffmpeg.write_frames(
+        str(path),
+        size,
+        fps=fps,
+        codec='libx264',
+        pix_fmt_in='rgb24',
+        pix_fmt_out='yuv420p',
+        macro_block_size=2,
+    )
+    writer.send(None)
+    try:
+        for a in images:
+            writer.send(np.ascontiguousarray(a))
+    finally:
+        writer.close()
+
+
+def render(
+    bag,
+    out,
+    fps: int = DEFAULT_FPS,
+    size=DEFAULT_SIZE,
+    frame_png=None,
+    frame_step: int | None = None,
+    map_agent: int = 1,
+    progress: bool = True,
+) -> int:
+    """Write the animation of ``bag`` to ``out`` (``.gif``, or ``.mp4`` with imageio-ffmpeg)
+    and, if ``frame_png`` is given, the frame of ``frame_step`` (default: the last) as a PNG.
+
+    Returns the number of frames (the mission's steps + 1).  Raises ValueError naming the
+    argument for a bad one, a bag of another chapter or one that lacks the topics."""
+    out, fps, size = check_out(out), check_fps(fps), check_size(size)
+    if out.suffix.lower() == '.mp4':
+        _ffmpeg()  # before the bag is read: say at once that it cannot be written
+    rec = read_recording(bag, map_agent)
+    if frame_step is not None and frame_step not in rec.steps:
+        raise ValueError(
+            f'--frame-step: must be a step of the mission, in [0, {rec.steps[-1]}], '
+            f'got {frame_step}'
+        )
+    want = rec.steps[-1] if frame_step is None else frame_step
+    from tqdm import tqdm
+
+    def shown():
+        with tqdm(
+            total=len(rec.steps),
+            desc='render',
+            unit='frame',
+            disable=not progress,
+            file=sys.stderr,
+        ) as bar:
+            for step, image in zip(rec.steps, frames(rec, size)):
+                if frame_png is not None and step == want:
+                    from PIL import Image
+
+                    pathlib.Path(frame_png).parent.mkdir(parents=True, exist_ok=True)
+                    Image.fromarray(image).save(frame_png)
+                bar.update(1)
+                yield image
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix.lower() == '.gif':
+        _write_gif(out, shown(), fps)
+    else:
+        _write_mp4(out, shown(), fps, size)
+    return len(rec.steps)
