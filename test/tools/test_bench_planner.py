@@ -44,7 +44,7 @@ def test_bench_planner_measures_and_checks_the_kernel(tmp_path, capsys):
     assert joint[(1, 3)]['agrees_with_numpy'] is True and joint[(1, 3)]['kernel_ms'] > 0
     rows = {(r['mode'], r['n_agents'], r['T']): r for r in res['coop']}
     assert set(rows) == {(mode, 2, 2) for mode in coop.MODES}
-    # a discount of its own for the modes that have one; 'full' ran (n T = 4 <= 4)
+    # a discount of its own for the modes that have one; 'joint' ran (n T = 4 <= 4)
     for mode in coop.MODES:
         has_discount = mode in ('geometric', 'probabilistic', 'intent')
         assert (rows[(mode, 2, 2)]['discount_ms'] is not None) == has_discount, mode
@@ -56,6 +56,7 @@ def test_bench_planner_measures_and_checks_the_kernel(tmp_path, capsys):
         'T8_ms<=3',
         'speedup_T5>=100',
         'joint_3x4_ms<=1000',
+        'central_3xT5<=4x_none',
         'geometric_ms<1',
     }
     assert res['goals']['T5_ms<=0.25'] is None  # T = 5 was not measured
@@ -74,7 +75,7 @@ def test_the_first_call_is_measured_in_fresh_processes():
 def test_full_beyond_its_level_budget_is_skipped(tmp_path):
     args = _args(tmp_path, ['--full-max-levels', '3'])
     assert B.main(args) == 0
-    full = [r for r in json.loads(args.json.read_text())['coop'] if r['mode'] == 'full']
+    full = [r for r in json.loads(args.json.read_text())['coop'] if r['mode'] == 'joint']
     assert full[0]['skipped'] == 'n_agents * T = 4 > 3' and full[0]['decision_ms'] is None
     assert [(r['T'], r['decision_ms'] is not None) for r in full[1:]] == [(1, True)]
 

@@ -6,7 +6,12 @@
     PYTHONPATH=<tree>/src/coopsearch_agent:<tree>/src/coopsearch_sim:<tree>/src/coopsearch_tools \
         .venv/bin/python -m coopsearch_tools.cli experiment NAME --runs 2 --jobs 1
 
-(``--runs 1`` for ch3-table31), reading each run's CSV in ``runs/``.  Per run: the last step,
+(``--runs 1`` for ch3-table31), reading each run's CSV in ``runs/``.  The rows marked ``*``
+were recorded again, with the same command, from the tree that conditions the planner's
+virtual-target map on the declared targets' cells (``belief.scenario.condition_virtual``) and
+plans ``full`` cooperation as a central controller (``planner.plan_central``): deliberate
+changes of the model, which change every run after its first declaration and the fully
+cooperative variant; every other row is still the 9488522 tree's.  Per run: the last step,
 the truly and falsely found targets and the distinct cells covered at that step, the found
 targets and the cells covered summed over every step (so that a change at any step shows), and
 the team's uncertainty at the end (uncertainty metric only).  Nothing here comes from the code
@@ -55,26 +60,27 @@ RECORDED = [
     ),
     ('ch3-geometric-uncertainty', 'non-cooperative', 1, 25, 0, 0, 348, 0, 4953, 106.2836623),
     ('ch3-probabilistic', 'cooperative (probabilistic)', 0, 30, 1, 0, 192, 8, 3103, None),
-    ('ch3-probabilistic', 'cooperative (probabilistic)', 1, 30, 1, 0, 190, 14, 2990, None),
-    ('ch3-probabilistic', 'intent sharing (ours)', 0, 30, 1, 0, 219, 5, 3474, None),
+    ('ch3-probabilistic', 'cooperative (probabilistic)', 1, 30, 1, 0, 197, 14, 3057, None),  # *
+    ('ch3-probabilistic', 'intent sharing (ours)', 0, 30, 1, 0, 221, 5, 3476, None),  # *
     ('ch3-probabilistic', 'intent sharing (ours)', 1, 30, 1, 0, 194, 15, 3245, None),
     ('ch3-probabilistic', 'non-cooperative', 0, 30, 1, 0, 183, 3, 2917, None),
-    ('ch3-probabilistic', 'non-cooperative', 1, 30, 1, 0, 168, 13, 2664, None),
+    ('ch3-probabilistic', 'non-cooperative', 1, 30, 1, 0, 183, 13, 2774, None),  # *
     ('ch3-delay', 'geometric, d=0', 0, 30, 1, 0, 213, 11, 3251, None),
     ('ch3-delay', 'geometric, d=2, none compensation', 0, 30, 0, 0, 207, 0, 3103, None),
-    ('ch3-delay', 'geometric, d=2, known compensation', 0, 30, 2, 0, 200, 14, 3095, None),
+    ('ch3-delay', 'geometric, d=2, known compensation', 0, 30, 2, 0, 206, 15, 3102, None),  # *
     ('ch3-delay', 'geometric, d=4, none compensation', 0, 30, 1, 0, 208, 2, 3116, None),
     ('ch3-delay', 'geometric, d=4, known compensation', 0, 30, 1, 0, 180, 6, 2688, None),
     ('ch3-delay', 'probabilistic, d=0', 0, 30, 1, 0, 192, 8, 3103, None),
-    ('ch3-delay', 'probabilistic, d=2, none compensation', 0, 30, 2, 0, 188, 19, 3015, None),
-    ('ch3-delay', 'probabilistic, d=2, known compensation', 0, 30, 1, 0, 193, 12, 3039, None),
+    ('ch3-delay', 'probabilistic, d=2, none compensation', 0, 30, 2, 0, 189, 19, 3016, None),  # *
+    ('ch3-delay', 'probabilistic, d=2, known compensation', 0, 30, 1, 0, 190, 12, 3034, None),  # *
     ('ch3-delay', 'probabilistic, d=4, none compensation', 0, 30, 0, 0, 206, 0, 3095, None),
     ('ch3-delay', 'probabilistic, d=4, known compensation', 0, 30, 1, 0, 191, 4, 3023, None),
-    ('ch3-table31', 'geometric', 0, 49, 4, 0, 270, 49, 7802, None),
-    ('ch3-table31', 'probabilistic', 0, 61, 4, 0, 289, 72, 10976, None),
-    ('ch3-table31', 'fully cooperative (T=3)', 0, 69, 4, 0, 340, 66, 14489, None),
-    ('ch3-table31', 'non-cooperative', 0, 73, 4, 0, 290, 92, 13719, None),
-    ('ch3-table31', 'intent sharing (ours)', 0, 57, 3, 1, 301, 59, 10691, None),
+    ('ch3-table31', 'geometric', 0, 62, 4, 0, 310, 88, 11563, None),  # *
+    ('ch3-table31', 'probabilistic', 0, 75, 4, 0, 347, 130, 15389, None),  # *
+    ('ch3-table31', 'fully cooperative', 0, 57, 4, 0, 309, 73, 9902, None),  # *
+    ('ch3-table31', 'joint tree (T=3, ours)', 0, 77, 4, 0, 373, 88, 17484, None),  # *
+    ('ch3-table31', 'non-cooperative', 0, 47, 3, 1, 251, 26, 6764, None),  # *
+    ('ch3-table31', 'intent sharing (ours)', 0, 53, 4, 0, 307, 63, 9558, None),  # *
 ]
 
 

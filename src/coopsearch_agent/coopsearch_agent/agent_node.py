@@ -305,7 +305,8 @@ class AgentNode(Node):
             # before step 1 + delay no share can have arrived: planning alone is expected then
             self.get_logger().warning(
                 f'step {step}: no state from teammate(s) {list(self.core.silent_teammates)}, '
-                f"cooperation 'full' fell back to 'none' ({self.core.fallbacks} times so far)",
+                f"cooperation {self.core.coop.mode!r} fell back to 'none' "
+                f'({self.core.fallbacks} times so far)',
                 throttle_duration_sec=WARN_PERIOD_S,
             )
         self.last_state = (x, y, h)

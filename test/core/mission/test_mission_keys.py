@@ -101,7 +101,7 @@ BAD_VALUES = [
         'cooperation',
         'all',
         "planner.cooperation: must be one of ['none', 'geometric', 'probabilistic', 'full', "
-        "'intent'], got 'all'",
+        "'intent', 'joint'], got 'all'",
     ),
     ('planner', 'lambda', 0, 'planner.lambda: must be in (0, 1], got 0.0'),
     ('planner', 'K', -0.1, 'planner.K: must be in [0, inf), got -0.1'),

@@ -1,4 +1,4 @@
-"""The agent core (core/search/agent.py): the 'full' cooperation fallback, and input a hostile
+"""The agent core (core/search/agent.py): the team modes' fallback, and input a hostile
 or broken peer sends (dropped whole, counted by a fixed reason, the plan unchanged)."""
 
 import numpy as np
@@ -10,7 +10,7 @@ from coopsearch_agent.core.search.agent import AgentCore, Rejected
 from coopsearch_agent.core.types import Found, Reading, Share
 
 
-def _team_mission(cooperation, n=3):
+def _team_mission(cooperation, n=3, horizon=2):
     return resolve(
         parse_mission(
             {
@@ -20,7 +20,7 @@ def _team_mission(cooperation, n=3):
                 'grid': {'width': 16, 'height': 16},
                 'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
                 'agents': {'count': n, 'start': [[3.0, 0.5, 2], [3.0, 0.5, 2], [12.0, 0.5, 2]]},
-                'planner': {'cooperation': cooperation, 'T': 2},
+                'planner': {'cooperation': cooperation, 'T': horizon},
             }
         )
     )
@@ -30,19 +30,21 @@ def _decision_key(d):
     return (d.step, d.turn, list(d.plan), d.expected_gain, [(x, y) for x, y in d.plan_positions])
 
 
-def test_core_full_plans_as_none_while_a_teammate_is_silent():
-    """'full' with agent 3 never heard from is exactly the 'none' plan, counted; with every
-    teammate heard from it plans jointly."""
-    both = [Share(2, 0, 3.0, 0.5, 2), Share(3, 0, 12.0, 0.5, 2)]
-    alone = AgentCore(_team_mission('none'), 1).decide(1, 3.0, 1.5, 2, [], both[:1])
-    full = AgentCore(_team_mission('full'), 1)
-    got = full.decide(1, 3.0, 1.5, 2, [], both[:1])
+@pytest.mark.parametrize('mode', ['full', 'joint'])
+def test_core_team_modes_plan_as_none_while_a_teammate_is_silent(mode):
+    """'full' and 'joint' with agent 3 never heard from are exactly the 'none' plan, counted;
+    with every teammate heard from they plan as a team.  Agent 1 flies one cell behind agent 2
+    on the same heading, towards the same target region, so the team's plan for agent 2 is
+    not its plan alone (the mode reaches it)."""
+    both = [Share(1, 0, 3.0, 0.5, 2), Share(3, 0, 12.0, 0.5, 2)]
+    alone = AgentCore(_team_mission('none', horizon=4), 2).decide(1, 3.0, 1.5, 2, [], both[:1])
+    team = AgentCore(_team_mission(mode, horizon=4), 2)
+    got = team.decide(1, 3.0, 1.5, 2, [], both[:1])
     assert _decision_key(got) == _decision_key(alone)
-    assert full.fallbacks == 1 and full.silent_teammates == (3,)
-    joint = full.decide(2, 3.0, 1.5, 2, [], both[1:])  # agent 3's state arrives
-    assert full.fallbacks == 1 and full.silent_teammates == ()
-    # with agent 2 on the same pose, the joint plan is not the plan alone (the mode reaches it)
-    alone2 = AgentCore(_team_mission('none'), 1).decide(2, 3.0, 1.5, 2, [], both)
+    assert team.fallbacks == 1 and team.silent_teammates == (3,)
+    joint = team.decide(2, 3.0, 1.5, 2, [], both[1:])  # agent 3's state arrives
+    assert team.fallbacks == 1 and team.silent_teammates == ()
+    alone2 = AgentCore(_team_mission('none', horizon=4), 2).decide(2, 3.0, 1.5, 2, [], both)
     assert (joint.turn, joint.plan) != (alone2.turn, alone2.plan)
 
 

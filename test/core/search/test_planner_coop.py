@@ -18,6 +18,11 @@ from coopsearch_agent.core.search.motion import TURNS, MotionModel
 HYP = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+def _corridor_model():
+    """A 4x1 corridor, footprint 1, speed 1, and turns of 180 degrees (4 headings, 2 steps)."""
+    return MotionModel(4, 1, 1.0, 4, 2, 1)
+
+
 def _model(width=20, height=20, speed=1.0, n_headings=16, turn_steps=1, footprint=2):
     return MotionModel(width, height, speed, n_headings, turn_steps, footprint)
 
@@ -333,6 +338,95 @@ def test_the_joint_kernel_equals_the_numpy_joint_tree(seed, n, horizon, footprin
         assert_array_equal(a.joint_turns, b.joint_turns)
 
 
+def _central_oracle(model, agents, self_index, maps, horizon, after_look):
+    """The central controller written out: each member's plan by the recursive reference,
+    then its looks applied cell by cell with scalar swept_cells calls."""
+    current = np.array(maps, dtype=float)
+    for j in range(self_index + 1):
+        plan = P.plan_recursive(model, tuple(agents[j]), current, horizon, after_look=after_look)
+        if j == self_index:
+            return plan
+        x, y = agents[j][0], agents[j][1]
+        for px, py in plan.positions[: plan.n_feasible_steps]:
+            for q in model.swept_cells(x, y, px, py):
+                r, c = divmod(int(q), model.width)
+                current[:, r, c] = after_look(current[:, r, c])
+            x, y = px, py
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1), st.integers(1, 3), st.integers(1, 4), st.sampled_from([1, 2]))
+def test_central_equals_the_member_by_member_oracle(seed, n, horizon, footprint):
+    model = MotionModel(10, 9, 1.4, 8, 1, footprint)
+    rng = np.random.default_rng(seed)
+    agents = np.column_stack([rng.uniform(0, 10, n), rng.uniform(0, 9, n), rng.integers(0, 8, n)])
+    maps = rng.random((2, 9, 10)) * (rng.random((1, 9, 10)) < 0.7)
+    al = P.dempster_after_look(0.4) if seed % 2 else P.miss_posterior_after_look(0.9, 0.05)
+    for self_index in range(n):
+        got = P.plan_central(model, agents, self_index, maps, horizon, after_look=al)
+        want = _central_oracle(model, agents, self_index, maps, horizon, al)
+        assert (got.path_index, got.turns, got.n_feasible_steps) == (
+            want.path_index,
+            want.turns,
+            want.n_feasible_steps,
+        )
+        assert_allclose(got.expected_gain, want.expected_gain, rtol=1e-12, atol=1e-15)
+        assert got.joint_turns.shape == (self_index + 1, horizon)
+        assert tuple(got.joint_turns[-1]) == got.turns
+
+
+def test_central_members_agree_on_the_plans_before_them():
+    """Member j's plan depends only on members 0 .. j-1, so every member computes the same
+    earlier plans: the team executes one central plan."""
+    model = _model(16, 16)
+    rng = np.random.default_rng(4)
+    agents = np.array([[8.0, 8.0, 0], [8.2, 7.9, 4], [3.0, 3.0, 2]])
+    maps = rng.random((3, 16, 16))
+    al = P.miss_posterior_after_look(0.9, 0.1)
+    plans = [P.plan_central(model, agents, i, maps, 5, after_look=al) for i in range(3)]
+    for i in range(3):
+        assert_array_equal(plans[i].joint_turns, plans[2].joint_turns[: i + 1])
+
+
+def test_central_separates_stacked_agents():
+    """Three agents in one state on a uniform map: alone they take the same path (they stay
+    stacked); the central plan sends each member elsewhere, and the first member plans as if
+    alone."""
+    model = _model(20, 20)
+    maps = np.full((1, 20, 20), 0.01)
+    al = P.dempster_after_look(0.1)
+    agents = np.array([[10.0, 10.0, 0]] * 3)
+    alone = P.plan_kernel(model, (10.0, 10.0, 0), maps, 5, after_look=al)
+    plans = [P.plan_central(model, agents, i, maps, 5, after_look=al) for i in range(3)]
+    assert plans[0].turns == alone.turns
+    assert len({p.turns for p in plans}) == 3
+    swept = [
+        {tuple(c) for c in np.round(p.positions).tolist()} for p in plans
+    ]  # the members' end points differ step by step
+    assert swept[0] != swept[1] and swept[1] != swept[2]
+
+
+def test_apply_planned_looks_counts_each_step_once():
+    """A cell swept at two steps of the plan gets two looks, one swept twice within a step
+    (the footprint's overlap along one edge) one; the input maps are left alone."""
+    model = _corridor_model()
+    maps = np.array([[[0.1, 0.2, 0.8, 0.05]]])
+    plan = P.plan_kernel(model, (1.5, 0.5, 0), maps, 3, after_look=P.dempster_after_look(0.5))
+    assert plan.turns == (0, -1, -1)  # c, then b, then c again (docs of the corridor test)
+    after = P.apply_planned_looks(model, maps, (1.5, 0.5, 0), plan, P.dempster_after_look(0.5))
+    assert_allclose(after, [[[0.1, 0.1, 0.2, 0.05]]])
+    assert_allclose(maps, [[[0.1, 0.2, 0.8, 0.05]]])
+
+
+def test_central_validation():
+    model = _model()
+    al = P.dempster_after_look(0.5)
+    with pytest.raises(ValueError, match='self_index'):
+        P.plan_central(model, [[1.0, 1.0, 0]], 1, np.ones((20, 20)), 2, after_look=al)
+    with pytest.raises(ValueError, match='agents'):
+        P.plan_central(model, [[1.0, 1.0, 99]], 0, np.ones((20, 20)), 2, after_look=al)
+
+
 def test_full_agents_spread_out():
     """Two agents at the same spot: jointly they never sweep the same first cells."""
     model = _model(12, 12)
@@ -526,8 +620,8 @@ def test_plan_cooperative_every_mode(mode, kernel):
     # teammates right beside the agent, so every discount bites on the cells it would sweep
     mates = np.array([[10.0, 11.0, 4], [11.0, 10.0, 4]])
     plans = [P.plan_vectorised(model, m, maps, 4, after_look=al).positions for m in mates]
-    horizon = 2 if mode == 'full' else 4
-    delays = 0 if mode == 'full' else 1
+    horizon = 2 if mode == 'joint' else 4
+    delays = 0 if mode in C.TEAM_MODES else 1
     params = C.CoopParams(mode=mode, gain_k=4.0, intent_gain_k=4.0)
     state = (10.0, 10.0, 4)
     got = C.plan_cooperative(
@@ -551,14 +645,15 @@ def test_plan_cooperative_every_mode(mode, kernel):
         ),
         'intent': C.intent_discount(model, mates, plans, horizon, gain_k=4.0, ages=delays),
     }
-    if mode == 'full':
-        want = P.plan_joint(
+    if mode in C.TEAM_MODES:
+        team_plan = P.plan_joint if mode == 'joint' else P.plan_central
+        want = team_plan(
             model, np.insert(mates, 0, state, axis=0), 0, maps, horizon, after_look=al
         )
     else:
         want = P.plan_vectorised(model, state, maps, horizon, after_look=al, rho=rho[mode])
     assert (got.turns, got.expected_gain) == (want.turns, want.expected_gain)
-    if mode == 'none':
+    if mode in ('none', 'full'):  # 'full' at self_index 0: the first member plans alone
         assert got.expected_gain == alone.expected_gain
     else:
         assert got.expected_gain != alone.expected_gain, f'{mode} discount did not reach the plan'

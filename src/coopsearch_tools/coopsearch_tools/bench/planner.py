@@ -11,9 +11,10 @@ Measures, in one run on this machine:
 * the work a decision cannot avoid: the cells it reads (one per swept cell of every edge
   walked), and ``limit_ms``, what reading them costs at the rate of a compiled loop that does
   nothing but read and count cells (:func:`_read_rate`), measured here in the same run;
-* the joint ("full") tree of 2 and 3 agents, kernel beside the numpy engine;
+* the exact joint tree (``joint``) of 2 and 3 agents, kernel beside the numpy engine;
 * each cooperation mode against the number of agents: the discount factor alone and the whole
-  decision (discount + plan); ``full`` runs only where ``n * T <= --full-max-levels``;
+  decision (discount + plan); ``full`` is the central plan (member by member), ``joint`` the
+  exact joint tree, run only where ``n * T <= --full-max-levels``;
 * the first-call cost: compiling the kernel in a fresh process with an empty numba cache, and
   loading it from the cache (what every later process pays), outside every timed decision.
 
@@ -50,6 +51,8 @@ GOAL_T5_MS = 0.25
 GOAL_T8_MS = 3.0
 GOAL_SPEEDUP_T5 = 100.0
 GOAL_JOINT_3X4_MS = 1000.0
+#: The central ('full') plan of 3 agents at T = 5 against a non-cooperative decision.
+GOAL_CENTRAL_VS_NONE = 4.0
 GOAL_GEOMETRIC_MS = 1.0
 
 
@@ -103,7 +106,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         '--full-max-levels',
         type=positive_int,
         default=10,
-        help="run 'full' only where n_agents * T <= this",
+        help="run 'joint' (the exact joint tree) only where n_agents * T <= this",
     )
     parser.add_argument(
         '--joint',
@@ -365,6 +368,7 @@ def run(args) -> dict:
             ),
             'intent': lambda k: coop.intent_discount(model, teams[k][1:], intents[k], horizon),
             'full': None,
+            'joint': None,
         }
         for mode in coop.MODES:
             row = {
@@ -374,7 +378,7 @@ def run(args) -> dict:
                 'discount_ms': None,
                 'decision_ms': None,
             }
-            if mode == 'full' and n_agents * horizon > args.full_max_levels:
+            if mode == 'joint' and n_agents * horizon > args.full_max_levels:
                 row['skipped'] = f'n_agents * T = {n_agents * horizon} > {args.full_max_levels}'
                 results['coop'].append(row)
                 continue
@@ -399,13 +403,13 @@ def run(args) -> dict:
                 )
 
             row['decision_ms'], _ = _median_ms(
-                decide, cases_t, args.min_time, args.min_repeats if mode != 'full' else 3
+                decide, cases_t, args.min_time, args.min_repeats if mode != 'joint' else 3
             )
             results['coop'].append(row)
-        # 'full' at the largest affordable horizon for this team size, for scale.
+        # 'joint' at the largest affordable horizon for this team size, for scale.
         t_full = min(args.full_max_levels // n_agents, plan.MAX_HORIZON)
         if t_full >= 1 and t_full != horizon:
-            params = coop.CoopParams(mode='full')
+            params = coop.CoopParams(mode='joint')
             ms, _ = _median_ms(
                 lambda k: coop.plan_cooperative(
                     model,
@@ -422,7 +426,7 @@ def run(args) -> dict:
             )
             results['coop'].append(
                 {
-                    'mode': 'full',
+                    'mode': 'joint',
                     'n_agents': n_agents,
                     'T': t_full,
                     'discount_ms': None,
@@ -433,6 +437,8 @@ def run(args) -> dict:
     by_t = {r['T']: r for r in results['horizon']}
     geo = [r['discount_ms'] for r in results['coop'] if r['mode'] == 'geometric']
     joint_3x4 = [r['kernel_ms'] for r in results['joint'] if (r['n_agents'], r['T']) == (3, 4)]
+    decisions = {(r['mode'], r['n_agents'], r['T']): r['decision_ms'] for r in results['coop']}
+    central = decisions.get(('full', 3, 5)), decisions.get(('none', 3, 5))
     results['goals'] = {
         'T5_ms<=0.25': None if 5 not in by_t else by_t[5]['kernel_ms'] <= GOAL_T5_MS,
         'T8_ms<=3': None if 8 not in by_t else by_t[8]['kernel_ms'] <= GOAL_T8_MS,
@@ -440,6 +446,9 @@ def run(args) -> dict:
         if 5 not in by_t or by_t[5]['speedup'] is None
         else by_t[5]['speedup'] >= GOAL_SPEEDUP_T5,
         'joint_3x4_ms<=1000': None if not joint_3x4 else joint_3x4[0] <= GOAL_JOINT_3X4_MS,
+        'central_3xT5<=4x_none': None
+        if None in central
+        else central[0] <= GOAL_CENTRAL_VS_NONE * central[1],
         'geometric_ms<1': None if not geo else max(geo) < GOAL_GEOMETRIC_MS,
     }
     results['machine'] = {
@@ -485,7 +494,7 @@ def format_tables(results: dict) -> str:
         '',
         f"Cell reads of a compiled read-only loop: {results['read_ns_per_cell']:.2f} ns each",
         '',
-        'Joint tree ("full", exact), ms per decision',
+        'Joint tree ("joint", exact), ms per decision',
         '',
         '| agents | T | leaves | kernel [ms] | numpy [ms] | same decisions |',
         '|-------:|--:|-------:|------------:|-----------:|---|',

@@ -91,8 +91,11 @@ EXPERIMENTS = (
         variants={
             'geometric': {'planner': {'cooperation': 'geometric'}},
             'probabilistic': {'planner': {'cooperation': 'probabilistic'}},
-            # the joint tree of 3 agents at T = 5 has 3^15 leaves; T = 3 keeps it tractable
-            'fully cooperative (T=3)': {'planner': {'cooperation': 'full', 'T': 3}},
+            # the thesis's fully cooperative method as a central plan, member by member
+            'fully cooperative': {'planner': {'cooperation': 'full'}},
+            # the exact joint tree (ours): 3^(3T) leaves, 14 million at T = 5; T = 3 keeps it
+            # at about 4 ms a decision
+            'joint tree (T=3, ours)': {'planner': {'cooperation': 'joint', 'T': 3}},
             'non-cooperative': {'planner': {'cooperation': 'none'}},
             'intent sharing (ours)': {'planner': {'cooperation': 'intent'}},
         },

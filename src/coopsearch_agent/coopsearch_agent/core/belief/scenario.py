@@ -81,6 +81,8 @@ class Belief:
         self.range_dependent = mission.sensor.range_m > 0
         # known number: which maps are still searched; unknown number: which cells are declared
         self.searching = np.ones(self.model.n_maps, dtype=bool)
+        # known number: the last map is the virtual target's (never declared, always searched)
+        self.has_virtual = self.known and self.model.n_maps > self.n_real
         self.declared = np.zeros(self.shape[0] * self.shape[1], dtype=bool)
         self.version = 0
 
@@ -137,8 +139,9 @@ class Belief:
             real = self.searching.copy()
             real[self.n_real :] = False  # the virtual target is never declared
             hits = _found.found_maps(p, real, thr)
-            for k, _, _ in hits:
+            for k, q, _ in hits:
                 self.searching[k] = False
+                self.declared[q] = True  # a real target's cell: the virtual one is not there
             return [
                 Found(target_id=k + 1, cell=q, probability=pr, step=step, agent_id=agent_id)
                 for k, q, pr in hits
@@ -155,13 +158,38 @@ class Belief:
         """A teammate declared a target: take it off our search list too."""
         if self.known and 1 <= f.target_id <= self.n_real:
             self.searching[f.target_id - 1] = False
+            if 0 <= f.cell < self.declared.size:
+                self.declared[f.cell] = True
         elif not self.known and 0 <= f.cell < self.declared.size:
             self.declared[f.cell] = True
 
     def value_layers(self) -> np.ndarray:
         """What the planner collects, ``(M, H, W)``: the maps still searched (known number),
-        or every type's map with the declared cells removed (unknown number)."""
+        or every type's map with the declared cells removed (unknown number).
+
+        The virtual target's map (known number) is conditioned on the virtual target not
+        being at a declared real target's cell (:func:`condition_virtual`): the looks that
+        confirmed a real target are evidence for the virtual one too, and without this its
+        mass gathers on the found cells and keeps the team circling them.
+        """
         p = self.probabilities()
         if self.known:
-            return p[self.searching]
+            layers = p[self.searching]
+            if self.has_virtual and self.declared.any():
+                layers[-1] = condition_virtual(p[self.n_real], self.declared.reshape(self.shape))
+            return layers
         return np.where(self.declared.reshape(self.shape), 0.0, p)
+
+
+def condition_virtual(virtual: np.ndarray, declared: np.ndarray) -> np.ndarray:
+    """The virtual target's map given that it is at none of the ``declared`` cells.
+
+    Every reading's likelihood is the same for all virtual-target cells it did not read, so
+    conditioning the current map on "not in D" is exact: ``p(q) / (1 - p(D))`` off D, 0 on D
+    (the probability that the virtual target is absent, ``1 - sum p``, is renormalised the same
+    way).  Returns zeros when the map gives D all its mass (nothing is left to look for).
+    """
+    keep = 1.0 - float(virtual[declared].sum())
+    if keep <= 1e-12:
+        return np.zeros_like(virtual)
+    return np.where(declared, 0.0, virtual) / keep

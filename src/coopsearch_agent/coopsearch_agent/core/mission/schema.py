@@ -283,7 +283,7 @@ class PlannerConfig(Section):
     # 'greedy' (one step) or 'dp' (rolling-horizon dynamic programming)
     kind: _choice('greedy', 'dp') = 'dp'
     T: Int = Field(1, ge=1, le=10)  # horizon [steps]
-    cooperation: _choice('none', 'geometric', 'probabilistic', 'full', 'intent') = 'none'
+    cooperation: _choice('none', 'geometric', 'probabilistic', 'full', 'intent', 'joint') = 'none'
     # time discount; the file says `lambda` (the thesis's name, a Python keyword)
     lam: Float = Field(1.0, alias='lambda', gt=0, le=1)
     K: Float = Field(0.25, ge=0)  # geometric discount gain
@@ -699,17 +699,17 @@ def _check_consistency(m: Mission) -> None:
         raise MissionError(
             f'sensor.footprint: must be in [1, {min(g.width, g.height)}], got {m.sensor.footprint}'
         )
-    if m.planner.cooperation == 'full':
+    if m.planner.cooperation in ('full', 'joint'):
         if m.comms.delay or m.comms.drop or m.comms.range_m:
             raise MissionError(
-                'planner.cooperation: full cooperation plans from every teammate\'s current '
-                'state; '
+                f'planner.cooperation: {m.planner.cooperation} cooperation plans from every '
+                "teammate's current state; "
                 'it needs comms.delay = 0, comms.drop = 0 and comms.range_m = 0'
             )
         horizon = 1 if m.planner.kind == 'greedy' else m.planner.T
-        if m.agents.count * horizon > 14:
+        if m.planner.cooperation == 'joint' and m.agents.count * horizon > 14:
             raise MissionError(
-                f'planner.T: full cooperation expands 3^(agents.count * T) joint paths; '
+                f'planner.T: joint cooperation expands 3^(agents.count * T) joint paths; '
                 f'agents.count * T must be <= 14, got {m.agents.count} * {horizon}'
             )
     _check_scenario(m)

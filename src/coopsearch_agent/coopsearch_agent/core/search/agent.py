@@ -18,7 +18,7 @@ from coopsearch_agent.core.belief.priors import uncertainty_prior
 from coopsearch_agent.core.belief.scenario import Belief, detection_rates
 from coopsearch_agent.core.mission.schema import Mission
 from coopsearch_agent.core.search import tree_kernel
-from coopsearch_agent.core.search.cooperation import CoopParams, plan_cooperative
+from coopsearch_agent.core.search.cooperation import TEAM_MODES, CoopParams, plan_cooperative
 from coopsearch_agent.core.search.delay import DelayEstimate, update_delay_estimate
 from coopsearch_agent.core.search.kernel import learn_transition_kernel, load_kernel
 from coopsearch_agent.core.search.motion import MotionModel, motion_model
@@ -124,9 +124,10 @@ class AgentCore:
             mission_kernel(mission, self.motion) if p.cooperation == 'probabilistic' else None
         )
         self.delay_estimates: dict[int, DelayEstimate] = {}
-        #: Plans made with cooperation 'none' because 'full' lacked a teammate's state.
+        #: Plans made with cooperation 'none' because 'full' or 'joint' lacked a teammate's
+        #: state.
         self.fallbacks = 0
-        #: The teammates whose state the last plan lacked ('full' only; () when none was).
+        #: The teammates whose state the last plan lacked ('full', 'joint'; () when none was).
         self.silent_teammates: tuple = ()
         # Compile the planner's kernel (or load it from the disk cache) now, before the first
         # step: a decision must never pay for it (a lockstep simulator times decisions out).
@@ -304,10 +305,10 @@ class AgentCore:
         ids, states, ages, starts, plans = self._teammate_inputs(step)
         mode = self.coop.mode
         self.silent_teammates = ()
-        if mode == 'full':
-            # The joint tree needs every teammate's state, in team order.  Until a share from
-            # each has arrived (at step 1 on the ideal channel 'full' requires; never from a
-            # teammate that failed before its first share), plan alone: 'none', counted.
+        if mode in TEAM_MODES:
+            # The team's plan needs every teammate's state, in team order.  Until a share from
+            # each has arrived (at step 1 on the ideal channel these modes require; never from
+            # a teammate that failed before its first share), plan alone: 'none', counted.
             team = range(1, self.mission.agents.count + 1)
             silent = tuple(j for j in team if j != self.agent_id and j not in self.teammates)
             if silent:

@@ -18,7 +18,11 @@ compensation without cooperation on the future).
   learned offline by Monte Carlo (3-18 to 3-21), see :mod:`.kernel`.
 * ``intent`` (not in the thesis): teammates share their planned positions; the cells their
   plans sweep at steps ``<= tau`` (exactly :meth:`MotionModel.swept_cells`) are discounted.
-* ``full``: the joint tree, :func:`coopsearch_agent.core.search.planner.plan_joint`.
+* ``full``: the thesis's fully cooperative method as a central controller that plans the
+  team member by member, each on the maps after the earlier members' planned looks
+  (:func:`coopsearch_agent.core.search.planner.plan_central`), at any horizon.
+* ``joint`` (ours): the exact joint tree of the whole team,
+  :func:`coopsearch_agent.core.search.planner.plan_joint` (``3**(n T)`` leaves).
 
 :func:`plan_cooperative` picks the discount for a mode and calls the planner.
 
@@ -37,7 +41,9 @@ from coopsearch_agent.core.search import planner as _planner
 from coopsearch_agent.core.search.kernel import TransitionKernel
 from coopsearch_agent.core.search.motion import MotionModel
 
-MODES = ('none', 'geometric', 'probabilistic', 'full', 'intent')
+MODES = ('none', 'geometric', 'probabilistic', 'full', 'intent', 'joint')
+#: The modes that plan from every teammate's current state (no delay, every teammate heard).
+TEAM_MODES = ('full', 'joint')
 
 
 #: Arc radius below which (3-15) is evaluated at this radius instead [cells]: the arc length
@@ -465,8 +471,8 @@ def plan_cooperative(
     ----------
     teammates : (N, 3) array_like
         Teammates' ``(x, y, heading_index)`` as last received, ``delays`` steps old.  For
-        ``'full'`` they must be current and in team order; ``state`` is inserted at
-        ``self_index``.
+        ``'full'`` and ``'joint'`` they must be current and in team order; ``state`` is
+        inserted at ``self_index``.
     plans : sequence of N (T_j, 2) arrays
         Shared plans, for ``'intent'`` (made when the teammate was at ``teammates[j]``).
     kernel : TransitionKernel
@@ -509,14 +515,15 @@ def plan_cooperative(
         rho = intent_discount(
             model, mates, plans, horizon, gain_k=params.intent_gain_k, ages=delays
         )
-    else:  # 'full'
+    else:  # 'full' and 'joint'
         if np.any(_delays(delays, len(mates)) != 0):
-            raise ValueError("delays must be 0 for mode 'full' (it plans from current states)")
+            raise ValueError(f"delays must be 0 for mode {mode!r} (it plans from current states)")
         if not 0 <= int(self_index) <= len(mates):
             raise ValueError(f'self_index must be in [0, {len(mates)}], got {self_index!r}')
         own = np.asarray(state, dtype=float).reshape(1, 3)
         agents = np.insert(mates, int(self_index), own, axis=0)
-        return _planner.plan_joint(
+        team_plan = _planner.plan_central if mode == 'full' else _planner.plan_joint
+        return team_plan(
             model,
             agents,
             int(self_index),

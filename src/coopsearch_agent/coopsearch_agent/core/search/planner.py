@@ -992,3 +992,94 @@ def plan_joint(
         n_paths,
         joint=_TURNS[digits],
     )
+
+
+def apply_planned_looks(model: MotionModel, maps, start, plan: Plan, after_look: AfterLook):
+    """The maps after the looks a plan will take: ``after_look`` once per planned step at every
+    cell that step sweeps (:meth:`MotionModel.swept_cells`), the plan's feasible steps only.
+
+    Returns a new ``(M, H, W)`` array; ``maps`` is not modified.
+    """
+    out = np.array(maps, dtype=float, copy=True)
+    if out.ndim == 2:
+        out = out[None]
+    k = plan.n_feasible_steps
+    if k == 0:
+        return out
+    pts = np.vstack([np.asarray(start, dtype=float)[None, :2], plan.positions[:k]])
+    cells = segment_cells(model, pts[:-1, 0], pts[:-1, 1], pts[1:, 0], pts[1:, 1])
+    looks = np.zeros(model.n_cells, dtype=np.int64)
+    for row in cells:  # one look per step at each distinct cell it sweeps
+        looks[np.unique(row[row >= 0])] += 1
+    flat = out.reshape(out.shape[0], -1)
+    for m in range(1, int(looks.max()) + 1):
+        q = np.flatnonzero(looks >= m)
+        flat[:, q] = np.asarray(after_look(flat[:, q]), dtype=float)
+    return out
+
+
+def plan_central(
+    model: MotionModel,
+    agents,
+    self_index: int,
+    maps,
+    horizon: int,
+    *,
+    after_look: AfterLook,
+    discount: float = 1.0,
+    delta=1.0,
+) -> Plan:
+    """Full cooperation as a central controller: the team planned member by member.
+
+    Member 0 plans alone (:func:`plan_kernel`); member ``j`` plans on the maps after the looks
+    that members ``0 .. j-1`` have planned (:func:`apply_planned_looks`), so it is not drawn
+    to cells the earlier members will already sweep.  Every agent of a team with the same maps
+    and states computes the same members' plans and executes its own first turn.  This is the
+    thesis's fully cooperative method read as a sequential central plan (its cost, 3 x a
+    decision for three agents, fits it); it costs ``self_index + 1`` single-agent decisions,
+    at any horizon, where the exact joint tree (:func:`plan_joint`) costs ``3**(n T)``.
+
+    Parameters
+    ----------
+    agents : (n, 3) array_like
+        ``(x, y, heading_index)`` of every team member, in team order.
+    self_index : int
+        Row of the planning agent in ``agents``.
+    Other parameters as :func:`plan_vectorised`.
+
+    Returns
+    -------
+    Plan
+        The planning agent's plan; ``joint_turns`` holds the turns of members
+        ``0 .. self_index`` (those it depends on).
+    """
+    xs, ys, hs = _check_states(model, agents, 'agents')
+    n = xs.size
+    if (
+        isinstance(self_index, (bool, np.bool_))
+        or int(self_index) != self_index
+        or not 0 <= int(self_index) < n
+    ):
+        raise ValueError(f'self_index must be an integer in [0, {n}), got {self_index!r}')
+    self_index = int(self_index)
+    current = _check_maps(model, maps)
+    turns = []
+    for j in range(self_index + 1):
+        state = (float(xs[j]), float(ys[j]), int(hs[j]))
+        plan = plan_kernel(
+            model, state, current, horizon, after_look=after_look, discount=discount, delta=delta
+        )
+        turns.append(plan.turns)
+        if j < self_index:
+            current = apply_planned_looks(model, current, state, plan, after_look)
+    return Plan(
+        turn=plan.turn,
+        turns=plan.turns,
+        positions=plan.positions,
+        headings=plan.headings,
+        expected_gain=plan.expected_gain,
+        n_feasible_steps=plan.n_feasible_steps,
+        path_index=plan.path_index,
+        n_paths=plan.n_paths,
+        joint_turns=readonly(np.asarray(turns, dtype=np.int64)),
+    )
