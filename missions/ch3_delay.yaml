@@ -1,6 +1,8 @@
-# Thesis section 3.5 (Figures 3-16 to 3-19): a known communication delay of d steps between agents,
-# with geometric compensation (3-23 to 3-25). Vary comms.delay (0, 2, 4), planner.cooperation
-# (geometric, probabilistic) and planner.delay_compensation (none, known, estimated).
+# Thesis section 3.5 in the 20x20 setting of 3.4.2.2: a communication delay of d steps between
+# agents, here geometric with the known-delay compensation (3-23 to 3-25). The experiment
+# ch3-delay-probabilistic (Figure 3-19) runs it with probabilistic cooperation and d = 0, 4;
+# the geometric delay experiment ch3-delay (Figures 3-16 to 3-18) uses ch3_geometric.yaml.
+# Vary comms.delay, planner.cooperation and planner.delay_compensation (none, known, estimated).
 name: ch3-delay
 seed: 0
 steps: 30

@@ -11,7 +11,10 @@ were recorded again, with the same command, from the tree that conditions the pl
 virtual-target map on the declared targets' cells (``belief.scenario.condition_virtual``) and
 plans ``full`` cooperation as a central controller (``planner.plan_central``): deliberate
 changes of the model, which change every run after its first declaration and the fully
-cooperative variant; every other row is still the 9488522 tree's.  Per run: the last step,
+cooperative variant; and from the same tree for the variants it added (the geometric delay
+experiment in the 80x80 setting, the estimated compensation, the one-look sensor).  Every other
+row is still the 9488522 tree's (the probabilistic delay rows under their new experiment name,
+``ch3-delay-probabilistic``: the same mission file and variants).  Per run: the last step,
 the truly and falsely found targets and the distinct cells covered at that step, the found
 targets and the cells covered summed over every step (so that a change at any step shows), and
 the team's uncertainty at the end (uncertainty metric only).  Nothing here comes from the code
@@ -65,16 +68,49 @@ RECORDED = [
     ('ch3-probabilistic', 'intent sharing (ours)', 1, 30, 1, 0, 194, 15, 3245, None),
     ('ch3-probabilistic', 'non-cooperative', 0, 30, 1, 0, 183, 3, 2917, None),
     ('ch3-probabilistic', 'non-cooperative', 1, 30, 1, 0, 183, 13, 2774, None),  # *
-    ('ch3-delay', 'geometric, d=0', 0, 30, 1, 0, 213, 11, 3251, None),
-    ('ch3-delay', 'geometric, d=2, none compensation', 0, 30, 0, 0, 207, 0, 3103, None),
-    ('ch3-delay', 'geometric, d=2, known compensation', 0, 30, 2, 0, 206, 15, 3102, None),  # *
-    ('ch3-delay', 'geometric, d=4, none compensation', 0, 30, 1, 0, 208, 2, 3116, None),
-    ('ch3-delay', 'geometric, d=4, known compensation', 0, 30, 1, 0, 180, 6, 2688, None),
-    ('ch3-delay', 'probabilistic, d=0', 0, 30, 1, 0, 192, 8, 3103, None),
-    ('ch3-delay', 'probabilistic, d=2, none compensation', 0, 30, 2, 0, 189, 19, 3016, None),  # *
-    ('ch3-delay', 'probabilistic, d=2, known compensation', 0, 30, 1, 0, 190, 12, 3034, None),  # *
-    ('ch3-delay', 'probabilistic, d=4, none compensation', 0, 30, 0, 0, 206, 0, 3095, None),
-    ('ch3-delay', 'probabilistic, d=4, known compensation', 0, 30, 1, 0, 191, 4, 3023, None),
+    ('ch3-delay', 'geometric, d=0', 0, 25, 0, 0, 540, 0, 7135, None),  # *
+    ('ch3-delay', 'geometric, d=2, none compensation', 0, 25, 0, 0, 432, 0, 5791, None),  # *
+    ('ch3-delay', 'geometric, d=2, known compensation', 0, 25, 0, 0, 404, 0, 5817, None),  # *
+    ('ch3-delay', 'geometric, d=4, estimated compensation', 0, 25, 0, 0, 441, 0, 5831, None),  # *
+    (
+        'ch3-delay-probabilistic',
+        'probabilistic, d=4, estimated compensation',
+        0,
+        30,
+        1,
+        0,
+        191,
+        4,
+        3023,
+        None,
+    ),  # *
+    ('ch3-table31', 'non-cooperative, one look (ours)', 0, 39, 4, 0, 240, 59, 5139, None),  # *
+    ('ch3-table31', 'fully cooperative, one look (ours)', 0, 41, 4, 0, 257, 49, 5686, None),  # *
+    ('ch3-delay-probabilistic', 'probabilistic, d=0', 0, 30, 1, 0, 192, 8, 3103, None),
+    (
+        'ch3-delay-probabilistic',
+        'probabilistic, d=4, none compensation',
+        0,
+        30,
+        0,
+        0,
+        206,
+        0,
+        3095,
+        None,
+    ),
+    (
+        'ch3-delay-probabilistic',
+        'probabilistic, d=4, known compensation',
+        0,
+        30,
+        1,
+        0,
+        191,
+        4,
+        3023,
+        None,
+    ),
     ('ch3-table31', 'geometric', 0, 62, 4, 0, 310, 88, 11563, None),  # *
     ('ch3-table31', 'probabilistic', 0, 75, 4, 0, 347, 130, 15389, None),  # *
     ('ch3-table31', 'fully cooperative', 0, 57, 4, 0, 309, 73, 9902, None),  # *

@@ -23,6 +23,9 @@ def test_experiment_runs_and_writes_its_outputs(name, tmp_path):
     saved = json.loads((out / 'results.json').read_text())
     assert saved == json.loads(json.dumps(result))
     assert saved['summary'].keys() == exp.variants.keys()
+    assert saved['baselines'] == dict(exp.baselines)
+    for label, s in saved['summary'].items():  # a group's baseline is not compared with itself
+        assert ('paired_vs' in s) == (label != exp.baseline_of(label)), label
     assert (out / f'{R.slug(name)}.png').stat().st_size > 1000
     assert len(list((out / 'runs').glob('*.csv'))) == n_runs * len(exp.variants)
     steps = spec.base_mission(exp)['steps']
@@ -35,8 +38,8 @@ def test_experiment_runs_and_writes_its_outputs(name, tmp_path):
         else:
             low, high = np.asarray(band['ci95_low']), np.asarray(band['ci95_high'])
             assert np.all(low <= band['mean']) and np.all(np.asarray(band['mean']) <= high)
-        if label != exp.baseline:
-            assert s['paired_vs']['baseline'] == exp.baseline
+        if label != exp.baseline_of(label):
+            assert s['paired_vs']['baseline'] == exp.baseline_of(label)
             assert s['paired_vs']['interval'] == ('t' if n_runs > 1 else 'none')
     assert saved['command'] == (
         f'coopsearch experiment {name} --runs {n_runs} --jobs {saved["jobs"]} --seed 3 --out {out}'
@@ -48,19 +51,23 @@ def test_run_csv_holds_every_step_of_the_run(tmp_path):
         'found_true': [0, 1, 1],
         'found_false': [0, 0, 1],
         'coverage': [4, 9, 12],
+        'targets_seen': [0, 1, 2],
         'uncertainty': [1.5, 0.25, 0.1 + 0.2],
     }
     path = tmp_path / 'run.csv'
     R.write_run_csv(path, row)
     assert path.read_text() == (
-        'step,found_true,found_false,cells_covered,team_uncertainty\n'
-        '0,0,0,4,1.5\n1,1,0,9,0.25\n2,1,1,12,0.30000000000000004\n'
+        'step,found_true,found_false,cells_covered,targets_seen,team_uncertainty\n'
+        '0,0,0,4,0,1.5\n1,1,0,9,1,0.25\n2,1,1,12,2,0.30000000000000004\n'
     )
     with path.open(newline='') as f:
         back = list(csv.DictReader(f))
     assert [float(r['team_uncertainty']) for r in back] == row['uncertainty']
     R.write_run_csv(path, {**row, 'uncertainty': []})
-    assert path.read_text().splitlines()[0] == 'step,found_true,found_false,cells_covered'
+    assert (
+        path.read_text().splitlines()[0]
+        == 'step,found_true,found_false,cells_covered,targets_seen'
+    )
 
 
 def test_uncertainty_objective_reduces_the_team_map_and_still_declares_targets():
@@ -161,6 +168,11 @@ def test_bad_names_are_refused(call, error, match):
         pytest.param({'metric': 'speed'}, 'metric: must be one of', id='metric'),
         pytest.param({'baseline': 'nope'}, 'baseline: must be one of the variants', id='base'),
         pytest.param({'runs': 0}, 'runs: must be >= 1', id='runs'),
+        pytest.param(
+            {'baselines': {'non-cooperative': 'nope'}},
+            "baselines: 'non-cooperative' -> 'nope' must map a variant to a variant",
+            id='group-base',
+        ),
     ],
 )
 def test_an_inconsistent_experiment_is_refused(changes, match):
@@ -168,3 +180,49 @@ def test_an_inconsistent_experiment_is_refused(changes, match):
 
     with pytest.raises(ValueError, match=match):
         dataclasses.replace(registry.get('ch3-geometric'), **changes)
+
+
+@pytest.mark.parametrize('label', ['non-cooperative', 'fully cooperative'])
+def test_first_detections_declarations_and_lags_from_the_readings(label):
+    """A Table 3-1 run's first detections, recomputed here from every reading the simulator
+    made (a positive outcome at a true target's cell, the first step it happens), its true
+    declarations from the simulator's scoreboard, and the lags between them."""
+    from coopsearch_tools.runner import run_mission
+
+    exp = registry.EXPERIMENTS['ch3-table31']
+    row = R.run_one(('ch3-table31', label, 4))
+    readings = []
+    run_mission(
+        spec.mission_for(exp, label, 4),
+        observer=lambda sim, agents: readings.append(
+            (sim.step, [sim.readings[i] for i in sim.live_ids()], list(sim.truth))
+        ),
+    )
+    truth = readings[0][2]
+    first = [None] * len(truth)
+    for step, rs, _ in readings:
+        for r in rs:
+            for q, o in zip(r.cells.tolist(), np.asarray(r.outcomes).tolist()):
+                if o > 0 and q in truth and first[truth.index(q)] is None:
+                    first[truth.index(q)] = step
+    assert row['first_seen_steps'] == first
+    assert [row['targets_seen'][k] for k in range(len(row['targets_seen']))] == [
+        sum(f is not None and f <= k for f in first) for k in range(len(row['targets_seen']))
+    ]
+    assert sum(d is not None for d in row['declared_steps']) == row['found_true'][-1]
+    assert row['declaration_lags'] == [
+        d - f for f, d in zip(first, row['declared_steps']) if f is not None and d is not None
+    ]
+    assert any(g > 0 for g in row['declaration_lags'])  # seen first, declared later
+
+
+def test_the_step_cap_counts_runs_that_never_find_all():
+    exp = registry.EXPERIMENTS['ch3-table31']
+    cap = spec.base_mission(exp)['steps']
+    rows = [
+        {**R.run_one(('ch3-table31', 'non-cooperative', 4)), 'variant': 'non-cooperative'},
+    ]
+    never = {**rows[0], 'seed': 5, 'time_to_find_all': None}
+    s = R.summarise(exp, rows + [never])['non-cooperative']
+    assert s['time_to_find_all_capped_mean'] == (rows[0]['time_to_find_all'] + cap) / 2
+    assert s['time_to_find_all_mean'] == rows[0]['time_to_find_all']

@@ -40,13 +40,26 @@ def run_one(job: tuple) -> dict:
     team_uncertainty, coverage = [], []
     state = {}
 
+    first_seen: dict = {}  # target index -> first step a reading was positive at its cell
+    targets_seen = []
+
     def observe(sim, agents):
         # distinct cells the team has read: what cooperation is meant to raise
         if 'seen' not in state:
             state['seen'] = np.zeros(sim.motion.n_cells, dtype=bool)
         for i in sim.live_ids():
-            state['seen'][sim.readings[i].cells] = True
+            r = sim.readings[i]
+            state['seen'][r.cells] = True
+            # first detections: a positive outcome at a true target's cell (a whole-footprint
+            # reading is positive for every cell it covers)
+            hit = r.cells if r.whole else r.cells[np.asarray(r.outcomes) > 0]
+            if r.whole and not int(r.outcomes[0]):
+                hit = hit[:0]
+            for t, cell in enumerate(sim.truth):
+                if t not in first_seen and int(cell) in hit:
+                    first_seen[t] = sim.step
         coverage.append(int(state['seen'].sum()))
+        targets_seen.append(len(first_seen))
         if exp.metric == 'uncertainty':
             # the team's uncertainty Z(t) with every reading shared (3.3.1): all readings of
             # the step
@@ -59,6 +72,9 @@ def run_one(job: tuple) -> dict:
     result = run_mission(mission, observer=observe)
     rec = result.records
     dt = np.asarray(result.decision_times_s) if result.decision_times_s else np.zeros(1)
+    declared = _true_declarations(result.truth, result.found)
+    seen_steps = [first_seen.get(t) for t in range(len(result.truth))]
+    lags = [d - s for s, d in zip(seen_steps, declared) if s is not None and d is not None]
     return {
         'variant': label,
         'seed': int(seed),
@@ -69,11 +85,30 @@ def run_one(job: tuple) -> dict:
         'uncertainty': team_uncertainty,
         'coverage': coverage,
         'time_to_find_all': next((r.step for r in rec if r.found_true == r.n_targets), None),
+        'targets_seen': targets_seen,
+        'first_seen_steps': seen_steps,
+        'declared_steps': declared,
+        'declaration_lags': lags,
         'n_targets': rec[-1].n_targets,
         'decision_time_mean_s': float(dt.mean()),
         'decision_time_median_s': float(np.median(dt)),
         'wall_time_s': result.wall_time_s,
     }
+
+
+def _true_declarations(truth: list, found: list) -> list:
+    """Per true target, the step of its first true declaration (None if never): by target id
+    when the number is known, by cell when it is not (target id 0)."""
+    out = []
+    for t, cell in enumerate(truth):
+        steps = [
+            d['step']
+            for d in found
+            if d['true']
+            and (d['target_id'] == t + 1 or (d['target_id'] == 0 and d['cell'] == cell))
+        ]
+        out.append(min(steps) if steps else None)
+    return out
 
 
 def _pad(series: list, length: int) -> np.ndarray:
@@ -82,6 +117,10 @@ def _pad(series: list, length: int) -> np.ndarray:
     if a.size < length:
         a = np.concatenate([a, np.full(length - a.size, a[-1] if a.size else np.nan)])
     return a[:length]
+
+
+def _mean_or_none(values: list):
+    return float(np.mean(values)) if values else None
 
 
 def _json_number(x: float):
@@ -123,6 +162,17 @@ def summarise(exp: Experiment, rows: list) -> dict:
             'final_found_mean': float(found[:, -1].mean()),
             'final_found_false_mean': float(falsely[:, -1].mean()),
             'time_to_find_all_mean': float(np.mean(reached)) if reached else None,
+            # runs that never find every target counted at the step cap, not dropped
+            'time_to_find_all_capped_mean': float(
+                np.mean([cap - 1 if t is None else t for t in ttfa])
+            ),
+            'final_targets_seen_mean': float(
+                np.mean([_pad(r['targets_seen'], cap)[-1] for r in rs])
+            ),
+            'declaration_lag_mean': _mean_or_none([g for r in rs for g in r['declaration_lags']]),
+            'first_seen_step_mean': _mean_or_none(
+                [s for r in rs for s in r['first_seen_steps'] if s is not None]
+            ),
             'runs_not_finding_all': sum(1 for t in ttfa if t is None),
             'runs_hitting_cap': sum(1 for r in rs if r['steps'] >= cap - 1),
             'runs_with_false_finds': sum(1 for r in rs if r['found_false'][-1] > 0),
@@ -154,27 +204,33 @@ def _paired(exp: Experiment, rows: list, out: dict, cap: int) -> None:
     """Paired differences of the final metric and of the final coverage against the baseline
     (the seeds both have), with 95 % intervals (:func:`statistics.paired_difference`)."""
     key = _metric_key(exp)
-    final, cov_final = {}, {}
+    final, cov_final, steps_capped = {}, {}, {}
     for r in rows:
         final.setdefault(r['variant'], {})[r['seed']] = float(_pad(r[key], cap)[-1])
         cov_final.setdefault(r['variant'], {})[r['seed']] = float(_pad(r['coverage'], cap)[-1])
-    base = final.get(exp.baseline)
-    if base is None:
-        return
+        t = r['time_to_find_all']
+        steps_capped.setdefault(r['variant'], {})[r['seed']] = float(cap - 1 if t is None else t)
     for label, values in final.items():
-        if label == exp.baseline:
+        baseline = exp.baseline_of(label)
+        base = final.get(baseline)
+        if label == baseline or base is None:
             continue
         seeds = sorted(set(values) & set(base))
         if not seeds:
             continue
         diff = statistics.paired_difference([values[k] for k in seeds], [base[k] for k in seeds])
         cov_diff = statistics.paired_difference(
-            [cov_final[label][k] for k in seeds], [cov_final[exp.baseline][k] for k in seeds]
+            [cov_final[label][k] for k in seeds], [cov_final[baseline][k] for k in seeds]
+        )
+        steps_diff = statistics.paired_difference(
+            [steps_capped[label][k] for k in seeds],
+            [steps_capped[baseline][k] for k in seeds],
         )
         ref = float(np.mean([base[k] for k in seeds]))
         out[label]['paired_coverage_vs'] = _interval_json(cov_diff)
+        out[label]['paired_steps_to_find_all_vs'] = _interval_json(steps_diff)
         out[label]['paired_vs'] = {
-            'baseline': exp.baseline,
+            'baseline': baseline,
             'runs': diff.n,
             **_interval_json(diff),
             'relative': diff.mean / ref if ref else None,
@@ -187,9 +243,10 @@ def slug(text: str) -> str:
 
 
 def write_run_csv(path: pathlib.Path, row: dict) -> None:
-    """One run's curves: step, found_true, found_false, cells_covered[, team_uncertainty]."""
-    header = ['step', 'found_true', 'found_false', 'cells_covered']
-    columns = [row['found_true'], row['found_false'], row['coverage']]
+    """One run's curves: step, found_true, found_false, cells_covered, targets_seen (true targets
+    seen positive at least once)[, team_uncertainty]."""
+    header = ['step', 'found_true', 'found_false', 'cells_covered', 'targets_seen']
+    columns = [row['found_true'], row['found_false'], row['coverage'], row['targets_seen']]
     if row['uncertainty']:
         header.append('team_uncertainty')
         columns.append(row['uncertainty'])
@@ -250,9 +307,10 @@ def table(exp: Experiment, summary: dict) -> str:
     head = (
         f'| variant | runs | {first} | vs baseline (95 % CI) | cells covered | vs baseline (95 % '
         f'CI) | falsely found | steps to find all | runs not finding all (cap / false find) | '
-        f'ms per decision (median) |'
+        f'steps to find all, cap counted | vs baseline (95 % CI) | seen positive | '
+        f'lag seen to declared | ms per decision (median) |'
     )
-    lines = [head, '|' + '---|' * 10]
+    lines = [head, '|' + '---|' * 14]
     for label, s in summary.items():
         ttfa = (
             f'{s["time_to_find_all_mean"]:.1f}' if s['time_to_find_all_mean'] is not None else '-'
@@ -266,11 +324,16 @@ def table(exp: Experiment, summary: dict) -> str:
             vs = 'baseline'
         pc = s.get('paired_coverage_vs')
         cvs = f'{pc["mean_difference"]:+.1f} {_ci_text(pc["ci95"], "+.1f")}' if pc else 'baseline'
+        ps = s.get('paired_steps_to_find_all_vs')
+        svs = f'{ps["mean_difference"]:+.1f} {_ci_text(ps["ci95"], "+.1f")}' if ps else 'baseline'
+        lag = s['declaration_lag_mean']
         lines.append(
             f'| {label} | {s["runs"]} | {value:.3g} | {vs} | {s["final_coverage_mean"]:.1f} | '
             f'{cvs} | {s["final_found_false_mean"]:.2f} | {ttfa} | '
             f'{s["runs_not_finding_all"]} ({s["runs_hitting_cap"]} / '
-            f'{s["runs_with_false_finds"]}) | {s["decision_time_median_ms"]:.2f} |'
+            f'{s["runs_with_false_finds"]}) | {s["time_to_find_all_capped_mean"]:.1f} | {svs} | '
+            f'{s["final_targets_seen_mean"]:.2f} | {"-" if lag is None else f"{lag:.1f}"} | '
+            f'{s["decision_time_median_ms"]:.2f} |'
         )
     return '\n'.join(lines)
 
@@ -310,6 +373,7 @@ def run_experiment(
         'base_mission': base_mission(exp),
         'variants': dict(exp.variants),
         'baseline': exp.baseline,
+        'baselines': dict(exp.baselines),
         'confidence_intervals': (
             f'{statistics.CONFIDENCE:.0%}: curves, Student t; paired differences, paired t, '
             f'or BCa bootstrap ({statistics.BOOTSTRAP_RESAMPLES} resamples, seed '

@@ -54,6 +54,10 @@ class Experiment:
         One of :data:`METRICS`.
     thesis : str
         What the thesis reports, for the results file.
+    baselines : mapping
+        Label -> the variant it is compared with instead of ``baseline`` (a group of variants
+        with a baseline of its own, e.g. the same methods with another sensor); a label mapped
+        to itself is the baseline of its group.
     """
 
     name: str
@@ -65,6 +69,11 @@ class Experiment:
     runs: int
     metric: str
     thesis: str
+    baselines: Mapping = dataclasses.field(default_factory=dict)
+
+    def baseline_of(self, label: str) -> str:
+        """The variant ``label`` is compared with (itself for a baseline)."""
+        return self.baselines.get(label, self.baseline)
 
     def __post_init__(self):
         if self.metric not in METRICS:
@@ -74,11 +83,18 @@ class Experiment:
                 f'baseline: must be one of the variants {list(self.variants)}, '
                 f'got {self.baseline!r}'
             )
+        for label, base in self.baselines.items():
+            if label not in self.variants or base not in self.variants:
+                raise ValueError(
+                    f'baselines: {label!r} -> {base!r} must map a variant to a variant of '
+                    f'{list(self.variants)}'
+                )
         if self.runs < 1:
             raise ValueError(f'runs: must be >= 1, got {self.runs}')
         # read-only views: an experiment is a constant of the registry
         object.__setattr__(self, 'setting', types.MappingProxyType(dict(self.setting)))
         object.__setattr__(self, 'variants', types.MappingProxyType(dict(self.variants)))
+        object.__setattr__(self, 'baselines', types.MappingProxyType(dict(self.baselines)))
 
 
 def merge(base: Mapping, over: Mapping) -> dict:
