@@ -77,12 +77,15 @@ def test_out_of_range_teammates_are_not_heard(tmp_path):
 
 def test_estimated_delay_compensation_equals_known_at_a_constant_delay(tmp_path):
     """The estimator (ours) converges on the first message when the delay is constant, so the
-    estimated compensation plans exactly as the known one; without compensation it differs."""
+    estimated compensation plans exactly as the known one; without compensation it differs
+    (seed 2: in this small mission the compensation changes a decision in some seeds only, and
+    since the virtual-target conditioning the default seed is not one of them)."""
     runs = {
         mode: _steps(
             _raw(
                 tmp_path,
                 mode,
+                seed=2,
                 comms={'delay': 2},
                 planner={'T': 3, 'cooperation': 'geometric', 'delay_compensation': mode},
             )[0]

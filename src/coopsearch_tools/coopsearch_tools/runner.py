@@ -13,7 +13,7 @@ import time
 
 from coopsearch_agent.core.mission.schema import Mission
 from coopsearch_agent.core.search.agent import AgentCore
-from coopsearch_sim.core.world import MissionSim
+from coopsearch_sim.core.world import MissionSim, StepRecord
 
 
 @dataclasses.dataclass
@@ -28,16 +28,46 @@ class RunResult:
     decision_times_s: list
 
 
+def start_mission(mission: Mission) -> tuple[MissionSim, dict]:
+    """The world and the team at step 0: the simulator of ``mission`` and one
+    :class:`AgentCore` per agent, ``{agent_id: core}``, built from the simulator's resolved
+    mission as the nodes build theirs."""
+    sim = MissionSim(mission)
+    return sim, {i: AgentCore(sim.mission, i) for i in sim.ids}
+
+
+def decide_all(sim: MissionSim, agents: dict) -> dict:
+    """Every live agent's decision at the simulator's current step, ``{agent_id: Decision}``
+    in id order: each fuses its inbox and its own reading, then plans, as its node does."""
+    return {
+        i: agents[i].decide(
+            sim.step, sim.x[i], sim.y[i], sim.h[i], [sim.readings[i]], sim.inbox.get(i, [])
+        )
+        for i in sim.live_ids()
+    }
+
+
+def advance_all(sim: MissionSim, decisions: dict) -> StepRecord:
+    """Apply ``decisions`` (``{agent_id: Decision}``, in id order): their turns, their shares
+    and what they declared found; advance the simulator one step and return its record."""
+    turns, shares, found = {}, {}, []
+    for i, d in decisions.items():
+        turns[i], shares[i] = d.turn, d.share
+        found.extend(d.newly_found)
+    sim.advance(turns, shares, found)
+    return sim.record()
+
+
 def run_mission(mission: Mission, progress=None, observer=None) -> RunResult:
     """Run one mission to its end.
 
     ``progress(record)`` is called after every step, ``observer(sim, agents)`` too (for
-    experiments that measure more than the step records).
+    experiments that measure more than the step records).  One step is :func:`decide_all`
+    then :func:`advance_all` (the PettingZoo environment, :mod:`coopsearch_tools.env`, takes
+    the same two).
     """
     t0 = time.perf_counter()
-    sim = MissionSim(mission)
-    m = sim.mission
-    agents = {i: AgentCore(m, i) for i in sim.ids}
+    sim, agents = start_mission(mission)
     records = [sim.record()]
     decision_times = []
     if progress:
@@ -45,30 +75,29 @@ def run_mission(mission: Mission, progress=None, observer=None) -> RunResult:
     if observer:
         observer(sim, agents)
     while not sim.done:
-        turns, shares, found = {}, {}, []
-        for i in sim.live_ids():
-            d = agents[i].decide(
-                sim.step, sim.x[i], sim.y[i], sim.h[i], [sim.readings[i]], sim.inbox.get(i, [])
-            )
-            turns[i], shares[i] = d.turn, d.share
-            found.extend(d.newly_found)
-            decision_times.append(d.decision_time_s)
-        sim.advance(turns, shares, found)
-        records.append(sim.record())
+        decisions = decide_all(sim, agents)
+        decision_times.extend(d.decision_time_s for d in decisions.values())
+        records.append(advance_all(sim, decisions))
         if progress:
             progress(records[-1])
         if observer:
             observer(sim, agents)
-    declared = sim.score.as_list()
+    return mission_result(sim, agents, records, time.perf_counter() - t0, decision_times)
+
+
+def mission_result(
+    sim: MissionSim, agents: dict, records: list, wall_time_s: float, decision_times_s: list
+) -> RunResult:
+    """What :func:`write_run` writes of a mission that ran to its end in ``sim``."""
     return RunResult(
-        mission=m,
+        mission=sim.mission,
         records=records,
         truth=[int(q) for q in sim.truth],
         trajectories={i: list(p) for i, p in sim.trajectories.items()},
         agents=agents,
-        found=declared,
-        wall_time_s=time.perf_counter() - t0,
-        decision_times_s=decision_times,
+        found=sim.score.as_list(),
+        wall_time_s=wall_time_s,
+        decision_times_s=decision_times_s,
     )
 
 
