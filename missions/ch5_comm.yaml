@@ -1,8 +1,10 @@
 # Thesis 5.5, Fig 5-12: three agents search and cover a 30 x 30 hex grid with fuel 1000 and no
 # refuelling (L1991); `coopsearch experiment ch5-comm` runs it with (i) no communication limit
-# (this file), (ii) hex.comm_range 20 with the range constraint 'all' in the DP (5-6),
-# (iii) comm_range 20 without it (messages out of range dropped, O5-13), and (iv) one agent,
-# over the three structures.  Everything else is missions/ch5_refuel.yaml.
+# (this file), (ii) hex.comm_range 20 with the range constraint 'all' in the DP (5-6; it also
+# holds the range through the simultaneous moves, beyond the thesis; 'all_printed' is (5-6) as
+# printed, docs/models.md), (iii) comm_range 20 without it (messages out of range dropped,
+# O5-13), and (iv) one agent, over the three structures.  Everything else is
+# missions/ch5_refuel.yaml.
 name: ch5-comm
 seed: 0
 steps: 300

@@ -186,40 +186,142 @@ def test_range_metrics_match_the_trails(raw):
 ALL_CASES = [p for p in CASES if p.values[0]['hex']['comm_constraint'] == 'all']
 
 
+def within(xy, a, b, r):
+    """Cells ``a`` and ``b`` within ``r``, exactly: twice the centres' x offset is an integer
+    and the rows are sqrt(3)/2 apart, so ``4 d^2 = (2 dx)^2 + 3 drow^2`` is an integer."""
+    two_dx = round(2 * (xy[a][0] - xy[b][0]))
+    drow = round((xy[a][1] - xy[b][1]) / (math.sqrt(3.0) / 2.0))
+    return two_dx * two_dx + 3 * drow * drow <= 4 * r * r
+
+
 @pytest.mark.parametrize('raw', ALL_CASES)
 def test_the_all_rule_keeps_each_move_within_range_of_every_teammate(raw):
-    """(5-6) with 'all', checked against the teammates' cells at decision time (spec 2.3): a
-    NORMAL agent whose team is within R moves only to cells within R of every teammate's
-    cell at that step."""
+    """The rule itself, from the trails ('all', spec 2.3 and the planner's "Range margins"): a
+    NORMAL agent whose team is within R moves only to cells within R of every teammate's cell
+    at that step, and within R - 1 (one move) of every teammate ranked before it (lower index:
+    ``hex.ties`` lowest_id)."""
     res = run(raw)
     m = res.mission
     xy, r = centres(m.grid.width, m.grid.height), m.hex.comm_range
     recs = per_agent(res)
-    checked = 0
+    checked = inside = 0
     for k in range(m.steps):
         if res.records[k].metrics.range_violations:
             continue
         for i in range(m.agents.count):
-            if recs[i][k].mode != NORMAL:
+            c = res.trails[i][k + 1]
+            if recs[i][k].mode != NORMAL or c == res.trails[i][k]:
                 continue
-            p = xy[res.trails[i][k + 1]]
             for j in range(m.agents.count):
                 if j != i:
-                    q = xy[res.trails[j][k]]
-                    assert math.dist(p, q) <= r * (1 + 1e-12), (k, i, j)
+                    q = res.trails[j][k]
+                    assert within(xy, c, q, r - 1.0 if j < i else r), (k, i, j)
                     checked += 1
-    assert checked > 100
+                    inside += j > i and not within(xy, c, q, r - 1.0)
+    assert checked > 50 and inside > 0  # the first-ranked agent did use its full R
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason='spec 2.7 expects every pair within R at every step with the "all" rule, but the '
-    'agents move at once and each checks R against the others\' cells at decision time '
-    '(spec 2.3, O5-9): two agents R apart can both step away (see the test above)',
-)
-def test_the_all_rule_keeps_every_pair_within_range_at_every_step():
-    for p in ALL_CASES:
-        assert all(r.metrics.range_violations == 0 for r in run(p.values[0]).records)
+_DECISIONS = {}
+
+
+def decisions(raw):
+    """The runner's loop (as in test_agent_records_round_trip_through_the_status_message),
+    keeping what the records do not: every agent's decision reason at every step.  Returns
+    ``(mission, cells, reasons)`` with ``cells[k][i]`` the cell at the start of step ``k``
+    (and at the end) and ``reasons[k][i]``."""
+    key = json.dumps(raw, sort_keys=True)
+    if key not in _DECISIONS:
+        m = resolve(parse_mission(raw))
+        world, params = HexWorld(m), hex_params(m)
+        agents = [HexAgentCore(params, i) for i in range(m.agents.count)]
+        cells, reasons = [[int(c) for c in world.cell]], []
+        while not world.done:
+            shares = [a.sense(s, r) for a, (s, r) in zip(agents, world.observe())]
+            steps = [a.decide(inbox) for a, inbox in zip(agents, world.route(shares))]
+            reasons.append([d.reason for d in steps])
+            world.apply([d.action for d in steps])
+            cells.append([int(c) for c in world.cell])
+        _DECISIONS[key] = (m, cells, reasons)
+    return _DECISIONS[key]
+
+
+#: The decisions that keep the range rule: the DP and the way home on their first rungs.
+KEEPS_RANGE = {'dp', 'refuel'}
+
+MODEL_B = raw_mission(30, 20, 20, 4, 80, 'open', 25.0, 5.0, 'all')
+MODEL_B['hex'].update(action_model='B', fuel_estimate='exact')
+
+
+PAIR_CASES = [*ALL_CASES, pytest.param(MODEL_B, id='20x20-open-all-R5-model-B')]
+
+
+def _pair_steps(raw):
+    """Check the pair guarantee of 'all' over one run (see the test below); returns the
+    counts ``(pairs checked, of which both moved, of which near the edge, rule dropped)``."""
+    m, cells, reasons = decisions(raw)
+    xy, r, n = centres(m.grid.width, m.grid.height), m.hex.comm_range, m.agents.count
+    pairs = both_moved = near_edge = dropped = 0
+    for k, why in enumerate(reasons):
+        now, nxt = cells[k], cells[k + 1]
+        keeps = [why[i] in KEEPS_RANGE or nxt[i] == now[i] for i in range(n)]
+        dropped += keeps.count(False)
+        for i in range(n):
+            for j in range(i + 1, n):
+                if not (keeps[i] and keeps[j] and within(xy, now[i], now[j], r)):
+                    continue
+                assert within(xy, nxt[i], nxt[j], r), (k, i, j, now, nxt, why)
+                pairs += 1
+                moved = nxt[i] != now[i] and nxt[j] != now[j]
+                both_moved += moved
+                # where (5-6) as printed could fail: both moved, one to beyond R - 1 of the
+                # other's cell
+                near_edge += moved and not (
+                    within(xy, nxt[i], now[j], r - 1.0) and within(xy, nxt[j], now[i], r - 1.0)
+                )
+    return pairs, both_moved, near_edge, dropped
+
+
+@pytest.mark.parametrize('raw', PAIR_CASES)
+def test_two_agents_within_range_that_both_keep_the_all_rule_are_within_range_next_step(raw):
+    """What 'all' guarantees (docs/models.md; comms.delay 0, no loss): two agents within R at
+    step k, each of which either keeps its cell (a turn, STAY, a refused move) or decides on
+    a rung that keeps the range (NORMAL 'dp', REFUEL 'refuel'), are within R at step k + 1.
+    Agents that drop the rule ((5-10)/(5-11) on the way home, giving way, model B with no turn
+    on the spot) are not covered."""
+    pairs, both_moved, _, _ = _pair_steps(raw)
+    assert pairs > 100 and both_moved > 0
+
+
+def test_the_pair_runs_move_both_agents_near_the_edge_and_drop_the_rule():
+    """The test above is not vacuous: both agents of a pair moved where one of them went
+    beyond R - 1 of the other's cell (where (5-6) as printed lets pairs separate), and some
+    agents dropped the rule (so the exemption is real, and the runs still pass)."""
+    counts = np.array([_pair_steps(p.values[0]) for p in PAIR_CASES])
+    assert counts[:, 2].sum() >= 5 and counts[:, 3].sum() > 0
+
+
+def _no_refuel(seed, structure, constraint):
+    raw = raw_mission(seed, 20, 20, 4, 80, structure, 1000.0, 5.0, constraint)
+    raw['hex']['refuelling'] = False
+    return raw
+
+
+@pytest.mark.parametrize('structure', ['open', 'scattered', 'rooms'])
+def test_without_refuelling_the_all_rule_keeps_every_pair_within_range_at_every_step(structure):
+    """Spec 2.7, "range held at every step where the constraint is on": with no REFUEL mode
+    nobody drops the rule (model A can always turn on the spot), so from the bases (within R)
+    every pair is within R at every step; the world's count agrees.  The same missions with
+    (5-6) as printed ('all_printed') let pairs step apart."""
+    m, cells, reasons = decisions(_no_refuel(40, structure, 'all'))
+    xy, r, n = centres(m.grid.width, m.grid.height), m.hex.comm_range, m.agents.count
+    assert {w for why in reasons for w in why} == {'dp'}
+    for k, now in enumerate(cells):
+        assert all(within(xy, now[i], now[j], r) for i in range(n) for j in range(i)), k
+    assert all(
+        rec.metrics.range_violations == 0 for rec in run(_no_refuel(40, structure, 'all')).records
+    )
+    printed = run(_no_refuel(40, structure, 'all_printed')).records
+    assert sum(rec.metrics.range_violations for rec in printed) > 0
 
 
 def test_a_refuel_agent_whose_way_home_leaves_the_range_still_gets_home():

@@ -12,6 +12,8 @@ it names: the tolerances ``TIE_RTOL`` and ``RANGE_RTOL``, ``NO_ACTION`` and the 
   turns in its own cell before the first move are allowed, the plan must leave, and only the
   plans that leave at the earliest action compete; REFUEL takes the earliest way out, then the
   least ``c_o`` to the exit plus ``home`` from there (:func:`give_way_choice`);
+* the range rule (:func:`in_range`): the teammates' current cells within ``R`` of the agent's
+  own cell, and within ``R - margin`` (per teammate) of any other cell;
 * :func:`home_costs` -- cost from every state to a base cell, by Bellman-Ford relaxation;
 * :func:`cells_within` -- cells reachable in at most ``r`` actions (a limited region).
 """
@@ -57,16 +59,21 @@ class Problem:
     mu_f: float
     t_ref: float
     forbidden: list  # more cells never to enter
+    range_margins: list = ()  # per teammate [cells]; empty: all 0
 
 
 def in_range(pb: Problem, cell: int) -> bool:
     if pb.comm_constraint == 'none' or not pb.teammates or math.isinf(pb.comm_range):
         return True
     x, y = centre(cell, pb.width)
+    margins = list(pb.range_margins) or [0.0] * len(pb.teammates)
     near = []
-    for mate in pb.teammates:
+    for mate, margin in zip(pb.teammates, margins):
         mx, my = centre(mate, pb.width)
-        near.append(math.hypot(x - mx, y - my) <= pb.comm_range * (1.0 + RANGE_RTOL))
+        limit = pb.comm_range * (1.0 + RANGE_RTOL)
+        if cell != pb.s0 // 6:  # staying keeps R itself, a new cell keeps the margin inside it
+            limit -= margin
+        near.append(math.hypot(x - mx, y - my) <= limit)
     return all(near) if pb.comm_constraint == 'all' else any(near)
 
 

@@ -674,6 +674,42 @@ def test_hex_params_refuses_an_unresolved_or_non_hex_mission():
     assert hex_params(resolve(raw)).bases == (0, 1)
 
 
+@pytest.mark.parametrize(
+    'constraint, ties, later',
+    [
+        pytest.param('all', 'lowest_id', max, id='all-lowest_id'),
+        pytest.param('all', 'highest_id', min, id='all-highest_id'),
+        pytest.param('all_printed', 'lowest_id', None, id='all_printed'),
+        pytest.param('any', 'lowest_id', None, id='any'),
+    ],
+)
+def test_of_each_pair_the_agent_later_in_tie_order_keeps_the_range_margin(constraint, ties, later):
+    """'all': of every pair exactly one agent keeps one move (a centre spacing) inside R
+    towards the other, the one the tie rule ranks later (the one-margin-per-pair rule of the
+    planner's "Range margins"); the printed rule and the relay keep none."""
+    m = mission(width=9, height=7, agents=4, comm_range=5.0, comm_constraint=constraint, ties=ties)
+    team = cores(m)
+    for a in team:
+        mates = [j for j in range(4) if j != a.agent]
+        got = dict(zip(mates, a.range_margins(mates)))
+        for j in mates:
+            want = 0.0 if later is None else (1.0 if later(a.agent, j) == a.agent else 0.0)
+            assert got[j] == want, (a.agent, j)
+    if later is not None:  # exactly one side of each pair
+        for i in range(4):
+            for j in range(i + 1, 4):
+                assert team[i].range_margins([j])[0] + team[j].range_margins([i])[0] == 1.0
+
+
+def test_the_mission_names_the_range_rules():
+    with pytest.raises(ValueError, match=r"hex.comm_constraint: must be one of \['none', 'all', "
+                       r"'all_printed', 'any'\], got 'printed'"):  # fmt: skip
+        mission(comm_range=5.0, comm_constraint='printed')
+    assert hex_params(mission(comm_range=5.0, comm_constraint='all_printed')).comm_constraint == (
+        'all_printed'
+    )
+
+
 @pytest.mark.parametrize('agent', [-1, 2, 5])
 def test_the_agent_index_must_be_in_the_team(agent):
     with pytest.raises(ValueError, match=r'agent must be in \[0, 1\]'):

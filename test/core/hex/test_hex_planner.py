@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from core.hex.hex_plan_oracle import Problem, cells_within, decide, home_costs
+from core.hex.hex_plan_oracle import Problem, cells_within, centre, decide, home_costs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
@@ -48,13 +48,15 @@ def _run(pb: Problem, grid: HexGrid):
         mu_f=pb.mu_f,
         t_ref=pb.t_ref,
         forbidden=np.array(pb.forbidden, dtype=np.int64),
+        range_margins=np.array(pb.range_margins, dtype=float),
     )
 
 
 @st.composite
-def problems(draw, fuel=None, give_way=None):
+def problems(draw, fuel=None, give_way=None, margined=False):
     """Small random grids, obstacles, maps, teammates, range modes, with and without fuel,
-    with the agent's own cell in its region or not (giving way)."""
+    with the agent's own cell in its region or not (giving way); ``margined``: 'all' with a
+    one-move margin to each of one or two teammates, and a range that binds on these grids."""
     w, h = draw(st.integers(3, 7)), draw(st.integers(3, 7))
     grid = HexGrid(w, h)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
@@ -65,7 +67,7 @@ def problems(draw, fuel=None, give_way=None):
     succ = transitions(grid, blocked, model)
     free = np.flatnonzero(~blocked)
     others = free[free != own]
-    n_mates = draw(st.integers(0, min(2, others.size)))
+    n_mates = draw(st.integers(int(margined), min(2, others.size)))
     mates = rng.choice(others, n_mates, replace=False).tolist()
     extra = []
     if rng.random() < 0.3 and others.size > n_mates:
@@ -104,13 +106,18 @@ def problems(draw, fuel=None, give_way=None):
         mu=draw(st.sampled_from([0.5, 1.0, 0.25])),
         horizon=horizon,
         teammates=mates,
-        comm_range=draw(st.sampled_from([0.9, 1.5, 2.5, 5.0])),
-        comm_constraint=draw(st.sampled_from(P.COMM_CONSTRAINTS)),
+        comm_range=draw(st.sampled_from([1.5, 2.0, 2.5] if margined else [0.9, 1.5, 2.5, 5.0])),
+        comm_constraint='all' if margined else draw(st.sampled_from(P.COMM_CONSTRAINTS)),
         home=home,
         mu_f=draw(st.sampled_from([1.0, 1.2])),
         t_ref=draw(st.sampled_from([0.0, 2.0, 5.0])),
         forbidden=extra,
-    )
+        # none (5-6 as printed) or a margin per teammate (0, a move, half a move)
+        range_margins=[P.MOVE_LENGTH] * n_mates if margined else draw(
+            st.just([]) | st.lists(st.sampled_from([0.0, 1.0, 0.5]), min_size=n_mates,
+                                   max_size=n_mates)
+        ),
+    )  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- the DP oracle
@@ -146,7 +153,7 @@ def test_a_normal_plan_never_breaks_the_fuel_rule(case):
 
 
 @settings(max_examples=200, deadline=None)
-@given(problems())
+@given(problems() | problems(margined=True))
 def test_a_dp_plan_keeps_every_constraint_on_every_step(case):
     grid, pb = case
     got = _run(pb, grid)
@@ -162,7 +169,9 @@ def test_a_dp_plan_keeps_every_constraint_on_every_step(case):
         assert cell not in pb.teammates and cell not in pb.forbidden
         if pb.comm_constraint != 'none' and pb.teammates:
             d = np.hypot(*(xy[pb.teammates] - xy[cell]).T)
-            near = d <= pb.comm_range * (1 + P.RANGE_RTOL)
+            # the margins hold for every planned cell but the agent's own
+            margin = np.array(pb.range_margins or [0.0] * len(pb.teammates)) * (cell != here)
+            near = d <= pb.comm_range * (1 + P.RANGE_RTOL) - margin
             assert near.all() if pb.comm_constraint == 'all' else near.any()
     assert moved or pb.region[here]  # giving way: the plan leaves the cell
 
@@ -284,6 +293,128 @@ def test_out_of_range_now_drops_the_range_and_stays_normal():
     assert (d.mode, d.reason) == (HexMode.NORMAL, R.DP_RANGE_RELAXED)
     d = _plan(grid, succ, state(40, 0), teammates=[44], comm_range=4.0, constraint='all')
     assert d.reason == R.DP
+
+
+# ----------------------------------------------------------------------------- range margins
+
+
+@pytest.mark.parametrize('model', ['A', 'B'])
+def test_no_action_moves_a_centre_farther_than_move_length(model):
+    """The margin of the range rule is one move: every action of both models keeps the cell or
+    enters a neighbour, whose centre (odd-r geometry, written here) is exactly 1 away."""
+    grid = HexGrid(7, 6)
+    blocked = np.random.default_rng(3).random(grid.n_cells) < 0.2
+    succ = transitions(grid, blocked, model)
+    lengths = []
+    for s, row in enumerate(succ.tolist()):
+        for nxt in row:
+            if nxt >= 0:
+                (x0, y0), (x1, y1) = centre(s // 6, 7), centre(nxt // 6, 7)
+                lengths.append(math.hypot(x1 - x0, y1 - y0))
+    assert max(lengths) == pytest.approx(P.MOVE_LENGTH, rel=1e-15)
+    assert all(v == 0.0 or v == pytest.approx(1.0, rel=1e-15) for v in lengths)
+
+
+def test_a_margin_keeps_new_cells_inside_r_and_the_own_cell_at_r():
+    # the teammate exactly R = 3 east; the uncertain cells are those between R - 1 and R of it
+    grid, succ = _open()
+    xy = grid.centres()
+    d = np.hypot(*(xy - xy[43]).T)
+    zeta = np.where((d > 2.0 + 1e-9) & (d <= 3.0 + 1e-9), 1.0, 0.0)
+    kw = dict(zeta=zeta, w_c=0.0, teammates=[43], comm_range=3.0, constraint='all')
+    printed = _plan(grid, succ, state(40, 3), **kw)
+    assert printed.reason == R.DP and any(zeta[int(s) // 6] for s in printed.states)
+    kept = _plan(grid, succ, state(40, 3), range_margins=[P.MOVE_LENGTH], **kw)
+    assert kept.reason == R.DP  # staying 3 away is allowed: the range is not dropped
+    for s in kept.states:
+        assert int(s) // 6 == 40 or d[int(s) // 6] <= 2.0 + 1e-9
+
+
+def test_a_pair_near_r_with_a_margin_on_both_sides_freezes_with_one_it_does_not():
+    """Why one margin per pair: (2, 0) and (2, 23) are 19.92 apart and no neighbour of either
+    is within R - 1 = 19 of the other (19.05 at best).  With the margin on both sides neither
+    agent can ever move (a fixed point); the agent without it can step towards the other."""
+    grid = HexGrid(6, 25)
+    succ = transitions(grid, np.zeros(grid.n_cells, dtype=bool), 'A')
+    a, b = grid.index(2, 0), grid.index(2, 23)
+    xy = grid.centres()
+    assert 19.0 < math.dist(xy[a], xy[b]) <= 20.0
+    for me, mate in ((a, b), (b, a)):
+        nbrs = {int(n) // 6 for h in range(6) for n in succ[state(me, h)] if n >= 0} - {me}
+        assert min(math.dist(xy[c], xy[mate]) for c in nbrs) > 19.0
+        zeta = np.ones(grid.n_cells)
+        zeta[me] = 0.0  # every other cell is worth entering
+        kw = dict(zeta=zeta, w_c=0.0, teammates=[mate], comm_range=20.0, constraint='all')
+        for h in range(6):
+            frozen = _plan(grid, succ, state(me, h), range_margins=[P.MOVE_LENGTH], **kw)
+            assert frozen.reason == R.DP and {int(s) // 6 for s in frozen.states} == {me}
+            free = _plan(grid, succ, state(me, h), range_margins=[0.0], **kw)
+            assert free.reason == R.DP and {int(s) // 6 for s in free.states} != {me}
+
+
+def _pair_step(grid, succ, a, b, h, margins, zeta, r):
+    """Both agents' decisions (one action) when they decide at once against each other."""
+    kw = dict(zeta=zeta, w_c=0.0, comm_range=r, constraint='all', horizon=1)
+    d1 = _plan(grid, succ, state(a, h[0]), teammates=[b], range_margins=[margins[0]], **kw)
+    d2 = _plan(grid, succ, state(b, h[1]), teammates=[a], range_margins=[margins[1]], **kw)
+    return int(d1.states[0]) // 6, int(d2.states[0]) // 6
+
+
+def test_the_printed_rule_lets_two_agents_step_apart_and_one_margin_does_not():
+    # on one row, 2 apart with R = 3, facing away from each other, the uncertainty outside:
+    # (5-6) as printed lets both step out, each 3 from the other's cell, and they end 4 apart;
+    # with the second agent's margin only the first may step out
+    grid, succ = _open()
+    a, b = grid.index(3, 4), grid.index(5, 4)
+    zeta = np.ones(grid.n_cells)
+    zeta[a : b + 1] = 0.0
+    xy = grid.centres()
+    c1, c2 = _pair_step(grid, succ, a, b, (3, 0), (0.0, 0.0), zeta, 3.0)
+    assert (c1, c2) == (a - 1, b + 1) and math.dist(xy[c1], xy[c2]) == 4.0
+    c1, c2 = _pair_step(grid, succ, a, b, (3, 0), (0.0, P.MOVE_LENGTH), zeta, 3.0)
+    assert (c1, c2) == (a - 1, b) and math.dist(xy[c1], xy[c2]) == 3.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from('AB'), st.sampled_from([1.0, 1.5, 2.0, 4.5]))
+def test_two_agents_within_r_moving_at_once_stay_within_r(seed, model, r):
+    """Two agents within R decide at once against each other's current cell, the first with
+    no margin, the second with one move (the agent core's rule); where both keep the range
+    (reason DP) they are within R after both actions, whatever the maps.  Distances from the
+    oracle's centres; a move into the same cell is refused for both (the world's rule)."""
+    second_margin = P.MOVE_LENGTH
+    rng = np.random.default_rng(seed)
+    grid = HexGrid(8, 7)
+    blocked = rng.random(grid.n_cells) < 0.15
+    free = np.flatnonzero(~blocked)
+    if free.size < 2:
+        return
+    a, b = (int(c) for c in rng.choice(free, 2, replace=False))
+    (xa, ya), (xb, yb) = centre(a, 8), centre(b, 8)
+    if math.hypot(xa - xb, ya - yb) > r:
+        return
+    succ = transitions(grid, blocked, model)
+    zeta = rng.random(grid.n_cells)
+    kw = dict(
+        zeta=zeta,
+        w_c=0.0,
+        costs=action_model(model).cost,
+        comm_range=r,
+        constraint='all',
+        horizon=int(rng.integers(1, 5)),
+    )
+    d1 = _plan(grid, succ, state(a, int(rng.integers(6))), teammates=[b], range_margins=[0.0],
+               forbidden=[b], **kw)  # fmt: skip
+    d2 = _plan(grid, succ, state(b, int(rng.integers(6))), teammates=[a],
+               range_margins=[second_margin], forbidden=[a], **kw)  # fmt: skip
+    if d1.reason != R.DP or d2.reason != R.DP:
+        assert model == 'B'  # model A can always turn in place, which keeps the range
+        return
+    c1, c2 = int(d1.states[0]) // 6, int(d2.states[0]) // 6
+    if c1 == c2:
+        c1, c2 = a, b
+    (x1, y1), (x2, y2) = centre(c1, 8), centre(c2, 8)
+    assert math.hypot(x1 - x2, y1 - y2) <= r * (1 + 1e-9), (c1, c2)
 
 
 def test_low_fuel_switches_to_refuel():
@@ -529,6 +660,14 @@ def _valid():
         pytest.param(dict(constraint='some'), 'constraint', id='constraint'),
         pytest.param(dict(comm_range=-1.0), 'comm_range', id='negative range'),
         pytest.param(dict(comm_range=np.nan), 'comm_range', id='NaN range'),
+        pytest.param(
+            dict(teammates=[0], range_margins=[1.0, 1.0]), 'range_margins', id='margins per mate'
+        ),
+        pytest.param(dict(teammates=[0], range_margins=[-1.0]), 'range_margins', id='margin < 0'),
+        pytest.param(
+            dict(teammates=[0], range_margins=[np.nan]), 'range_margins', id='NaN margin'
+        ),
+        pytest.param(dict(range_margins=[1.0]), 'range_margins', id='margin, no teammate'),
         pytest.param(dict(teammates=[16]), 'teammates', id='teammate off grid'),
         pytest.param(dict(teammates=[5]), 'own cell', id='teammate on own cell'),
         pytest.param(dict(home=np.zeros(16)), 'home', id='home per cell'),

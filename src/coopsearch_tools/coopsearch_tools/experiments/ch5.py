@@ -4,9 +4,10 @@
 structures (O5-2: open, scattered, rooms) with refuelling (fuel 150) and without (fuel 1000,
 ``hex.refuelling`` false); ``ch5-comm`` (Fig 5-12) runs ``missions/ch5_comm.yaml`` (fuel 1000)
 with (i) no communication limit, (ii) ``hex.comm_range`` 20 with the range constraint ``'all'``
-in the DP (5-6), (iii) the same range without the constraint (messages out of range dropped,
-O5-13) and (iv) a single agent.  Each run is :func:`coopsearch_tools.hex_runner.run_hex`, the
-cores the nodes run.
+in the DP (5-6) (the rule that also holds the range through the agents' simultaneous moves;
+``'all_printed'`` is (5-6) as printed, docs/models.md), (iii) the same range without the
+constraint (messages out of range dropped, O5-13) and (iv) a single agent.  Each run is
+:func:`coopsearch_tools.hex_runner.run_hex`, the cores the nodes run.
 
 **Pairing.**  Run ``r`` of every variant of a structure has seed ``first_seed + r`` and the same
 targets: they are drawn once per (structure, seed) by the world of the base mission (three

@@ -28,6 +28,13 @@ The same object runs inside ``hex_agent_node`` and inside the in-process runner;
    it at the earliest action (giving way), NORMAL or REFUEL alike.  Every agent computes the
    same from the same shares, so the team agrees who goes.
 
+   The range rule (``hex.comm_constraint``, (5-6)): ``all_printed`` tests every planned cell
+   against ``R`` from each teammate's current cell, as printed; ``all`` (beyond the thesis,
+   docs/models.md) also keeps the agent's moves one move (``planner.MOVE_LENGTH``, a cell)
+   inside ``R`` of every teammate ranked before it by ``hex.ties``, so that of each pair one
+   agent keeps that margin and the pair is still within ``R`` after the simultaneous move (the
+   planner's "Range margins"); ``any`` is the relay variant.
+
    The way home (``hex.fuel_estimate``): ``visited`` (the default, beyond the thesis,
    docs/models.md) computes ``d~`` and the REFUEL way over the cells known to be free, the
    bases, the agent's own trail and the teammates' cells heard in their shares
@@ -62,6 +69,10 @@ from coopsearch_agent.core.hex.types import (
     HexState,
 )
 from coopsearch_agent.core.mission.schema import Mission
+
+#: ``hex.comm_constraint`` -> the planner's range rule (the margins tell 'all' from
+#: 'all_printed', :meth:`HexAgentCore.range_margins`).
+PLANNER_RULE = {'none': 'none', 'all': 'all', 'all_printed': 'all', 'any': 'any'}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -291,10 +302,11 @@ class HexAgentCore:
         phi = self.density.phi
         _, per_agent = _maps.coverage_cost(self.p.grid, part.owner, cells, phi)
         others = np.delete(cells, me)
+        margins = self.range_margins(np.delete(np.asarray(idx, dtype=np.int64), me))
         region = part.limited == me
         if way.claim[s.cell] not in (-1, me):
             region[s.cell] = False  # on a going teammate's way home: give way (step aside)
-        decision = self._choose(s, region, part.owner == me, others, phi)
+        decision = self._choose(s, region, part.owner == me, others, margins, phi)
         self.mode = decision.mode
         action = HexAction(agent=self.agent, step=k, action=decision.action, mode=decision.mode)
         ids = np.asarray(idx)
@@ -313,7 +325,17 @@ class HexAgentCore:
 
     # ---- the mode logic ----
 
-    def _choose(self, s: HexState, region, own, others, phi) -> _Choice:
+    def range_margins(self, mates) -> np.ndarray:
+        """``(m,)`` the planner's range margin [cells] towards the teammates ``mates``
+        (indices): with ``hex.comm_constraint: all``, one move towards each teammate ranked
+        before this agent by ``hex.ties`` (so of each pair exactly one agent keeps it), else 0."""
+        mates = np.asarray(mates, dtype=np.int64).reshape(-1)
+        if self.p.comm_constraint != 'all':
+            return np.zeros(mates.size)
+        first = mates < self.agent if self.p.ties == 'lowest_id' else mates > self.agent
+        return np.where(first, _planner.MOVE_LENGTH, 0.0)
+
+    def _choose(self, s: HexState, region, own, others, margins, phi) -> _Choice:
         p = self.p
         stay = (int(HexActionKind.STAY),)
         if self.mode == HexMode.REFUELLING:
@@ -327,7 +349,8 @@ class HexAgentCore:
             region=region,
             teammates=others,
             comm_range=p.comm_range,
-            constraint=p.comm_constraint,
+            constraint=PLANNER_RULE[p.comm_constraint],
+            range_margins=margins,
             forbidden=others,
         )
         if self.mode == HexMode.NORMAL:

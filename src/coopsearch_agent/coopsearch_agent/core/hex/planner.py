@@ -23,18 +23,39 @@ Python loop).
   not a teammate's current cell nor in ``forbidden``; it is in the agent's (limited) region; the
   range to the teammates' **current** cells (O5-9): ``'all'`` every teammate within ``R``,
   ``'any'`` at least one (relay), ``'none'`` no test (without teammates the range holds
-  vacuously); fuel (L1861): ``mu_f home[s'] + t_ref <= f0 - sum of c_o so far`` when ``home``
-  is given.  With ``trail`` (``hex.fuel_estimate: visited``, model A) ``home`` is finite only on
-  the visited cells, and the rule uses the *trail bound* instead of ``home[s']``: the cost of
-  walking the plan back over its own cells (a turn undone by the opposite turn, a move by
-  turning about, moving back and turning about again, 4 in model A; or, after moving back,
-  ``home`` there) until a visited cell, whichever is cheaper.  The cells a plan enters are
+  vacuously), where "within" of teammate ``j`` is ``d <= R`` for the agent's own cell and
+  ``d <= R - margin_j`` for any other cell (``range_margins``, default 0: (5-6) as printed; see
+  "Range margins" below); fuel (L1861): ``mu_f home[s'] + t_ref <= f0 - sum of c_o so far``
+  when ``home`` is given.  With ``trail`` (``hex.fuel_estimate: visited``, model A) ``home`` is
+  finite only on the visited cells, and the rule uses the *trail bound* instead of ``home[s']``:
+  the cost of walking the plan back over its own cells (a turn undone by the opposite turn, a
+  move by turning about, moving back and turning about again, 4 in model A; or, after moving
+  back, ``home`` there) until a visited cell, whichever is cheaper.  The cells a plan enters are
   ones the agent will have stood in, so the bound is an upper bound of the way home whenever
-  ``home`` is.  Distances are Euclidean between centres; "within R" is ``d <= R (1 + RANGE_RTOL)``.
+  ``home`` is.  Distances are Euclidean between centres; "within R" is
+  ``d <= R (1 + RANGE_RTOL)`` (``- margin_j`` away from the agent's own cell).
 * **Ties** (O5-7): sequences are ordered lexicographically by actions F < L < R (index 0, 1, 2),
   the first action most significant; the chosen one is the first whose value is within
   :data:`TIE_RTOL` of the best (relative to the largest absolute stage sum), so exactly equal
   alternatives are broken the same way whatever the summation order.
+
+**Range margins** (beyond the thesis, docs/models.md; the agent core chooses them).  The agents
+move at once, each testing (5-6) against the others' cells at decision time, so two agents within
+``R`` can both step away and end up farther apart (up to ``R + 1``).  A move changes a cell centre
+by at most :data:`MOVE_LENGTH`, so if of two agents ``i`` and ``j`` within ``R`` one (``j``) moves
+only into cells within ``R - MOVE_LENGTH`` of ``i``'s cell and the other only into cells within
+``R`` of ``j``'s, or either keeps its cell, the two are within ``R`` after the step (triangle
+inequality: ``|c_i - c_j| <= |c_j - p_i| + |p_i - c_i| <= R``).  One margin per pair is enough, and
+the agent core gives it to the lower-ranked agent of each pair only: with the margin on both sides,
+a pair between ``R - 1`` and ``R`` apart can be left without any move (from some lattice offsets
+every neighbour of either cell is farther than ``R - 1`` from the other: a fixed point), whereas
+the pair's range never keeps the agent without it from stepping towards the other.  The agent's own
+cell is tested against ``R`` itself: staying (turning in place) never separates a pair, and an own
+cell beyond ``R`` of a teammate is the case where the ladder below drops the range.  The plan's
+later cells obey the same rule against the teammates' current cells: the plan models the teammates
+as staying where they are (O5-9), and then its next cells are the ones the next decision would
+allow; a margin growing with the stage would shrink the plans without making the applied first
+action any safer.
 
 **When no full sequence is feasible** (L1894-L1914).  Only the fuel rule can fail for an agent
 whose current state satisfies the constraints (an in-place rotation keeps the cell, the region
@@ -119,6 +140,11 @@ TIE_RTOL = 1e-9
 #: "Within range" is ``d <= R * (1 + RANGE_RTOL)``: centre distances are irrational and a pair
 #: exactly R apart along a tilted lattice line comes out a few ulps either side of R.
 RANGE_RTOL = 1e-12
+
+#: The largest distance [centre spacings] between the centres of a state's cell and its
+#: successor's cell, for every action of both models: a move enters a neighbour, whose centre is
+#: exactly one spacing away, and a turn keeps the cell.  The range margin of one move.
+MOVE_LENGTH = 1.0
 
 #: Actions searched for a way off a teammate's way home: three turns face any neighbour (model
 #: A), then the move.
@@ -254,6 +280,18 @@ def _check_comm(comm_range, constraint) -> tuple[float, str]:
     return (math.inf if r == 0.0 else r), constraint
 
 
+def _check_margins(range_margins, n_mates: int) -> np.ndarray:
+    m = np.asarray(range_margins, dtype=np.float64).reshape(-1)
+    if m.size == 0:
+        return np.zeros(n_mates)
+    if m.size != n_mates or not np.all(np.isfinite(m)) or m.min() < 0.0:
+        raise ValueError(
+            f'range_margins must hold one finite margin >= 0 [cells] per teammate '
+            f'({n_mates}), got {range_margins!r}'
+        )
+    return m
+
+
 class _Common(NamedTuple):
     """Validated inputs shared by :func:`plan` and :func:`refuel_step`."""
 
@@ -265,11 +303,14 @@ class _Common(NamedTuple):
     home: np.ndarray | None
     forbidden: np.ndarray  # (n_cells,) bool: teammates' cells and the extra forbidden cells
     mates_xy: np.ndarray  # (m, 2)
+    margins: np.ndarray  # (m,) [cells]: how far inside R a cell other than the agent's stays
     comm_range: float
     constraint: str
 
 
-def _common(grid, succ, s0, costs, region, home, teammates, forbidden, comm_range, constraint):
+def _common(
+    grid, succ, s0, costs, region, home, teammates, forbidden, comm_range, constraint, margins=()
+):
     grid = check_hex_grid(grid)
     succ = _check_succ(succ, grid)
     s0 = _check_state(s0, grid)
@@ -279,6 +320,7 @@ def _common(grid, succ, s0, costs, region, home, teammates, forbidden, comm_rang
     mates = check_cell_list(teammates, grid, 'teammates')
     extra = check_cell_list(forbidden, grid, 'forbidden')
     comm_range, constraint = _check_comm(comm_range, constraint)
+    margins = _check_margins(margins, mates.size)
     forb = np.zeros(grid.n_cells, dtype=bool)
     forb[mates] = True
     forb[extra] = True
@@ -287,7 +329,17 @@ def _common(grid, succ, s0, costs, region, home, teammates, forbidden, comm_rang
             f'teammates/forbidden must not hold the agent\'s own cell {s0 // N_HEADINGS}'
         )
     return _Common(
-        grid, succ, s0, costs, region, home, forb, _centres(grid)[mates], comm_range, constraint
+        grid,
+        succ,
+        s0,
+        costs,
+        region,
+        home,
+        forb,
+        _centres(grid)[mates],
+        margins,
+        comm_range,
+        constraint,
     )
 
 
@@ -310,13 +362,16 @@ def _centres(grid: HexGrid) -> np.ndarray:
 
 
 def _in_range(c: _Common, cells: np.ndarray) -> np.ndarray:
-    """Range constraint (5-6) at ``cells`` (any shape), against the teammates' current cells."""
+    """Range constraint (5-6) at ``cells`` (any shape), against the teammates' current cells:
+    ``d <= R`` at the agent's own cell, ``d <= R - margin`` elsewhere (module docstring)."""
     if c.constraint == 'none' or c.mates_xy.shape[0] == 0 or math.isinf(c.comm_range):
         return np.ones(cells.shape, dtype=bool)
     uniq, inverse = np.unique(cells, return_inverse=True)  # a plan tree holds few cells
     xy = _centres(c.grid)[uniq]
     d = np.hypot(xy[:, None, 0] - c.mates_xy[:, 0], xy[:, None, 1] - c.mates_xy[:, 1])
-    within = d <= c.comm_range * (1.0 + RANGE_RTOL)  # (n_unique, m)
+    moved = (uniq != c.s0 // N_HEADINGS)[:, None]
+    limit = c.comm_range * (1.0 + RANGE_RTOL) - np.where(moved, c.margins, 0.0)
+    within = d <= limit  # (n_unique, m)
     ok = within.all(axis=1) if c.constraint == 'all' else within.any(axis=1)
     return ok[inverse].reshape(cells.shape)
 
@@ -574,6 +629,7 @@ def decide(
     t_ref=5.0,
     forbidden=(),
     trail=False,
+    range_margins=(),
 ) -> HexDecision:
     """One NORMAL-mode decision: the DP (5-5)-(5-7)* over every action sequence.
 
@@ -608,7 +664,8 @@ def decide(
     comm_range : float
         ``R`` [cells, Euclidean], >= 0; 0 or inf: unlimited (as ``hex.comm_range``).
     constraint : {'none', 'all', 'any'}
-        The range rule (5-6) (``hex.comm_constraint``).
+        The range rule (5-6); the agent core maps ``hex.comm_constraint`` onto it and
+        ``range_margins``.
     home : (n_states,) float, optional
         Cost from every state to the base (inf: unreachable); None: no fuel rule.
     mu_f, t_ref : float
@@ -620,12 +677,27 @@ def decide(
         (``_trail_bound``, model A only) instead of ``home[s']``: with ``home`` over the
         visited cells only (``hex.fuel_estimate: visited``), the plan's own new cells get a
         finite, still upper, cost.
+    range_margins : (m,) float, optional
+        Per teammate, how far inside ``R`` [cells] every planned cell other than the agent's
+        own must be (module docstring, "Range margins"); empty: all 0, (5-6) as printed.
 
     Returns
     -------
     HexDecision
     """
-    c = _common(grid, succ, s0, costs, region, home, teammates, forbidden, comm_range, constraint)
+    c = _common(
+        grid,
+        succ,
+        s0,
+        costs,
+        region,
+        home,
+        teammates,
+        forbidden,
+        comm_range,
+        constraint,
+        range_margins,
+    )
     g = c.grid
     f0 = _check_float(fuel, 'fuel', 0.0)
     zeta = _check_vector(zeta, g, 'zeta')
@@ -713,6 +785,7 @@ def refuel_step(
     comm_range=math.inf,
     constraint='none',
     forbidden=(),
+    range_margins=(),
 ) -> HexDecision:
     """One REFUEL-mode decision (5-8)-(5-11): the next action on the way home.
 
@@ -723,7 +796,7 @@ def refuel_step(
 
     Parameters
     ----------
-    succ, s0, grid, costs, region, teammates, comm_range, constraint, forbidden
+    succ, s0, grid, costs, region, teammates, comm_range, constraint, forbidden, range_margins
         As in :func:`decide`.
     home : (n_states,) float
         Cost from every state to the base (inf: unreachable).
@@ -735,5 +808,17 @@ def refuel_step(
     """
     if home is None:
         raise ValueError('home must be given: (n_states,) cost to the base')
-    c = _common(grid, succ, s0, costs, region, home, teammates, forbidden, comm_range, constraint)
+    c = _common(
+        grid,
+        succ,
+        s0,
+        costs,
+        region,
+        home,
+        teammates,
+        forbidden,
+        comm_range,
+        constraint,
+        range_margins,
+    )
     return _refuel_choice(c)

@@ -411,8 +411,11 @@ class HexConfig(Section):
     # geodesic (O5-10), or 'visited': over the cells the team has stood in (beyond the thesis)
     fuel_estimate: _choice('exact', 'approximate', 'visited') = 'visited'
     comm_range: Float = Field(0.0, ge=0)  # radio range [cells, Euclidean]; 0 = unlimited
-    # the range in the DP (5-6): 'none', 'all' (every teammate in range) or 'any' (a relay)
-    comm_constraint: _choice('none', 'all', 'any') = 'none'
+    # the range in the DP (5-6): 'none'; 'all': every teammate in range after the simultaneous
+    # move (beyond the thesis: of each pair the agent later in hex.ties order moves only to
+    # cells one move inside R); 'all_printed': every teammate within R of each planned cell,
+    # as printed (pairs can step apart); 'any': one teammate in range (a relay)
+    comm_constraint: _choice('none', 'all', 'all_printed', 'any') = 'none'
     refuel_cost: Float = Field(1.0e6, gt=0)  # a refuelling agent's off-path edge cost (L1902)
 
 
