@@ -313,8 +313,8 @@ def test_a_status_with_an_unknown_state_is_dropped_and_the_agent_goes_on(ros, sm
     sim.status.publish(MissionStatus(step=2, state=9))
     wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
     assert agent.last_drop == {
-        ('status', Refused.MALFORMED): 'state must be WAITING (0), RUNNING (1), FINISHED (2) '
-        'or TIMED_OUT (3), got 9'
+        ('status', Refused.MALFORMED): 'state must be WAITING (0), RUNNING (1), FINISHED (2), '
+        'TIMED_OUT (3), ABORTED (4), RETURNING (5) or RECALLED (6), got 9'
     }
     assert dict(agent.dropped) == {('status', Refused.MALFORMED): 1}
     assert agent.mode == AgentState.MODE_READY and not agent.done.done()

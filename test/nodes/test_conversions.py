@@ -251,18 +251,21 @@ def test_an_action_with_a_bad_found_target_is_refused():
         pytest.param(MissionStatus.STATE_RUNNING, False, id='running'),
         pytest.param(MissionStatus.STATE_FINISHED, True, id='finished'),
         pytest.param(MissionStatus.STATE_TIMED_OUT, True, id='timed-out'),
+        pytest.param(MissionStatus.STATE_ABORTED, True, id='aborted'),
+        pytest.param(MissionStatus.STATE_RETURNING, False, id='returning'),
+        pytest.param(MissionStatus.STATE_RECALLED, True, id='recalled'),
     ],
 )
 def test_mission_over_for_every_known_state(state, over):
     assert conv.mission_over(MissionStatus(state=state)) is over
 
 
-@pytest.mark.parametrize('state', [4, 255])
+@pytest.mark.parametrize('state', [7, 255])
 def test_mission_over_refuses_an_unknown_state(state):
     with pytest.raises(
         conv.ConversionError,
-        match=rf'state must be WAITING \(0\), RUNNING \(1\), FINISHED \(2\) or TIMED_OUT \(3\), '
-        rf'got {state}',
+        match=rf'state must be WAITING \(0\), RUNNING \(1\), FINISHED \(2\), TIMED_OUT \(3\), '
+        rf'ABORTED \(4\), RETURNING \(5\) or RECALLED \(6\), got {state}',
     ):
         conv.mission_over(MissionStatus(state=state))
 
@@ -334,14 +337,14 @@ def test_status_from_a_bag_message_needs_only_its_attributes():
     assert simconv.status_from_msg(plain) == _record(MissionState.RUNNING)
 
 
-@pytest.mark.parametrize('state', [4, 200])
+@pytest.mark.parametrize('state', [7, 200])
 def test_status_with_an_unknown_state_is_refused_naming_the_known_ones(state):
     msg = simconv.status_msg(_record(MissionState.RUNNING), DT)
     msg.state = state
     with pytest.raises(
         conv.ConversionError,
         match=rf'state must be one of WAITING \(0\), RUNNING \(1\), FINISHED \(2\), '
-        rf'TIMED_OUT \(3\), got {state}',
+        rf'TIMED_OUT \(3\), ABORTED \(4\), RETURNING \(5\), RECALLED \(6\), got {state}',
     ):
         simconv.status_from_msg(msg)
 

@@ -199,20 +199,31 @@ def action_msg(agent_id: int, d: Decision, res: float, dt_s: float) -> AgentActi
 
 
 #: MissionStatus states after which nothing more happens.
-_OVER = (MissionStatus.STATE_FINISHED, MissionStatus.STATE_TIMED_OUT)
-_UNDERWAY = (MissionStatus.STATE_WAITING, MissionStatus.STATE_RUNNING)
+_OVER = (
+    MissionStatus.STATE_FINISHED,
+    MissionStatus.STATE_TIMED_OUT,
+    MissionStatus.STATE_ABORTED,
+    MissionStatus.STATE_RECALLED,
+)
+_UNDERWAY = (
+    MissionStatus.STATE_WAITING,
+    MissionStatus.STATE_RUNNING,
+    MissionStatus.STATE_RETURNING,
+)
 
 
 def mission_over(msg: MissionStatus) -> bool:
-    """True when the status says the mission has ended (FINISHED or TIMED_OUT), False while it
-    is WAITING or RUNNING; a state this code does not know is a :class:`ConversionError`, so a
-    newer simulator's state is refused, not taken for either."""
+    """True when the status says the mission has ended (FINISHED, TIMED_OUT, ABORTED or
+    RECALLED), False while it is WAITING, RUNNING or RETURNING (recalled, flying home); a state
+    this code does not know is a :class:`ConversionError`, so a newer simulator's state is
+    refused, not taken for either."""
     if msg.state in _OVER:
         return True
     if msg.state in _UNDERWAY:
         return False
     raise ConversionError(
-        f'state must be WAITING (0), RUNNING (1), FINISHED (2) or TIMED_OUT (3), got {msg.state}'
+        'state must be WAITING (0), RUNNING (1), FINISHED (2), TIMED_OUT (3), ABORTED (4), '
+        f'RETURNING (5) or RECALLED (6), got {msg.state}'
     )
 
 

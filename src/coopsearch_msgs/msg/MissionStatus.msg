@@ -6,6 +6,10 @@ uint8 STATE_WAITING = 0         # waiting for agents to come up
 uint8 STATE_RUNNING = 1
 uint8 STATE_FINISHED = 2        # all targets found
 uint8 STATE_TIMED_OUT = 3       # step limit reached
+uint8 STATE_ABORTED = 4         # stopped by the operator (/mission/abort) at `step`
+uint8 STATE_RETURNING = 5       # recalled (/mission/recall): the agents fly to their starts
+uint8 STATE_RECALLED = 6        # the recall is over: every agent home, or its step limit reached
+# FINISHED, TIMED_OUT, ABORTED and RECALLED end a mission: the last status has one of them.
 
 uint32 step                     # decision step k (state after the agents moved to k)
 uint8 state                     # one of STATE_*

@@ -6,6 +6,10 @@ Realtime mode: a timer advances the world at a fixed rate with whatever
 arrived.  All world logic lives in :class:`MissionSim`; the start gate, the
 step barrier and the silent-agent watchdog in ``core/lockstep.py``, which this
 node feeds with its monotonic clock (injectable, so tests need not wait).
+
+Mission control: ``std_srvs/Trigger`` services ``/mission/pause``, ``/mission/resume``,
+``/mission/abort`` and ``/mission/recall`` (``core/control.py`` decides, ``core/recall.py``
+flies the team home).  While paused no step advances and the watchdog's clock stands still.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import node_main, qos, topics
@@ -33,7 +38,8 @@ from coopsearch_msgs.msg import (
     TeamShare,
 )
 from coopsearch_sim.conversions import status_msg, targets_msg
-from coopsearch_sim.core.world import MissionSim
+from coopsearch_sim.core.control import SERVICES, MissionControl, Request
+from coopsearch_sim.core.world import MissionSim, MissionState
 
 #: Seconds between throttled warnings about dropped input.
 WARN_PERIOD_S = 5.0
@@ -121,12 +127,23 @@ class SimNode(Node):
                 qos.STEP,
             )
         self.pub_targets.publish(targets_msg(self.sim.truth, m.grid.width, self.res))
+        #: The operator's requests; its clock (paused time left out) is the watchdog's.
+        self.control = MissionControl(monotonic())
+        self.control_services = [
+            self.create_service(
+                Trigger, name, lambda _req, response, r=r: self._on_request(r, response)
+            )
+            for r, name in SERVICES.items()
+        ]
+        # lockstep: the period of the start gate's and the watchdog's polls, and of the steps
+        # of a recall's flight home (which waits for no agent)
         self.timer = self.create_timer(
             0.05 if self.lockstep else 1.0 / m.timing.rate_hz, self._on_timer
         )
         self.get_logger().info(
             f'sim up: mission "{m.name}" seed {m.seed}, {len(self.sim.ids)} agents, '
-            f'{m.targets.count} targets, {m.timing.mode}, delay {m.comms.delay}'
+            f'{m.targets.count} targets, {m.timing.mode}, delay {m.comms.delay}; '
+            f'mission control on {", ".join(SERVICES.values())}'
         )
 
     @property
@@ -200,11 +217,43 @@ class SimNode(Node):
             >= len(self.sim.ids) + self.extra + self.status_extra
         )
 
+    def _on_request(self, request: Request, response):
+        """A mission control service: the core decides, the node applies."""
+        sim = self.sim
+        reply = self.control.request(request, self.monotonic(), self.started, sim.state, sim.step)
+        message = reply.message
+        if reply.success and request is Request.RESUME:
+            self._try_advance()  # every answer may have come in while paused
+        elif reply.success and request is Request.ABORT:
+            sim.abort()
+            self._publish_step(clock=False)  # the same step again, ABORTED
+        elif reply.success and request is Request.RECALL:
+            self.barrier.end()  # the agents' answers no longer count
+            last = sim.recall()
+            if sim.done:  # everyone was home already
+                message += ' (every agent is within one step of it already)'
+                self._publish_step(clock=False)  # the same step again, RECALLED
+            else:
+                message += f' (at most {last - sim.step} steps, until step {last})'
+        # one call site per severity: rclpy refuses a call site that changes its severity
+        if reply.success:
+            self.get_logger().info(f'{request.value}: {message}')
+        else:
+            self.get_logger().warning(f'{request.value} refused: {message}')
+        response.success, response.message = reply.success, message
+        return response
+
     def _on_timer(self) -> None:
         m = self.sim.mission
         if self.sim.done or self.gate.state is Start.TIMED_OUT:
             return
         now = self.monotonic()
+        if self.control.paused:
+            return  # the lockstep holds, and so does the watchdog: its clock stands still
+        if self.sim.state is MissionState.RETURNING:
+            self.sim.return_step()
+            self._publish_step()
+            return
         if not self.started:
             # matching is only asked once everyone is ready: the counts are DDS queries
             start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
@@ -221,7 +270,7 @@ class SimNode(Node):
         if not self.lockstep:
             self._advance()
             return
-        for i in self.barrier.silent(now):
+        for i in self.barrier.silent(self.control.mission_time(now)):
             self.get_logger().error(
                 f'agent {i} silent for {m.timing.agent_timeout_s} s at step '
                 f'{self.sim.step}: declared failed'
@@ -231,7 +280,7 @@ class SimNode(Node):
         self._try_advance()
 
     def _try_advance(self) -> None:
-        if self.lockstep and self.barrier.complete:
+        if self.lockstep and not self.control.paused and self.barrier.complete:
             self._advance()
 
     def _advance(self) -> None:
@@ -241,27 +290,36 @@ class SimNode(Node):
         self.sim.advance(turns, shares, found)
         self._publish_step()
 
-    def _publish_step(self) -> None:
+    def _publish_step(self, clock: bool = True) -> None:
+        """The step's clock (``clock``: False for a status that ends the step already
+        published) and status, and while searching the agents' inputs."""
         sim = self.sim
+        searching = sim.state is MissionState.RUNNING
         if sim.done:
             self.barrier.end()
-        else:
-            self.barrier.begin(sim.step, sim.live_ids(), self.monotonic())
-        clock = Clock()
-        clock.clock = conv.stamp(sim.step, self.dt)
-        self.pub_clock.publish(clock)
+        elif searching:
+            now = self.control.mission_time(self.monotonic())
+            self.barrier.begin(sim.step, sim.live_ids(), now)
+        if clock:
+            tick = Clock()
+            tick.clock = conv.stamp(sim.step, self.dt)
+            self.pub_clock.publish(tick)
         rec = sim.record()
         self.pub_status.publish(status_msg(rec, self.dt))
         if sim.done:
+            away = sim.away() if rec.state is MissionState.RECALLED else ()
+            away_text = f'; agents {list(away)} not back within one step of their start'
             self.get_logger().info(
                 f'mission {rec.state.name} at step {rec.step}: {rec.found_true} found, '
                 f'{rec.found_false} falsely found; channel sent {sim.channel.sent}, '
                 f'dropped {sim.channel.dropped}{drop_summary(self.dropped, self.last_drop)}'
+                f'{away_text if away else ""}'
             )
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
             return
-        self._publish_search_inputs()
+        if searching:
+            self._publish_search_inputs()
 
     def _publish_search_inputs(self) -> None:
         """Every live agent's state, reading and inbox of the current step."""

@@ -4,6 +4,7 @@ coopsearch launch MISSION.yaml [--out DIR]   distributed run: sim + one process 
 coopsearch run MISSION.yaml [--out DIR]      the same mission in one process (no DDS)
 coopsearch replay BAG [--rate R]             republish a recorded bag with its timing
 coopsearch render BAG --out F.gif [--fps N]  animate a recorded mission (GIF, or MP4)
+coopsearch mission pause --domain-id N       pause, resume, abort or recall a launched mission
 coopsearch validate MISSION.yaml             check a mission file and print it resolved
 coopsearch experiment NAME [--runs N]        a thesis experiment (ch3-geometric, ch3-table31, ...)
 coopsearch kernel MISSION --out K.npz        learn the probabilistic kernel offline
@@ -31,6 +32,7 @@ VERBS = {
     'run': 'coopsearch_tools.verbs.run',
     'replay': 'coopsearch_tools.verbs.replay',
     'render': 'coopsearch_tools.verbs.render',
+    'mission': 'coopsearch_tools.verbs.mission',
     'validate': 'coopsearch_tools.verbs.validate',
     'experiment': 'coopsearch_tools.verbs.experiment',
     'kernel': 'coopsearch_tools.verbs.kernel',

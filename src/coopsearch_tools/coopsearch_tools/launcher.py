@@ -24,6 +24,7 @@ import time
 from coopsearch_agent.core.mission.schema import Mission
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import dump_mission, load_mission
+from coopsearch_sim.core.world import FINAL_STATES
 
 #: How long processes get to exit after SIGINT before they are killed [s].
 GRACE_S = 10.0
@@ -228,7 +229,8 @@ class ProcessGroup:
 
 #: On a pipe or a CI log, the progress bar is redrawn at most this often [s].
 LOG_INTERVAL_S = 2.0
-_FINAL_STATES = ('FINISHED', 'TIMED_OUT')
+#: The states of a mission's last status (FINISHED, TIMED_OUT, ABORTED, RECALLED), by name.
+_FINAL_STATES = tuple(s.name for s in FINAL_STATES)
 
 
 class _LogLines:
@@ -258,8 +260,9 @@ class Progress:
     agents and the mission state.
 
     Called with every step record; the bar appears with the first record and closes itself
-    with the last one (``FINISHED`` or ``TIMED_OUT``), or on :meth:`close`.  On a terminal it
-    redraws in place; elsewhere one line every :data:`LOG_INTERVAL_S` and at the end.
+    with the last one (``FINISHED``, ``TIMED_OUT``, ``ABORTED`` or ``RECALLED``), or on
+    :meth:`close`.  On a terminal it redraws in place; elsewhere one line every
+    :data:`LOG_INTERVAL_S` and at the end.
     """
 
     def __init__(self, total_steps: int, stream=None):

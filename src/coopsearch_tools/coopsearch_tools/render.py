@@ -32,7 +32,7 @@ import numpy as np
 
 from coopsearch_agent import topics
 from coopsearch_agent.readers import ConversionError, belief_layers
-from coopsearch_sim.core.world import MissionState
+from coopsearch_sim.core.world import FINAL_STATES
 from coopsearch_sim.readers import status_from_msg, targets_from_msg
 
 #: Output formats by file extension.
@@ -145,7 +145,7 @@ def _records(status) -> list:
 
     :func:`coopsearch_tools.results.step_records` is the rule for results; it needs the mission
     to judge a status, which a bag alone does not have."""
-    final_states = (MissionState.FINISHED, MissionState.TIMED_OUT)
+    final_states = FINAL_STATES
     by_step = {}
     for _, msg in status:
         try:

@@ -26,11 +26,13 @@ from coopsearch_agent import topics
 from coopsearch_agent.core.belief.base import KNOWN_NUMBER
 from coopsearch_agent.core.mission.schema import MissionError
 from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.core.search.motion import motion_model
 from coopsearch_agent.core.types import Found
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_agent.readers import ConversionError, action_from_msg, belief_layers
+from coopsearch_sim.core.recall import recall_step_limit
 from coopsearch_sim.core.truth import Scoreboard
-from coopsearch_sim.core.world import MissionState
+from coopsearch_sim.core.world import FINAL_STATES, MissionState
 from coopsearch_sim.readers import status_from_msg
 from coopsearch_tools.outputs import mission_summary, summary_png, write_outputs
 
@@ -69,24 +71,32 @@ def bag_counts(bag_dir: pathlib.Path) -> dict:
 STATUS_DROPS = (
     'malformed',  # an unknown state, per-agent arrays of the wrong length, ...
     'not this mission',  # agents, targets, positions or step outside the mission
-    'after the end',  # a step beyond the first FINISHED or TIMED_OUT one
+    'after the end',  # a step beyond the first final one (FINISHED, TIMED_OUT, ...)
     'a second status of its step',  # not the first well-formed one, nor one ending it
 )
-_FINAL = (MissionState.FINISHED, MissionState.TIMED_OUT)
+_FINAL = FINAL_STATES
+#: The states of a recall's flight home (and of an abort during it), which may go on past
+#: the mission's ``steps`` by up to the recall's step limit.
+_HOMEWARD = (MissionState.RETURNING, MissionState.RECALLED, MissionState.ABORTED)
 
 
 def status_problem(rec, mission) -> str | None:
     """Why a well-formed step record cannot be one of ``mission``'s (an entry of
     :data:`STATUS_DROPS`), or None: more steps than the mission runs, another number of
-    targets, agents it has not, positions outside its grid, heading indices out of range.
+    targets, agents it has not, positions outside its grid, heading indices out of range (a
+    recall's flight home may run past ``steps`` by its step limit,
+    :func:`coopsearch_sim.core.recall.recall_step_limit`).
     Chapter 5 and 6 missions are not judged here: their simulators' statuses have positions
     in hex and continuous coordinates and a time cap of their own (their rebuilds do not read
     step records)."""
     if mission.hex.enabled or mission.vorsearch.enabled:
         return None
     g, a = mission.grid, mission.agents
+    last = mission.steps
+    if rec.state in _HOMEWARD:
+        last += recall_step_limit(motion_model(mission))
     ok = (
-        rec.step <= mission.steps
+        rec.step <= last
         and rec.n_targets == mission.targets.count
         and all(1 <= i <= a.count for i in rec.agent_ids)
         and all(0 <= x < g.width * g.resolution_m for x in rec.x_m)
@@ -98,7 +108,8 @@ def status_problem(rec, mission) -> str | None:
 
 def step_records(status, bag_dir, mission, dropped=None) -> list:
     """The mission's step records from its ``/mission/status`` messages ``[(t_ns, msg), ...]``:
-    one per step, in step order, from step 0 to the first FINISHED or TIMED_OUT one.
+    one per step, in step order, from step 0 to the first final one (FINISHED, TIMED_OUT,
+    ABORTED or RECALLED).
 
     Only well-formed statuses of ``mission`` count (:func:`status_problem`), the first of
     each step (or a later one of it that ends the mission), none after the end; the others
@@ -121,7 +132,8 @@ def step_records(status, bag_dir, mission, dropped=None) -> list:
             by_step[rec.step] = rec
         elif rec.state in _FINAL and by_step[rec.step].state not in _FINAL:
             # the chapter 4 simulator ends a search still running at its last step: the same
-            # step again, timed out
+            # step again, timed out; an abort (or a recall that finds everyone home) ends the
+            # step it comes in
             by_step[rec.step] = rec
         elif rec != by_step[rec.step]:  # a repeat of the same status is no news
             dropped['a second status of its step'] += 1
@@ -129,6 +141,7 @@ def step_records(status, bag_dir, mission, dropped=None) -> list:
     if final is None:
         raise RuntimeError(
             f'the bag {bag_dir} misses mission status steps: no FINISHED or TIMED_OUT status '
+            '(nor an ABORTED or RECALLED one) '
             f'among steps {sorted(by_step)[:10]}...'
         )
     late = sum(1 for k in by_step if k > final)

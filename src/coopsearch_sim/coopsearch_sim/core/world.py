@@ -4,6 +4,9 @@ The simulator node and the in-process runner both drive :class:`MissionSim`,
 so the two produce the same trajectories for the same seed.  Random draws come
 from generators seeded by the mission seed, one stream per purpose, in a fixed
 order (agents by id, cells ascending), so a run is reproducible bit for bit.
+An operator may end a mission early (:meth:`MissionSim.abort`) or call the team back
+(:meth:`MissionSim.recall`, the flight home of :mod:`coopsearch_sim.core.recall`); neither
+draws a random number, so the steps before them are those of an uninterrupted run.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from coopsearch_agent.core.search.motion import motion_model
 from coopsearch_agent.core.types import Reading
 from coopsearch_sim.core import emulation
 from coopsearch_sim.core.channel import Channel
+from coopsearch_sim.core.recall import arrived, fly_home, recall_step_limit
 from coopsearch_sim.core.truth import Scoreboard, draw_truth, truth_labels
 
 # SeedSequence spawn keys of the simulator's independent random streams
@@ -34,6 +38,23 @@ class MissionState(enum.IntEnum):
     RUNNING = 1
     FINISHED = 2
     TIMED_OUT = 3
+    ABORTED = 4  # stopped by the operator (/mission/abort)
+    RETURNING = 5  # recalled by the operator (/mission/recall): flying back to the starts
+    RECALLED = 6  # the recall is over (core/recall.py: every agent landed, or its step limit)
+
+    @property
+    def final(self) -> bool:
+        """Nothing happens after a status in this state (:data:`FINAL_STATES`)."""
+        return self in FINAL_STATES
+
+
+#: The states that end a mission: its last status has one of them, and no other status does.
+FINAL_STATES = (
+    MissionState.FINISHED,
+    MissionState.TIMED_OUT,
+    MissionState.ABORTED,
+    MissionState.RECALLED,
+)
 
 
 @dataclass(frozen=True)
@@ -78,6 +99,7 @@ class MissionSim:
         self.x = {i: float(s[0]) for i, s in zip(self.ids, m.agents.start)}
         self.y = {i: float(s[1]) for i, s in zip(self.ids, m.agents.start)}
         self.h = {i: int(s[2]) for i, s in zip(self.ids, m.agents.start)}
+        self.home = {i: (self.x[i], self.y[i]) for i in self.ids}  # the starts [cells]
         self.live = {i: True for i in self.ids}
         self.seq = {i: 0 for i in self.ids}
         self.step = 0
@@ -89,6 +111,8 @@ class MissionSim:
             i: self._sense(i, self.motion.footprint_cells(self.x[i], self.y[i])) for i in self.ids
         }
         self.inbox: dict[int, list] = {}
+        self._landed: dict[int, bool] = {}  # agent -> landed, from a recall on
+        self._recall_end: int | None = None  # the step a recall ends at the latest
 
     # ---- sensing -------------------------------------------------------------------------
     def _sense(self, agent_id: int, cells: np.ndarray) -> Reading:
@@ -127,7 +151,7 @@ class MissionSim:
     # ---- one step ------------------------------------------------------------------------
     @property
     def done(self) -> bool:
-        return self.state in (MissionState.FINISHED, MissionState.TIMED_OUT)
+        return self.state.final
 
     def live_ids(self) -> tuple:
         return tuple(i for i in self.ids if self.live[i])
@@ -144,6 +168,8 @@ class MissionSim:
         """
         if self.done:
             raise RuntimeError('the mission is over')
+        if self.state is MissionState.RETURNING:
+            raise RuntimeError('the mission was recalled: the team flies home (return_step)')
         positions = {i: (self.x[i], self.y[i]) for i in self.live_ids()}
         for i in sorted(shares):
             if i in positions:
@@ -174,6 +200,81 @@ class MissionSim:
             self.state = MissionState.FINISHED
         elif self.step >= self.mission.steps or not self.live_ids():
             self.state = MissionState.TIMED_OUT
+
+    # ---- mission control (the operator's abort and recall) --------------------------------
+    def abort(self) -> None:
+        """End the mission now, at the current step: the agents stay where they are and the
+        step's record (positions, readings, score) is kept, in state ``ABORTED``."""
+        if self.done:
+            raise RuntimeError(f'the mission is over ({self.state.name})')
+        self.state = MissionState.ABORTED
+
+    def recall(self) -> int:
+        """Replace the planners by the flight home (:mod:`coopsearch_sim.core.recall`) from
+        the current step on; returns the step by which the recall ends at the latest.
+
+        The state becomes ``RETURNING``, or at once ``RECALLED`` if every live agent is already
+        within one step of its start.  Then :meth:`return_step` advances the mission; the
+        agents' turns, shares and declarations no longer apply."""
+        if self.done:
+            raise RuntimeError(f'the mission is over ({self.state.name})')
+        if self.state is MissionState.RETURNING:
+            raise RuntimeError('the mission is already returning')
+        ids = self.live_ids()
+        self.state = MissionState.RETURNING
+        self._recall_end = self.step + recall_step_limit(self.motion)
+        x, y, _, hx, hy = self._poses(ids)
+        self._landed = dict(zip(ids, arrived(self.motion, x, y, hx, hy).tolist()))
+        self._end_recall()
+        return self._recall_end
+
+    def _poses(self, ids) -> tuple:
+        """``(x, y, heading_index, start_x, start_y)``, (N,) arrays of ``ids`` [cells]."""
+        return (
+            np.array([self.x[i] for i in ids], dtype=float),
+            np.array([self.y[i] for i in ids], dtype=float),
+            np.array([self.h[i] for i in ids], dtype=np.int64),
+            np.array([self.home[i][0] for i in ids], dtype=float),
+            np.array([self.home[i][1] for i in ids], dtype=float),
+        )
+
+    def return_step(self) -> None:
+        """One step of the flight home (:func:`coopsearch_sim.core.recall.fly_home`): no
+        sensing (a reading of no cells: the search is over) and no messages relayed; ends the
+        mission (``RECALLED``) once every live agent has landed or at the recall's step
+        limit."""
+        if self.state is not MissionState.RETURNING:
+            raise RuntimeError(f'the mission is not returning ({self.state.name})')
+        ids = self.live_ids()
+        x, y, h, hx, hy = self._poses(ids)
+        landed = np.array([self._landed[i] for i in ids], dtype=bool)
+        x1, y1, h1, landed1 = fly_home(self.motion, x, y, h, hx, hy, landed)
+        self.step += 1
+        for k, i in enumerate(ids):
+            self.x[i], self.y[i], self.h[i] = float(x1[k]), float(y1[k]), int(h1[k])
+            self._landed[i] = bool(landed1[k])
+            self.trajectories[i].append((self.x[i], self.y[i]))
+            self.readings[i] = Reading(
+                agent_id=i,
+                step=self.step,
+                seq=self.seq[i],
+                x=self.x[i],
+                y=self.y[i],
+                heading_index=self.h[i],
+                cells=np.zeros(0, dtype=np.int64),
+                outcomes=np.zeros(0, dtype=np.int64),
+                whole=self.whole_footprint,
+            )
+        self.inbox = {}
+        self._end_recall()
+
+    def _end_recall(self) -> None:
+        if all(self._landed.values()) or self.step >= self._recall_end:
+            self.state = MissionState.RECALLED
+
+    def away(self) -> tuple:
+        """The live agents a recall has not brought within one step of their start."""
+        return tuple(i for i in self.live_ids() if not self._landed.get(i, False))
 
     @property
     def truly_found(self) -> int:
