@@ -195,6 +195,14 @@ def test_steps_csv_has_no_wall_clock_columns(ran):
             },
             id='scenario-10-categorical',
         ),
+        pytest.param(
+            {
+                'agents': {'start': [[12.0, 0.5, 4]] * 3},  # one pose: only the order parts them
+                'comms': {'delay': 1, 'drop': 0.3},  # the relays draw losses too
+                'planner': {'T': 3, 'cooperation': 'intent', 'decision_order': 'sequential'},
+            },
+            id='sequential-intent-one-start-lossy',
+        ),
     ],
 )
 def test_other_settings_launch_matches_run(tmp_path, over):

@@ -96,6 +96,11 @@ class SimNode(Node):
         self.dropped: Counter = Counter()
         #: (input, reason) -> what the last such input was (same keys: bounded too).
         self.last_drop: dict = {}
+        #: planner.decision_order: sequential: this step's decisions relayed to each receiver,
+        #: the agents whose share of this step is in, and those whose inbox is out
+        self._told: dict[int, list] = {}
+        self._shared: set = set()
+        self._inbox_out: set = set()
 
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
@@ -201,7 +206,40 @@ class SimNode(Node):
         drop = self.barrier.add(kind, i, step, value)
         if drop is not None:
             return self._drop(kind, drop.why, str(drop))
+        if kind == 'share' and self.sim.sequential and step == self.sim.step:
+            self._relay_decision(i, value)
         self._try_advance()
+
+    # ---- decision order: sequential --------------------------------------------------------
+    def _relay_decision(self, i: int, msg: TeamShare) -> None:
+        """Agent ``i``'s decision of this step (its share without readings and found targets,
+        :func:`~coopsearch_agent.core.search.agent.decision_share`) to the agents after it
+        that the channel lets it reach now, then the inboxes that were waiting for it."""
+        told = TeamShare(
+            header=msg.header,
+            agent_id=msg.agent_id,
+            step=msg.step,
+            state=msg.state,
+            intent=msg.intent,
+            plan=msg.plan,
+        )
+        for j in self.sim.relay_decision(i, told):
+            self._told.setdefault(j, []).append(told)
+        self._shared.add(i)
+        self._release_inboxes()
+
+    def _release_inboxes(self) -> None:
+        """Publish, in id order, the inbox of every live agent whose predecessors have all
+        decided (or failed) this step: its regular inbox and the decisions relayed to it."""
+        sim = self.sim
+        for i in sim.live_ids():
+            if i in self._inbox_out:
+                continue
+            if any(j < i and j not in self._shared for j in sim.live_ids()):
+                return
+            self._inbox_out.add(i)
+            shares = sim.inbox.get(i, []) + self._told.pop(i, [])
+            self.pub[i][2].publish(conv.inbox_msg(i, sim.step, shares, self.dt))
 
     # ---- start gate and clock ------------------------------------------------------------
     def _matched(self) -> bool:
@@ -277,6 +315,8 @@ class SimNode(Node):
             )
             self.sim.fail_agent(i)
             self.barrier.retire(i)
+            if self.sim.sequential:
+                self._release_inboxes()  # its successors wait no longer
         self._try_advance()
 
     def _try_advance(self) -> None:
@@ -341,7 +381,11 @@ class SimNode(Node):
                 )
             )
             pub_reading.publish(conv.reading_msg(sim.readings[i], self.res, self.dt, self.nh))
-            pub_inbox.publish(conv.inbox_msg(i, sim.step, sim.inbox.get(i, []), self.dt))
+            if not sim.sequential:
+                pub_inbox.publish(conv.inbox_msg(i, sim.step, sim.inbox.get(i, []), self.dt))
+        if sim.sequential:  # in id order, each after its predecessors' decisions
+            self._told, self._shared, self._inbox_out = {}, set(), set()
+            self._release_inboxes()
 
 
 def main(args=None) -> int:

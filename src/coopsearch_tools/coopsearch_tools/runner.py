@@ -12,7 +12,7 @@ import pathlib
 import time
 
 from coopsearch_agent.core.mission.schema import Mission
-from coopsearch_agent.core.search.agent import AgentCore
+from coopsearch_agent.core.search.agent import AgentCore, decision_share
 from coopsearch_sim.core.world import MissionSim, StepRecord
 
 
@@ -38,13 +38,24 @@ def start_mission(mission: Mission) -> tuple[MissionSim, dict]:
 
 def decide_all(sim: MissionSim, agents: dict) -> dict:
     """Every live agent's decision at the simulator's current step, ``{agent_id: Decision}``
-    in id order: each fuses its inbox and its own reading, then plans, as its node does."""
-    return {
-        i: agents[i].decide(
-            sim.step, sim.x[i], sim.y[i], sim.h[i], [sim.readings[i]], sim.inbox.get(i, [])
+    in id order: each fuses its inbox and its own reading, then plans, as its node does.
+
+    With ``planner.decision_order: sequential`` each agent's inbox also holds the decisions
+    of this step (:func:`~coopsearch_agent.core.search.agent.decision_share`) that its
+    predecessors' relays (:meth:`MissionSim.relay_decision`) delivered, as the simulator node
+    sends them.
+    """
+    decisions, now = {}, {}
+    for i in sim.live_ids():
+        inbox = sim.inbox.get(i, []) + now.pop(i, [])
+        decisions[i] = d = agents[i].decide(
+            sim.step, sim.x[i], sim.y[i], sim.h[i], [sim.readings[i]], inbox
         )
-        for i in sim.live_ids()
-    }
+        if sim.sequential:
+            told = decision_share(d.share)
+            for j in sim.relay_decision(i, told):
+                now.setdefault(j, []).append(told)
+    return decisions
 
 
 def advance_all(sim: MissionSim, decisions: dict) -> StepRecord:

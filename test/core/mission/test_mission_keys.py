@@ -116,6 +116,12 @@ BAD_VALUES = [
         'guess',
         "planner.delay_compensation: must be one of ['none', 'known', 'estimated'], got 'guess'",
     ),
+    (
+        'planner',
+        'decision_order',
+        'random',
+        "planner.decision_order: must be one of ['simultaneous', 'sequential'], got 'random'",
+    ),
     ('comms', 'delay', 1001, 'comms.delay: must be in [0, 1000], got 1001'),
     ('comms', 'drop', 1, 'comms.drop: must be in [0, 1), got 1.0'),
     ('comms', 'range_m', -1, 'comms.range_m: must be in [0, inf), got -1.0'),
@@ -322,8 +328,8 @@ ALLOWED = {
     'sensor': "['confusion', 'epsilon', 'footprint', 'gamma', 'model', 'range_m']",
     'belief': "['form', 'mu', 'objective', 'scenario', 'threshold', 'zeta_outside', "
     "'zeta_region']",
-    'planner': "['K', 'K_intent', 'T', 'alpha', 'beta', 'cooperation', 'delay_compensation', "
-    "'kernel_file', 'kernel_samples', 'kind', 'lambda']",
+    'planner': "['K', 'K_intent', 'T', 'alpha', 'beta', 'cooperation', 'decision_order', "
+    "'delay_compensation', 'kernel_file', 'kernel_samples', 'kind', 'lambda']",
     'comms': "['delay', 'drop', 'range_m']",
     'record': "['belief_every']",
     'timing': "['agent_timeout_s', 'dt_s', 'mode', 'rate_hz', 'start_timeout_s']",

@@ -4,9 +4,9 @@ or broken peer sends (dropped whole, counted by a fixed reason, the plan unchang
 import numpy as np
 import pytest
 
-from coopsearch_agent.core.mission.schema import parse_mission
+from coopsearch_agent.core.mission.schema import MissionError, parse_mission, to_dict
 from coopsearch_agent.core.mission.world import resolve
-from coopsearch_agent.core.search.agent import AgentCore, Rejected
+from coopsearch_agent.core.search.agent import AgentCore, Rejected, decision_share
 from coopsearch_agent.core.types import Found, Reading, Share
 
 
@@ -132,3 +132,71 @@ def test_a_reading_of_a_later_step_than_the_one_decided_is_not_fused():
     share = Share(2, 0, 12.0, 0.5, 2, readings=(_reading(2, 5, 1, [28], [1]),))
     core.decide(1, 3.0, 1.5, 2, [], [share])
     assert dict(core.dropped) == {Rejected.FUTURE_STEP: 1} and core.applied == 0
+
+
+# --------------------------------------------------------------------------- decision order
+def _sequential(cooperation='geometric', n=3):
+    raw = {
+        'name': 'sequential',
+        'seed': 5,
+        'steps': 8,
+        'grid': {'width': 16, 'height': 16},
+        'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
+        'agents': {'count': n, 'start': [[3.0, 0.5, 2]] * n},
+        'planner': {'cooperation': cooperation, 'T': 3, 'decision_order': 'sequential'},
+    }
+    return resolve(parse_mission(raw))
+
+
+def test_sequential_takes_a_predecessors_decision_of_this_step():
+    """Agent 2 deciding at step 1 takes agent 1's decision of step 1 (its pose, turn and plan):
+    its discount then sits on agent 1's next cells, so two agents in one state part ways."""
+    mission = _sequential()
+    first = AgentCore(mission, 1).decide(1, 3.0, 0.5, 2, [], [])
+    told = decision_share(first.share)
+    assert told.readings == () and told.found == () and told.plan == first.share.plan
+    second = AgentCore(mission, 2)
+    got = second.decide(1, 3.0, 0.5, 2, [], [told])
+    assert dict(second.dropped) == {} and second.teammates[1] is told
+    assert second.delay_estimates == {}  # a decision of this step says nothing of the delay
+    alone = AgentCore(mission, 2).decide(1, 3.0, 0.5, 2, [], [])
+    assert alone.plan == first.plan  # identical agents, identical plans ...
+    assert got.plan != first.plan  # ... unless the second hears the first's decision
+
+
+@pytest.mark.parametrize(
+    'receiver,sender,strip,order',
+    [
+        pytest.param(1, 2, True, 'sequential', id='from-a-successor'),
+        pytest.param(2, 1, False, 'sequential', id='with-readings'),
+        pytest.param(2, 1, True, 'simultaneous', id='simultaneous-order'),
+    ],
+)
+def test_a_share_of_this_step_is_refused_unless_a_predecessors_decision(
+    receiver, sender, strip, order
+):
+    mission = _sequential()
+    if order == 'simultaneous':
+        mission = resolve(
+            parse_mission(
+                {
+                    **to_dict(mission),
+                    'planner': {**to_dict(mission)['planner'], 'decision_order': order},
+                }
+            )
+        )
+    other = AgentCore(mission, sender).decide(
+        1, 3.0, 0.5, 2, [_reading(sender, 1, 1, [3], [0])], []
+    )
+    share = decision_share(other.share) if strip else other.share
+    core = AgentCore(mission, receiver)
+    core.decide(1, 3.0, 0.5, 2, [], [share])
+    assert dict(core.dropped) == {Rejected.FUTURE_STEP: 1} and core.teammates == {}
+
+
+@pytest.mark.parametrize('cooperation', ['full', 'joint'])
+def test_team_plans_refuse_the_sequential_order(cooperation):
+    with pytest.raises(
+        MissionError, match="planner.decision_order: .* needs decision_order = 'simultaneous'"
+    ):
+        _sequential(cooperation)

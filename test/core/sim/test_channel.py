@@ -43,6 +43,22 @@ def test_losses_are_the_seeded_draws_in_receiver_order():
     assert abs(ch.dropped / ch.sent - drop) < 4 * np.sqrt(drop * (1 - drop) / ch.sent)
 
 
+def test_a_same_step_relay_draws_like_a_send():
+    """relay_now reaches the receivers it names (never the sender) now, with the loss and the
+    range of a send, drawn from the same stream in receiver order."""
+    drop = 0.5
+    a = Channel(4, 2, drop, 5.0, np.random.default_rng(4))
+    b = Channel(4, 2, drop, 5.0, np.random.default_rng(4))
+    pos = {1: (0, 0), 2: (1, 0), 3: (9, 0), 4: (2, 0)}  # agent 3 out of range
+    for k in range(50):
+        reached = a.relay_now(1, k, pos, [4, 3, 2, 1])
+        b.send(k, 1, k, pos)
+        assert reached == sorted(b.deliver(k + 3))
+        assert 3 not in reached and 1 not in reached
+    assert (a.sent, a.dropped) == (b.sent, b.dropped) and 0 < a.dropped < a.sent
+    assert a.deliver(3) == {}  # nothing queued by a relay
+
+
 def test_no_draw_without_loss():
     """drop = 0 consumes no random numbers, so adding a lossless channel changes no stream."""
     rng = np.random.default_rng(3)

@@ -45,8 +45,20 @@ class Channel:
 
     def send(self, step: int, sender: int, payload, positions: dict) -> None:
         due = step + 1 + self.delay
+        for receiver in self._reached(sender, positions, positions):
+            self._queue.setdefault(due, []).append((step, sender, receiver, payload))
+
+    def relay_now(self, sender: int, payload, positions: dict, receivers) -> list:
+        """The receivers among ``receivers`` that ``payload`` reaches within the current step
+        (a predecessor's decision when agents decide in id order), in id order; each copy is
+        lost with probability ``drop`` (drawn in receiver order) or beyond ``range_cells``,
+        as :meth:`send`'s are."""
+        return self._reached(sender, receivers, positions)
+
+    def _reached(self, sender: int, receivers, positions: dict) -> list:
         sx, sy = positions[sender]
-        for receiver in sorted(positions):
+        reached = []
+        for receiver in sorted(receivers):
             if receiver == sender:
                 continue
             self.sent += 1
@@ -57,7 +69,8 @@ class Channel:
             if lost:
                 self.dropped += 1
                 continue
-            self._queue.setdefault(due, []).append((step, sender, receiver, payload))
+            reached.append(receiver)
+        return reached
 
     def deliver(self, step: int) -> dict:
         """Messages due at ``step``, ``{receiver: [payload, ...]}``, by (send step, sender)."""

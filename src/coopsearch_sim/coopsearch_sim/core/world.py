@@ -201,6 +201,22 @@ class MissionSim:
         elif self.step >= self.mission.steps or not self.live_ids():
             self.state = MissionState.TIMED_OUT
 
+    @property
+    def sequential(self) -> bool:
+        """Agents decide in id order within a step (``planner.decision_order``)."""
+        return self.mission.planner.decision_order == 'sequential'
+
+    def relay_decision(self, sender: int, payload) -> list:
+        """The live agents after ``sender`` in id order that its decision of this step reaches
+        now (``planner.decision_order: sequential``), by the channel's loss and range at the
+        step's positions; the draws follow the receivers' order."""
+        positions = {i: (self.x[i], self.y[i]) for i in self.live_ids()}
+        if sender not in positions:
+            return []
+        return self.channel.relay_now(
+            sender, payload, positions, [j for j in positions if j > sender]
+        )
+
     # ---- mission control (the operator's abort and recall) --------------------------------
     def abort(self) -> None:
         """End the mission now, at the current step: the agents stay where they are and the

@@ -294,6 +294,10 @@ class PlannerConfig(Section):
     kernel_samples: Int = Field(2000, ge=1, le=10**7)
     kernel_file: Str = ''  # a kernel learned offline (coopsearch kernel); '' = learn it
     delay_compensation: _choice('none', 'known', 'estimated') = 'none'
+    # 'simultaneous': every agent decides on what it heard by the step's start; 'sequential'
+    # (ours, thesis 3.4 read as a loop over agents): in id order, each seeing the decisions its
+    # predecessors took this step (their pose, turn and plan, through the channel)
+    decision_order: _choice('simultaneous', 'sequential') = 'simultaneous'
 
 
 class CommsConfig(Section):
@@ -708,6 +712,12 @@ def _check_consistency(m: Mission) -> None:
                 f'planner.cooperation: {m.planner.cooperation} cooperation plans from every '
                 "teammate's current state; "
                 'it needs comms.delay = 0, comms.drop = 0 and comms.range_m = 0'
+            )
+        if m.planner.decision_order == 'sequential':
+            raise MissionError(
+                f'planner.decision_order: {m.planner.cooperation} cooperation plans the whole '
+                "team from one step's states; it needs decision_order = 'simultaneous', got "
+                "'sequential'"
             )
         horizon = 1 if m.planner.kind == 'greedy' else m.planner.T
         if m.planner.cooperation == 'joint' and m.agents.count * horizon > 14:

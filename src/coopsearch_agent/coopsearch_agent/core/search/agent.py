@@ -8,6 +8,7 @@ the reasons (a fixed set, so the counters stay bounded whatever a hostile peer s
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import time
 from collections import Counter
@@ -89,6 +90,17 @@ def share_problem(mission: Mission, s: Share, step: int) -> Rejected | None:
     return None
 
 
+def decision_share(share: Share) -> Share:
+    """What a predecessor tells its successors within a step when agents decide in id order
+    (``planner.decision_order: sequential``): its pose, its turn and its plan, without the
+    readings and found targets its regular share carries through the channel's delay."""
+    return dataclasses.replace(share, readings=(), found=())
+
+
+def is_decision_share(s: Share) -> bool:
+    return not s.readings and not s.found
+
+
 class AgentCore:
     """The decision core of agent ``agent_id`` (1-based) for one mission."""
 
@@ -108,6 +120,7 @@ class AgentCore:
         self.dropped: Counter = Counter()  # Rejected -> count
         self.applied = 0
         p = mission.planner
+        self.sequential = p.decision_order == 'sequential'
         self.horizon = 1 if p.kind == 'greedy' else p.T
         self.coop = CoopParams(
             mode=p.cooperation, alpha=p.alpha, beta=p.beta, gain_k=p.K, intent_gain_k=p.K_intent
@@ -166,9 +179,18 @@ class AgentCore:
         return None
 
     def check_share(self, s: Share, step: int) -> Rejected | None:
-        """:func:`share_problem` of a teammate's share delivered to this agent at ``step``."""
+        """:func:`share_problem` of a teammate's share delivered to this agent at ``step``.
+
+        With ``planner.decision_order: sequential`` a share of this very step is a predecessor's
+        decision (:func:`decision_share`): accepted from a lower id only, and without readings
+        or found targets (those come with the sender's regular share, through the delay).
+        """
         if s.agent_id == self.agent_id:
             return Rejected.OWN_AGENT
+        if s.step == step:
+            if not (self.sequential and s.agent_id < self.agent_id and is_decision_share(s)):
+                return Rejected.FUTURE_STEP
+            return share_problem(self.mission, s, step + 1)
         return share_problem(self.mission, s, step)
 
     def apply_reading(self, r: Reading) -> bool:
@@ -267,8 +289,9 @@ class AgentCore:
             if reason is not None:
                 self.dropped[reason] += 1
                 continue
-            est = self.delay_estimates.get(s.agent_id, DelayEstimate(()))
-            self.delay_estimates[s.agent_id] = update_delay_estimate(est, s.step + 1, step)
+            if s.step < step:  # a predecessor's decision of this step says nothing of delay
+                est = self.delay_estimates.get(s.agent_id, DelayEstimate(()))
+                self.delay_estimates[s.agent_id] = update_delay_estimate(est, s.step + 1, step)
             self.apply_share(s)
         for r in own:
             self.apply_reading(r)
@@ -319,7 +342,8 @@ class AgentCore:
         if mode == 'intent':
             states_for_mode, delays = (
                 np.asarray(starts, dtype=float).reshape(-1, 3),
-                np.array([max(1, step - self.teammates[j].step) for j in ids], dtype=np.int64),
+                # steps since the plan was made: 0 for a predecessor's decision of this step
+                np.array([max(0, step - self.teammates[j].step) for j in ids], dtype=np.int64),
             )
         else:
             states_for_mode, delays = states, ages
