@@ -7,8 +7,13 @@ seed: 0
 steps: 30
 grid: {width: 20, height: 20}
 targets: {count: 4, region_size: 5, virtual: true}
+# all three start from the south-west corner (3.4.2.2), one pose, heading north-east
 agents: {count: 3, speed: 1.0, phi_deg: 22.5, n_headings: 16,
-         start: [[0.5, 0.5, 2], [1.5, 0.5, 2], [0.5, 1.5, 2]]}
+         start: [[0.5, 0.5, 2], [0.5, 0.5, 2], [0.5, 0.5, 2]]}
 sensor: {gamma: 0.9, epsilon: 0.1, footprint: 2}
 belief: {scenario: 7, form: relative, threshold: 0.9}
-planner: {kind: dp, T: 5, cooperation: probabilistic, K: 0.25, beta: 0.5}
+# decision_order: sequential is ours: agents in one pose take identical decisions when they
+# decide at once (the discounts are symmetric) and stay stacked; the thesis's agents parted, as
+# a loop over the agents, each seeing its predecessors' choices of the step, would make them
+planner: {kind: dp, T: 5, cooperation: probabilistic, K: 0.25, beta: 0.5,
+          decision_order: sequential}

@@ -11,7 +11,9 @@ were recorded again, with the same command, from the tree that conditions the pl
 virtual-target map on the declared targets' cells (``belief.scenario.condition_virtual``) and
 plans ``full`` cooperation as a central controller (``planner.plan_central``): deliberate
 changes of the model, which change every run after its first declaration and the fully
-cooperative variant; and from the same tree for the variants it added (the geometric delay
+cooperative variant; again when ``ch3_probabilistic.yaml`` took the thesis's one start pose
+and the sequential decision order (every ``ch3-probabilistic`` and ``ch3-table31`` row); and
+from the same trees for the variants they added (the geometric delay
 experiment in the 80x80 setting, the estimated compensation, the one-look sensor).  Every other
 row is still the 9488522 tree's (the probabilistic delay rows under their new experiment name,
 ``ch3-delay-probabilistic``: the same mission file and variants).  Per run: the last step,
@@ -62,12 +64,12 @@ RECORDED = [
         121.06729000000001,
     ),
     ('ch3-geometric-uncertainty', 'non-cooperative', 1, 25, 0, 0, 348, 0, 4953, 106.2836623),
-    ('ch3-probabilistic', 'cooperative (probabilistic)', 0, 30, 1, 0, 192, 8, 3103, None),
-    ('ch3-probabilistic', 'cooperative (probabilistic)', 1, 30, 1, 0, 197, 14, 3057, None),  # *
-    ('ch3-probabilistic', 'intent sharing (ours)', 0, 30, 1, 0, 221, 5, 3476, None),  # *
-    ('ch3-probabilistic', 'intent sharing (ours)', 1, 30, 1, 0, 194, 15, 3245, None),
-    ('ch3-probabilistic', 'non-cooperative', 0, 30, 1, 0, 183, 3, 2917, None),
-    ('ch3-probabilistic', 'non-cooperative', 1, 30, 1, 0, 183, 13, 2774, None),  # *
+    ('ch3-probabilistic', 'cooperative (probabilistic)', 0, 30, 0, 0, 187, 0, 3069, None),  # *
+    ('ch3-probabilistic', 'cooperative (probabilistic)', 1, 30, 1, 1, 159, 18, 2421, None),  # *
+    ('ch3-probabilistic', 'intent sharing (ours)', 0, 30, 1, 0, 184, 5, 2996, None),  # *
+    ('ch3-probabilistic', 'intent sharing (ours)', 1, 30, 0, 0, 171, 0, 2805, None),  # *
+    ('ch3-probabilistic', 'non-cooperative', 0, 30, 1, 0, 177, 5, 2470, None),  # *
+    ('ch3-probabilistic', 'non-cooperative', 1, 30, 1, 0, 136, 12, 1845, None),  # *
     ('ch3-delay', 'geometric, d=0', 0, 25, 0, 0, 540, 0, 7135, None),  # *
     ('ch3-delay', 'geometric, d=2, none compensation', 0, 25, 0, 0, 432, 0, 5791, None),  # *
     ('ch3-delay', 'geometric, d=2, known compensation', 0, 25, 0, 0, 404, 0, 5817, None),  # *
@@ -84,8 +86,8 @@ RECORDED = [
         3023,
         None,
     ),  # *
-    ('ch3-table31', 'non-cooperative, one look (ours)', 0, 39, 4, 0, 240, 59, 5139, None),  # *
-    ('ch3-table31', 'fully cooperative, one look (ours)', 0, 41, 4, 0, 257, 49, 5686, None),  # *
+    ('ch3-table31', 'non-cooperative, one look (ours)', 0, 67, 4, 0, 210, 94, 6254, None),  # *
+    ('ch3-table31', 'fully cooperative, one look (ours)', 0, 42, 4, 0, 261, 52, 5681, None),  # *
     ('ch3-delay-probabilistic', 'probabilistic, d=0', 0, 30, 1, 0, 192, 8, 3103, None),
     (
         'ch3-delay-probabilistic',
@@ -111,12 +113,12 @@ RECORDED = [
         3023,
         None,
     ),
-    ('ch3-table31', 'geometric', 0, 62, 4, 0, 310, 88, 11563, None),  # *
-    ('ch3-table31', 'probabilistic', 0, 75, 4, 0, 347, 130, 15389, None),  # *
-    ('ch3-table31', 'fully cooperative', 0, 57, 4, 0, 309, 73, 9902, None),  # *
-    ('ch3-table31', 'joint tree (T=3, ours)', 0, 77, 4, 0, 373, 88, 17484, None),  # *
-    ('ch3-table31', 'non-cooperative', 0, 47, 3, 1, 251, 26, 6764, None),  # *
-    ('ch3-table31', 'intent sharing (ours)', 0, 53, 4, 0, 307, 63, 9558, None),  # *
+    ('ch3-table31', 'geometric', 0, 71, 4, 0, 339, 128, 14215, None),  # *
+    ('ch3-table31', 'probabilistic', 0, 70, 4, 0, 324, 82, 13585, None),  # *
+    ('ch3-table31', 'fully cooperative', 0, 59, 4, 0, 321, 49, 10569, None),  # *
+    ('ch3-table31', 'joint tree (T=3, ours)', 0, 50, 4, 0, 288, 56, 8101, None),  # *
+    ('ch3-table31', 'non-cooperative', 0, 46, 4, 0, 245, 31, 5950, None),  # *
+    ('ch3-table31', 'intent sharing (ours)', 0, 62, 4, 0, 349, 85, 12121, None),  # *
 ]
 
 

@@ -30,7 +30,7 @@ def test_conditioning_is_bayes_rule_on_the_absent_state_too(seed, mass, n_declar
     outcomes = np.append(p.ravel(), 1.0 - p.sum())  # cells, then absent
     keep = np.append(~declared.ravel(), True)
     want = np.where(keep, outcomes, 0.0) / outcomes[keep].sum()
-    got = condition_virtual(p, declared)
+    got = condition_virtual(p, declared, 1.0 - p.sum())
     assert_allclose(got.ravel(), want[:-1], rtol=1e-12, atol=1e-15)
     assert_allclose(1.0 - got.sum(), want[-1], rtol=1e-9, atol=1e-12)
     assert np.all(got[declared] == 0.0)
@@ -38,9 +38,21 @@ def test_conditioning_is_bayes_rule_on_the_absent_state_too(seed, mass, n_declar
 
 def test_conditioning_edges():
     p = np.array([[0.5, 0.5]])
-    assert_array_equal(condition_virtual(p, np.array([[False, False]])), p)  # nothing declared
-    assert_array_equal(condition_virtual(p, np.array([[True, True]])), [[0.0, 0.0]])  # all on D
-    assert_allclose(condition_virtual(p, np.array([[True, False]])), [[0.0, 1.0]])
+    none_declared = np.array([[False, False]])
+    assert_array_equal(condition_virtual(p, none_declared, 0.0), p)
+    assert_array_equal(condition_virtual(p, np.array([[True, True]]), 0.0), [[0.0, 0.0]])
+    assert_allclose(condition_virtual(p, np.array([[True, False]]), 0.0), [[0.0, 1.0]])
+    # all on D but the target may not exist: nothing to look for, still zeros
+    assert_array_equal(condition_virtual(p * 0.5, np.array([[True, True]]), 0.5), [[0.0, 0.0]])
+
+
+def test_conditioning_after_a_conclusive_look_keeps_the_rest_of_the_map():
+    """p(D) rounds to 1 after a conclusive look; the map off D is tiny but exact, and the
+    conditional is that map renormalised (1 - p(D) would be 0 or noise)."""
+    p = np.array([[1.0 - 3e-17, 1e-17, 2e-17]])
+    assert 1.0 - p[0, 0] == 0.0 or abs((1.0 - p[0, 0]) - 3e-17) > 1e-17  # the lost digits
+    got = condition_virtual(p, np.array([[True, False, False]]), 0.0)
+    assert_allclose(got, [[0.0, 1.0 / 3.0, 2.0 / 3.0]], rtol=1e-12)
 
 
 def _mission():

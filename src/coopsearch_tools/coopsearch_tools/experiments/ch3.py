@@ -73,7 +73,10 @@ _TABLE31, _TABLE31_BASELINES = _one_look(
         'geometric': {'planner': {'cooperation': 'geometric'}},
         'probabilistic': {'planner': {'cooperation': 'probabilistic'}},
         # the thesis's fully cooperative method as a central plan, member by member
-        'fully cooperative': {'planner': {'cooperation': 'full'}},
+        # (the team's plan is one: the sequential order of the others does not apply)
+        'fully cooperative': {
+            'planner': {'cooperation': 'full', 'decision_order': 'simultaneous'}
+        },
         'non-cooperative': {'planner': {'cooperation': 'none'}},
     },
     'non-cooperative',
@@ -83,7 +86,16 @@ _TABLE31.update(
         'intent sharing (ours)': {'planner': {'cooperation': 'intent'}},
         # the exact joint tree (ours): 3^(3T) leaves, 14 million at T = 5; T = 3 keeps it at
         # about 4 ms a decision
-        'joint tree (T=3, ours)': {'planner': {'cooperation': 'joint', 'T': 3}},
+        'joint tree (T=3, ours)': {
+            'planner': {'cooperation': 'joint', 'T': 3, 'decision_order': 'simultaneous'}
+        },
+        # the thesis's methods deciding at once, as before: stacked agents stay stacked
+        'geometric, simultaneous order': {
+            'planner': {'cooperation': 'geometric', 'decision_order': 'simultaneous'}
+        },
+        'probabilistic, simultaneous order': {
+            'planner': {'cooperation': 'probabilistic', 'decision_order': 'simultaneous'}
+        },
     }
 )
 

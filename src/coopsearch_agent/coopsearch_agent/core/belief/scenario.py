@@ -176,20 +176,26 @@ class Belief:
         if self.known:
             layers = p[self.searching]
             if self.has_virtual and self.declared.any():
-                layers[-1] = condition_virtual(p[self.n_real], self.declared.reshape(self.shape))
+                absent = float(self.model.absent_probability()[self.n_real])
+                layers[-1] = condition_virtual(
+                    p[self.n_real], self.declared.reshape(self.shape), absent
+                )
             return layers
         return np.where(self.declared.reshape(self.shape), 0.0, p)
 
 
-def condition_virtual(virtual: np.ndarray, declared: np.ndarray) -> np.ndarray:
+def condition_virtual(virtual: np.ndarray, declared: np.ndarray, absent: float) -> np.ndarray:
     """The virtual target's map given that it is at none of the ``declared`` cells.
 
     Every reading's likelihood is the same for all virtual-target cells it did not read, so
-    conditioning the current map on "not in D" is exact: ``p(q) / (1 - p(D))`` off D, 0 on D
-    (the probability that the virtual target is absent, ``1 - sum p``, is renormalised the same
-    way).  Returns zeros when the map gives D all its mass (nothing is left to look for).
+    conditioning the current map on "not in D" is exact: ``p(q) / (p(not D) + p(absent))``
+    off D, 0 on D, with ``absent`` the probability that the virtual target does not exist.
+    The normaliser is summed from the cells off D, not taken as ``1 - p(D)``: after a
+    conclusive look p(D) rounds to 1 and the difference would lose every digit.  Returns zeros
+    only when nothing off D is left.
     """
-    keep = 1.0 - float(virtual[declared].sum())
-    if keep <= 1e-12:
+    rest = np.where(declared, 0.0, virtual)
+    keep = float(rest.sum()) + float(absent)
+    if not keep > 0.0:
         return np.zeros_like(virtual)
-    return np.where(declared, 0.0, virtual) / keep
+    return rest / keep
