@@ -739,29 +739,35 @@ def plan_vectorised(
     -------
     Plan
     """
+    return _one_agent(_search_numpy, model, state, maps, horizon, after_look, rho, discount, delta)
+
+
+def _one_agent(search, model, state, maps, horizon, after_look, rho, discount, delta) -> Plan:
+    """The frame the single-agent planners share: the checks, ``search(model, x, y, h,
+    horizon, maps, after_look, rho, weights) -> (index or None, value, depth, n_paths, tree or
+    None)``, then the :class:`Plan` (the centre fallback when no first move is feasible)."""
     x, y, h = _check_states(model, state, 'state')
     if x.size != 1:
         raise ValueError(f'state must be a single (x, y, heading_index), got {x.size} states')
     horizon, rho, weights, maps = _prepare(
         model, state, maps, horizon, after_look, rho, discount, delta
     )
+    index, value, depth, n_paths, tree = search(
+        model, x, y, h, horizon, maps, after_look, rho, weights
+    )
+    x0, y0, h0 = float(x[0]), float(y[0]), int(h[0])
+    if index is None:
+        return _infeasible_plan(model, x0, y0, h0, horizon, n_paths)
+    digits = _digits(index, horizon)
+    return _plan_from_digits(model, x0, y0, h0, digits, value, depth, index, n_paths, tree=tree)
+
+
+def _search_numpy(model, x, y, h, horizon, maps, after_look, rho, weights):
     tree = _expand_tree(model, x, y, h, horizon, maps, after_look, rho, weights)
-    n_paths = tree.value.size
     index = _select(tree.value, tree.depth)
     if index is None:
-        return _infeasible_plan(model, float(x[0]), float(y[0]), int(h[0]), horizon, n_paths)
-    return _plan_from_digits(
-        model,
-        float(x[0]),
-        float(y[0]),
-        int(h[0]),
-        _digits(index, horizon),
-        tree.value[index],
-        tree.depth[index],
-        index,
-        n_paths,
-        tree=tree,
-    )
+        return None, 0.0, 0, tree.value.size, tree
+    return index, tree.value[index], tree.depth[index], tree.value.size, tree
 
 
 def plan_recursive(
@@ -781,12 +787,12 @@ def plan_recursive(
     :meth:`MotionModel.swept_cells` calls and a per-cell look counter, then applies the same
     selection rule.  Same arguments and result; slow (a Python call per node).
     """
-    x, y, h = _check_states(model, state, 'state')
-    if x.size != 1:
-        raise ValueError(f'state must be a single (x, y, heading_index), got {x.size} states')
-    horizon, rho, weights, maps = _prepare(
-        model, state, maps, horizon, after_look, rho, discount, delta
+    return _one_agent(
+        _search_recursive, model, state, maps, horizon, after_look, rho, discount, delta
     )
+
+
+def _search_recursive(model, x, y, h, horizon, maps, after_look, rho, weights):
     values = value_table(maps, after_look, horizon)
     v_flat = values.reshape(values.shape[0], -1)
     rho_flat = (np.ones((horizon, model.height, model.width)) if rho is None else rho).reshape(
@@ -819,18 +825,8 @@ def plan_recursive(
     depth = np.asarray(leaf_depth)
     index = _select(value, depth)
     if index is None:
-        return _infeasible_plan(model, float(x[0]), float(y[0]), int(h[0]), horizon, value.size)
-    return _plan_from_digits(
-        model,
-        float(x[0]),
-        float(y[0]),
-        int(h[0]),
-        _digits(index, horizon),
-        value[index],
-        depth[index],
-        index,
-        value.size,
-    )
+        return None, 0.0, 0, value.size, None
+    return index, value[index], depth[index], value.size, None
 
 
 def _kernel_search(model, xs, ys, hs, horizon, maps, after_look, rho, weights):
@@ -862,29 +858,16 @@ def plan_kernel(
     same path, the same value bit for bit, the same :class:`Plan`; memory O(T * swept cells).
     Same arguments as :func:`plan_vectorised`.
     """
-    x, y, h = _check_states(model, state, 'state')
-    if x.size != 1:
-        raise ValueError(f'state must be a single (x, y, heading_index), got {x.size} states')
-    horizon, rho, weights, maps = _prepare(
-        model, state, maps, horizon, after_look, rho, discount, delta
+    return _one_agent(
+        _search_kernel, model, state, maps, horizon, after_look, rho, discount, delta
     )
-    n_paths = 3**horizon
+
+
+def _search_kernel(model, x, y, h, horizon, maps, after_look, rho, weights):
     index, value, depth, _ = _kernel_search(
         model, x, y, h, horizon, maps, after_look, rho, weights
     )
-    if depth < 1:
-        return _infeasible_plan(model, float(x[0]), float(y[0]), int(h[0]), horizon, n_paths)
-    return _plan_from_digits(
-        model,
-        float(x[0]),
-        float(y[0]),
-        int(h[0]),
-        _digits(index, horizon),
-        value,
-        depth,
-        index,
-        n_paths,
-    )
+    return (index if depth >= 1 else None), value, depth, 3**horizon, None
 
 
 def kernel_cell_reads(model: MotionModel, state, maps, horizon: int, *, after_look, rho=None):
