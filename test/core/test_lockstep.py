@@ -352,3 +352,24 @@ def test_begin_is_validated():
     with pytest.raises(ValueError, match='step must be an int >= 0, got -1'):
         b.begin(-1, (1,), now_s=0.0)
     assert b.step is None
+
+
+def test_an_agent_whose_inputs_were_held_back_waits_from_its_own_clock():
+    """The sequential decision order holds agent 2's inbox until agent 1 has shared: held
+    (math.inf) it is never silent; once its clock starts it has the whole timeout from then,
+    while agent 1 is timed from the step's start."""
+    b = StepBarrier(5.0)
+    b.begin(0, (1, 2), now_s=100.0)
+    b.start_clock(2, math.inf)
+    assert b.silent(1e9) == (1,)  # agent 2 is held
+    b.add('action', 1, 0, 0)
+    b.add('share', 1, 0, None)
+    b.start_clock(2, 104.0)  # agent 1 decided at 104: agent 2's inbox goes out
+    assert b.silent(105.5) == ()  # 5.5 s after the step began, 1.5 s after agent 2's start
+    assert b.silent(109.001) == (2,)
+    b.begin(1, (1, 2), now_s=200.0)  # a new step: every clock from the step again
+    assert b.silent(205.001) == (1, 2)
+    with pytest.raises(ValueError, match='agent_id must be one of'):
+        b.start_clock(7, 200.0)
+    with pytest.raises(ValueError, match='now_s must be a number'):
+        b.start_clock(1, float('nan'))

@@ -19,6 +19,7 @@ from coopsearch_agent.readers import Refused
 from coopsearch_msgs.msg import (
     AgentAction,
     AgentState,
+    FoundTarget,
     MissionStatus,
     SensorReading,
     TeamInbox,
@@ -237,3 +238,42 @@ def test_a_silent_agent_is_declared_failed_after_the_timeout(ros, small_mission,
     # agent 1 alone now drives the lockstep
     agents[0].act(1, 0)
     wait_for(lambda: sim.sim.step == 2, 10, ros.spin, 'step 2')
+
+
+def test_the_sequential_order_holds_each_inbox_until_its_predecessors_decided(
+    ros, small_mission, tmp_path
+):
+    """planner.decision_order: sequential: agent 2's inbox of a step waits for agent 1's share
+    of that step and carries agent 1's decision (no readings, no found targets); when agent 1
+    is declared failed instead, agent 2's inbox goes out without it."""
+    raw = yaml.safe_load(small_mission.read_text())
+    raw['planner'] = {'decision_order': 'sequential'}
+    raw['timing'] = {'agent_timeout_s': 5.0}
+    path = tmp_path / 'sequential.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    sim, agents, clock = start(ros, path, FakeClock(t=100.0))
+    wait_for(lambda: agents[0].inboxes, 10, ros.spin, "agent 1's inbox of step 0")
+    clock.ticks(ros)  # the node keeps running; agent 1 has not decided
+    assert not agents[1].inboxes
+    reading = agents[0].readings[-1]  # a share with a reading and a found target: both stay home
+    agents[0].outbox.publish(
+        TeamShare(
+            agent_id=1, step=0, readings=[reading], found=[FoundTarget(target_id=1, cell=70)]
+        )
+    )
+    agents[0].action.publish(AgentAction(agent_id=1, step=0, turn=1, plan=[1]))
+    wait_for(lambda: agents[1].inboxes, 10, ros.spin, "agent 2's inbox of step 0")
+    inbox = agents[1].inboxes[-1]
+    assert inbox.step == 0 and [(m.agent_id, m.step) for m in inbox.messages] == [(1, 0)]
+    told = inbox.messages[0]
+    assert list(told.readings) == [] and list(told.found) == []
+    agents[1].act(0, 0)
+    wait_for(lambda: sim.sim.step == 1, 10, ros.spin, 'step 1')
+    wait_for(lambda: any(i.step == 1 for i in agents[0].inboxes), 10, ros.spin, 'inbox 1')
+    clock.ticks(ros)
+    assert not any(i.step == 1 for i in agents[1].inboxes)
+    clock.t = 105.001  # agent 1 silent for longer than the timeout of step 1
+    wait_for(lambda: any(i.step == 1 for i in agents[1].inboxes), 10, ros.spin, 'inbox 2')
+    assert sim.sim.live_ids() == (2,)
+    (late,) = [i for i in agents[1].inboxes if i.step == 1]
+    assert [(m.agent_id, m.step) for m in late.messages] == [(1, 0)]  # the regular share only

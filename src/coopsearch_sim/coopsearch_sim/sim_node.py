@@ -14,6 +14,7 @@ flies the team home).  While paused no step advances and the watchdog's clock st
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 
@@ -238,6 +239,8 @@ class SimNode(Node):
             if any(j < i and j not in self._shared for j in sim.live_ids()):
                 return
             self._inbox_out.add(i)
+            # its wait starts now: a slow predecessor does not make it look silent
+            self.barrier.start_clock(i, self.control.mission_time(self.monotonic()))
             shares = sim.inbox.get(i, []) + self._told.pop(i, [])
             self.pub[i][2].publish(conv.inbox_msg(i, sim.step, shares, self.dt))
 
@@ -385,6 +388,8 @@ class SimNode(Node):
                 pub_inbox.publish(conv.inbox_msg(i, sim.step, sim.inbox.get(i, []), self.dt))
         if sim.sequential:  # in id order, each after its predecessors' decisions
             self._told, self._shared, self._inbox_out = {}, set(), set()
+            for i in sim.live_ids():
+                self.barrier.start_clock(i, math.inf)  # held until its inbox goes out
             self._release_inboxes()
 
 

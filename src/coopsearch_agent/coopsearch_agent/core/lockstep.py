@@ -243,6 +243,7 @@ class StepBarrier:
         self._live: tuple = ()
         self._failed: set[int] = set()
         self._t0 = 0.0
+        self._t0_of: dict[int, float] = {}  # agents whose clock started later than the step
         self._got: dict[str, dict] = {kind: {} for kind in self.kinds}
         self._over = False
 
@@ -254,8 +255,19 @@ class StepBarrier:
         self.step = step
         self._live = tuple(sorted(int(i) for i in live_ids))
         self._t0 = float(now_s)
+        self._t0_of.clear()
         for got in self._got.values():
             got.clear()
+
+    def start_clock(self, agent_id: int, now_s: float) -> None:
+        """Agent ``agent_id``'s wait for this step starts at ``now_s`` [s] instead of at
+        :meth:`begin` (its inputs were held back: the sequential decision order); ``math.inf``
+        holds it, never silent until its clock is started again."""
+        if agent_id not in self._live:
+            raise ValueError(f'agent_id must be one of {list(self._live)}, got {agent_id!r}')
+        if math.isnan(now_s):
+            raise ValueError(f'now_s must be a number, got {now_s!r}')
+        self._t0_of[int(agent_id)] = float(now_s)
 
     def end(self) -> None:
         """The mission is over: refuse every further input."""
@@ -300,10 +312,15 @@ class StepBarrier:
 
     def silent(self, now_s: float) -> tuple:
         """The live agents still missing an input more than ``agent_timeout_s`` after the step
-        began (none before then), ascending."""
-        if self.step is None or self._over or not now_s - self._t0 > self.agent_timeout_s:
+        began, or after their own clock started (:meth:`start_clock`), ascending."""
+        if self.step is None or self._over:
             return ()
-        return tuple(i for i in self._live if any(i not in got for got in self._got.values()))
+        return tuple(
+            i
+            for i in self._live
+            if now_s - self._t0_of.get(i, self._t0) > self.agent_timeout_s
+            and any(i not in got for got in self._got.values())
+        )
 
     def retire(self, agent_id: int) -> None:
         """Take a failed agent out: what it delivered for this step is discarded and its later
