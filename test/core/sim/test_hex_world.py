@@ -21,6 +21,10 @@ F, L, R, STAY = HexActionKind.FORWARD, HexActionKind.LEFT, HexActionKind.RIGHT, 
 NORMAL, REFUEL = HexMode.NORMAL, HexMode.REFUEL
 COSTS = {'A': {F: 1.0, L: 0.5, R: 0.5, STAY: 0.0}, 'B': {F: 1.0, L: 1.5, R: 1.5, STAY: 0.0}}
 TURN = {F: 0, L: 1, R: -1}
+#: "Within range" as the planner has it: a pair exactly R apart is in range, whatever the
+#: rounding of its centres' distance (cells 20 and 30 of a 10-wide grid are 1 apart and their
+#: float distance is above 1).
+WITHIN = 1.0 + 1e-12
 
 # ---- oracles and helpers ----------------------------------------------------------------------
 
@@ -571,7 +575,7 @@ def oracle_components(points, r):
         while todo:
             a = todo.pop()
             for b in range(n):
-                if b not in seen and (r == 0 or math.dist(points[a], points[b]) <= r):
+                if b not in seen and (r == 0 or math.dist(points[a], points[b]) <= r * WITHIN):
                     seen.add(b)
                     todo.append(b)
     return parts
@@ -591,7 +595,7 @@ def test_connectivity_and_range_violations(cells, comm_range):
         1
         for i in range(len(pts))
         for j in range(i)
-        if comm_range and math.dist(pts[i], pts[j]) > comm_range
+        if comm_range and math.dist(pts[i], pts[j]) > comm_range * WITHIN
     )
     assert m.range_violations == far
     assert m.connected == (oracle_components(pts, comm_range) == 1)
@@ -647,3 +651,20 @@ def test_same_seed_same_run_other_seed_other_run():
     assert a != c
     g1, g2 = (run(HexWorld(m, rng=np.random.default_rng(5))) for _ in range(2))
     assert g1 == g2
+
+
+def test_a_pair_exactly_the_range_apart_is_in_range_for_the_world_and_its_radio():
+    """Cells 160 and 242 of a 20 x 20 grid are exactly 4 centre spacings apart; their centres'
+    float distance comes out a few ulps above 4. The planner counts them within R = 4
+    (RANGE_RTOL), and so must the world's links, its range metric and its channel."""
+    from coopsearch_sim.core.channel import Channel
+
+    w = HexWorld(mission(20, 20, agents=2, hex={'enabled': True, 'comm_range': 4.0}))
+    xy = w._centres[[160, 242]]
+    d = float(np.hypot(*(xy[0] - xy[1])))
+    assert d > 4.0 and math.isclose(d, 4.0, rel_tol=1e-12)  # the premise
+    w.cell = np.array([160, 242])
+    assert w.links()[0, 1] and w.metrics().range_violations == 0
+    ch = Channel(2, 0, 0.0, 4.0, np.random.default_rng(0))
+    ch.send(0, 0, 'x', {0: tuple(xy[0]), 1: tuple(xy[1])})
+    assert ch.deliver(1) == {1: ['x']}

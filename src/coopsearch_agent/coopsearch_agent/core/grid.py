@@ -14,6 +14,11 @@ import numpy as np
 #: (a map update validates its footprint on every reading).
 SMALL_FOOTPRINT = 16
 
+#: "Within range" is ``d <= R * (1 + RANGE_RTOL)``, for the planners and the simulated radio
+#: alike: centre distances are irrational, and a pair exactly R apart along a tilted lattice
+#: line comes out a few ulps either side of R.
+RANGE_RTOL = 1e-12
+
 
 def check_shape(shape) -> tuple[int, int]:
     """Validate a grid shape ``(H, W)`` and return it as a tuple of ints."""

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from coopsearch_agent.core.grid import RANGE_RTOL
+
 
 class Channel:
     """Relays shares to teammates ``delay + 1`` steps later, with drop and range limits.
@@ -37,6 +39,8 @@ class Channel:
         self.delay = int(delay)
         self.drop = float(drop)
         self.range_cells = float(range_cells)
+        # the planners' "within range" (a pair exactly range_cells apart is in range)
+        self._range_limit = self.range_cells * (1.0 + RANGE_RTOL)
         self.rng = rng
         # delivery step -> [(send_step, sender, receiver, payload)]
         self._queue: dict[int, list] = {}
@@ -64,7 +68,7 @@ class Channel:
             self.sent += 1
             rx, ry = positions[receiver]
             lost = self.drop > 0.0 and self.rng.random() < self.drop
-            if self.range_cells > 0.0 and np.hypot(rx - sx, ry - sy) > self.range_cells:
+            if self.range_cells > 0.0 and np.hypot(rx - sx, ry - sy) > self._range_limit:
                 lost = True
             if lost:
                 self.dropped += 1

@@ -71,6 +71,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from coopsearch_agent.core.grid import RANGE_RTOL
 from coopsearch_agent.core.hex.graph import action_model
 from coopsearch_agent.core.hex.grid import N_HEADINGS, HexGrid
 from coopsearch_agent.core.hex.types import (
@@ -354,7 +355,7 @@ class HexWorld:
         n, r = self.n_agents, self.mission.hex.comm_range
         xy = self._centres[self.cell]
         d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
-        link = np.ones((n, n), dtype=bool) if r == 0 else d <= r
+        link = np.ones((n, n), dtype=bool) if r == 0 else d <= r * (1.0 + RANGE_RTOL)
         np.fill_diagonal(link, False)
         return link
 

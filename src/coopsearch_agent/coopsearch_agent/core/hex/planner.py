@@ -117,6 +117,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.signal import fftconvolve
 
+from coopsearch_agent.core.grid import RANGE_RTOL  # "within range" (shared with the sim)
 from coopsearch_agent.core.hex.graph import NO_STATE
 from coopsearch_agent.core.hex.grid import (
     N_HEADINGS,
@@ -137,9 +138,6 @@ MAX_HORIZON = 8
 #: meaningful difference of uncertainty or coverage.
 TIE_RTOL = 1e-9
 
-#: "Within range" is ``d <= R * (1 + RANGE_RTOL)``: centre distances are irrational and a pair
-#: exactly R apart along a tilted lattice line comes out a few ulps either side of R.
-RANGE_RTOL = 1e-12
 
 #: The largest distance [centre spacings] between the centres of a state's cell and its
 #: successor's cell, for every action of both models: a move enters a neighbour, whose centre is
