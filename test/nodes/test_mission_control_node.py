@@ -7,60 +7,21 @@ import math
 import pytest
 import yaml
 from rclpy.parameter import Parameter
+from sim_fakes import FakeAgent, FakeClock
 from std_srvs.srv import Trigger
 from testing_utils import wait_for
 
-from coopsearch_agent import qos
 from coopsearch_agent.core.lockstep import Why
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_msgs.msg import (
-    AgentAction,
     AgentState,
     MissionStatus,
-    SensorReading,
-    TeamInbox,
-    TeamShare,
 )
 from coopsearch_sim.core.world import MissionSim
 from coopsearch_sim.sim_node import SimNode
 
 pytestmark = pytest.mark.node
-
-
-class FakeClock:
-    """Monotonic seconds that move only when a test says so; counts the node's reads."""
-
-    def __init__(self, t=0.0):
-        self.t, self.reads = t, 0
-
-    def __call__(self):
-        self.reads += 1
-        return self.t
-
-    def ticks(self, ros, n=3):
-        """Spin until the node has read the clock ``n`` more times (its timer ran)."""
-        until = self.reads + n
-        wait_for(lambda: self.reads >= until, 10, ros.spin, f'{n} timer ticks')
-
-
-class FakeAgent:
-    def __init__(self, ros, i):
-        self.i = i
-        n = self.node = ros.node(f'fake_agent_{i}', namespace=f'/agent_{i}')
-        self.state = n.create_publisher(AgentState, 'state', qos.STEP)
-        self.action = n.create_publisher(AgentAction, 'action', qos.STEP)
-        self.outbox = n.create_publisher(TeamShare, 'comms/outbox', qos.STEP)
-        self.readings, self.status = [], []
-        n.create_subscription(SensorReading, 'sim/reading', self.readings.append, qos.STEP)
-        # the simulator starts once each of its per-agent topics has its subscriber
-        n.create_subscription(AgentState, 'sim/state', lambda _: None, qos.STEP)
-        n.create_subscription(TeamInbox, 'comms/inbox', lambda _: None, qos.STEP)
-        n.create_subscription(MissionStatus, '/mission/status', self.status.append, qos.STEP)
-
-    def act(self, step, turn=0):
-        self.outbox.publish(TeamShare(agent_id=self.i, step=step))
-        self.action.publish(AgentAction(agent_id=self.i, step=step, turn=turn, plan=[turn]))
 
 
 class Operator:

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import yaml
 from rclpy.parameter import Parameter
+from sim_fakes import FakeAgent, FakeClock
 from testing_utils import wait_for
 
-from coopsearch_agent import qos
 from coopsearch_agent.core.lockstep import Why
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.search.agent import Rejected
@@ -18,54 +18,13 @@ from coopsearch_agent.mission_io import load_mission
 from coopsearch_agent.readers import Refused
 from coopsearch_msgs.msg import (
     AgentAction,
-    AgentState,
     FoundTarget,
-    MissionStatus,
-    SensorReading,
-    TeamInbox,
     TeamShare,
 )
 from coopsearch_sim.core.world import MissionSim
 from coopsearch_sim.sim_node import SimNode
 
 pytestmark = pytest.mark.node
-
-
-class FakeClock:
-    """Monotonic seconds that move only when a test says so; counts the node's reads."""
-
-    def __init__(self, t=0.0):
-        self.t, self.reads = t, 0
-
-    def __call__(self):
-        self.reads += 1
-        return self.t
-
-    def ticks(self, ros, n=3):
-        """Spin until the node has read the clock ``n`` more times (its timer ran)."""
-        until = self.reads + n
-        wait_for(lambda: self.reads >= until, 10, ros.spin, f'{n} timer ticks')
-
-
-class FakeAgent:
-    def __init__(self, ros, i):
-        self.i = i
-        n = self.node = ros.node(f'fake_agent_{i}', namespace=f'/agent_{i}')
-        self.state = n.create_publisher(AgentState, 'state', qos.STEP)
-        self.action = n.create_publisher(AgentAction, 'action', qos.STEP)
-        self.outbox = n.create_publisher(TeamShare, 'comms/outbox', qos.STEP)
-        self.readings, self.inboxes, self.states, self.status = [], [], [], []
-        n.create_subscription(SensorReading, 'sim/reading', self.readings.append, qos.STEP)
-        n.create_subscription(TeamInbox, 'comms/inbox', self.inboxes.append, qos.STEP)
-        n.create_subscription(AgentState, 'sim/state', self.states.append, qos.STEP)
-        n.create_subscription(MissionStatus, '/mission/status', self.status.append, qos.STEP)
-
-    def ready(self):
-        self.state.publish(AgentState(agent_id=self.i, mode=AgentState.MODE_READY))
-
-    def act(self, step, turn):
-        self.outbox.publish(TeamShare(agent_id=self.i, step=step))
-        self.action.publish(AgentAction(agent_id=self.i, step=step, turn=turn, plan=[turn]))
 
 
 def make_sim(ros, mission_file, clock):

@@ -182,18 +182,19 @@ def test_an_inconsistent_experiment_is_refused(changes, match):
         dataclasses.replace(registry.get('ch3-geometric'), **changes)
 
 
-@pytest.mark.parametrize('label', ['non-cooperative', 'fully cooperative'])
-def test_first_detections_declarations_and_lags_from_the_readings(label):
+# seeds where a true target's cell is read negative before its first positive look
+@pytest.mark.parametrize('label,seed', [('non-cooperative', 6), ('fully cooperative', 0)])
+def test_first_detections_declarations_and_lags_from_the_readings(label, seed):
     """A Table 3-1 run's first detections, recomputed here from every reading the simulator
     made (a positive outcome at a true target's cell, the first step it happens), its true
     declarations from the simulator's scoreboard, and the lags between them."""
     from coopsearch_tools.runner import run_mission
 
     exp = registry.EXPERIMENTS['ch3-table31']
-    row = R.run_one(('ch3-table31', label, 4))
+    row = R.run_one(('ch3-table31', label, seed))
     readings = []
     run_mission(
-        spec.mission_for(exp, label, 4),
+        spec.mission_for(exp, label, seed),
         observer=lambda sim, agents: readings.append(
             (sim.step, [sim.readings[i] for i in sim.live_ids()], list(sim.truth))
         ),

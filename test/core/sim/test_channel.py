@@ -50,11 +50,12 @@ def test_a_same_step_relay_draws_like_a_send():
     a = Channel(4, 2, drop, 5.0, np.random.default_rng(4))
     b = Channel(4, 2, drop, 5.0, np.random.default_rng(4))
     pos = {1: (0, 0), 2: (1, 0), 3: (9, 0), 4: (2, 0)}  # agent 3 out of range
+    draws = np.random.default_rng(4).random((50, 3))  # receivers 2, 3, 4 of each relay
     for k in range(50):
         reached = a.relay_now(1, k, pos, [4, 3, 2, 1])
         b.send(k, 1, k, pos)
         assert reached == sorted(b.deliver(k + 3))
-        assert 3 not in reached and 1 not in reached
+        assert reached == [j for j, u in zip((2, 3, 4), draws[k]) if u >= drop and j != 3]
     assert (a.sent, a.dropped) == (b.sent, b.dropped) and 0 < a.dropped < a.sent
     assert a.deliver(3) == {}  # nothing queued by a relay
 

@@ -1,0 +1,54 @@
+"""Fakes the simulator node's tests drive it with (test_sim_node, test_mission_control_node):
+a monotonic clock moved by hand and an agent that answers on the agent's topics."""
+
+from testing_utils import wait_for
+
+from coopsearch_agent import qos
+from coopsearch_msgs.msg import (
+    AgentAction,
+    AgentState,
+    MissionStatus,
+    SensorReading,
+    TeamInbox,
+    TeamShare,
+)
+
+
+class FakeClock:
+    """Monotonic seconds that move only when a test says so; counts the node's reads."""
+
+    def __init__(self, t=0.0):
+        self.t, self.reads = t, 0
+
+    def __call__(self):
+        self.reads += 1
+        return self.t
+
+    def ticks(self, ros, n=3):
+        """Spin until the node has read the clock ``n`` more times (its timer ran)."""
+        until = self.reads + n
+        wait_for(lambda: self.reads >= until, 10, ros.spin, f'{n} timer ticks')
+
+
+class FakeAgent:
+    """Agent ``i``: records what the simulator sends it and answers with bare shares and
+    actions (every per-agent topic of the simulator has its subscriber, so it can start)."""
+
+    def __init__(self, ros, i):
+        self.i = i
+        n = self.node = ros.node(f'fake_agent_{i}', namespace=f'/agent_{i}')
+        self.state = n.create_publisher(AgentState, 'state', qos.STEP)
+        self.action = n.create_publisher(AgentAction, 'action', qos.STEP)
+        self.outbox = n.create_publisher(TeamShare, 'comms/outbox', qos.STEP)
+        self.readings, self.inboxes, self.states, self.status = [], [], [], []
+        n.create_subscription(SensorReading, 'sim/reading', self.readings.append, qos.STEP)
+        n.create_subscription(TeamInbox, 'comms/inbox', self.inboxes.append, qos.STEP)
+        n.create_subscription(AgentState, 'sim/state', self.states.append, qos.STEP)
+        n.create_subscription(MissionStatus, '/mission/status', self.status.append, qos.STEP)
+
+    def ready(self):
+        self.state.publish(AgentState(agent_id=self.i, mode=AgentState.MODE_READY))
+
+    def act(self, step, turn=0):
+        self.outbox.publish(TeamShare(agent_id=self.i, step=step))
+        self.action.publish(AgentAction(agent_id=self.i, step=step, turn=turn, plan=[turn]))
