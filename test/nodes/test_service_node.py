@@ -8,6 +8,7 @@ from nav_msgs.msg import Odometry
 from numpy.testing import assert_array_equal
 from rclpy.parameter import Parameter
 from testing_utils import wait_for
+from visualization_msgs.msg import MarkerArray
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import coverage_conversions as cconv
@@ -19,6 +20,7 @@ from coopsearch_agent.core.coverage.service import (
     real_target_layers,
     service_params,
 )
+from coopsearch_agent.core.grid import cells_outline
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_agent.service_node import ServiceNode
@@ -168,3 +170,79 @@ def test_a_wrong_agent_id_is_refused_at_start(ros, coverage_mission):
     ]
     with pytest.raises(ValueError, match=r'agent_id must be a service agent id in \[3, 5\]'):
         ServiceNode(context=ros.context, parameter_overrides=overrides)
+
+
+def test_markers_show_the_robot_its_cell_and_centroid_every_markers_every_steps(
+    ros, coverage_mission
+):
+    sim = FakeSim(ros)
+    arrays = []
+    sim.ros.node('viewer').create_subscription(
+        MarkerArray, f'/agent_{ID}/coverage/markers', arrays.append, qos.LATCHED
+    )
+    overrides = [
+        Parameter('agent_id', value=ID),
+        Parameter('mission_file', value=str(coverage_mission)),
+        Parameter('markers_every', value=2),
+    ]
+    node = ros.add(
+        ServiceNode(context=ros.context, namespace=f'/agent_{ID}', parameter_overrides=overrides)
+    )
+    _ready(ros, sim, node)
+    m = resolve(load_mission(coverage_mission))
+    core = ServiceCore(service_params(m), ID, prior_maps(m))
+    heard_ids, heard = (4, 5), np.array([[80.0, 60.0], [20.0, 85.0]])
+    poses = [np.array([35.0, 42.0]), np.array([36.0, 41.5]), np.array([38.5, 40.0])]
+    for k, pos in enumerate(poses):
+        sim.send(k, pos, (0.5, -0.25), heard_ids, heard)
+        wait_for(lambda k=k: len(sim.accels) == k + 1, 10, ros.spin, f'accel of tick {k}')
+    wait_for(lambda: len(arrays) == 2, 10, ros.spin, 'the markers of ticks 0 and 2')
+    for _ in range(20):
+        ros.spin()
+    assert len(arrays) == 2  # none at tick 1
+    for array, k in zip(arrays, (0, 2)):
+        cmd = core.command(poses[k], (0.5, -0.25), heard_ids, heard)
+        by_ns = {mk.ns: mk for mk in array.markers}
+        assert list(by_ns) == list(cconv.NAMESPACES)
+        for mk in array.markers:
+            assert mk.id == ID and mk.header.frame_id == 'map'
+            assert cconv.time_to_ns(mk.header.stamp) == k * DT_NS
+            assert mk.lifetime.sec == 0 and mk.lifetime.nanosec == 0
+        pose = by_ns['coverage_pose'].pose.position
+        assert (pose.x, pose.y) == tuple(poses[k])
+        centroid = by_ns['coverage_centroid'].pose.position
+        assert (centroid.x, centroid.y) == tuple(cmd.centroid)
+        goal = [(p.x, p.y) for p in by_ns['coverage_goal'].points]
+        assert goal == [tuple(poses[k]), tuple(cmd.centroid)]
+        cell = by_ns['coverage_cell']
+        got = np.array([[p.x, p.y] for p in cell.points]).reshape(-1, 2, 2)
+        assert_array_equal(got, cells_outline(cmd.cells, (10, 12)) * 10.0)
+        assert len(got) >= 4
+        # the outline encloses the cell: every cell centre of it lies within its bounds
+        centres = np.stack([cmd.cells % 12 + 0.5, cmd.cells // 12 + 0.5], axis=1) * 10.0
+        lo, hi = got.reshape(-1, 2).min(axis=0), got.reshape(-1, 2).max(axis=0)
+        assert np.all((centres > lo) & (centres < hi))
+    # the robot moved: the arrays differ, marker by marker in the same (ns, id)
+    assert arrays[0].markers[0].pose.position.x != arrays[1].markers[0].pose.position.x
+
+
+def test_markers_every_zero_sends_none(ros, coverage_mission):
+    sim = FakeSim(ros)
+    arrays = []
+    sim.ros.node('viewer').create_subscription(
+        MarkerArray, f'/agent_{ID}/coverage/markers', arrays.append, qos.LATCHED
+    )
+    overrides = [
+        Parameter('agent_id', value=ID),
+        Parameter('mission_file', value=str(coverage_mission)),
+        Parameter('markers_every', value=0),
+    ]
+    node = ros.add(
+        ServiceNode(context=ros.context, namespace=f'/agent_{ID}', parameter_overrides=overrides)
+    )
+    _ready(ros, sim, node)
+    sim.send(0, (35.0, 42.0), (0.0, 0.0))
+    wait_for(lambda: len(sim.accels) == 1, 10, ros.spin, 'accel of tick 0')
+    for _ in range(20):
+        ros.spin()
+    assert arrays == []

@@ -5,6 +5,9 @@ import pytest
 import yaml
 from system_helpers import our_processes, run_cli
 from testing_utils import next_domain
+from viewer_checks import view_problems
+
+from coopsearch_agent.mission_io import load_mission
 
 pytestmark = pytest.mark.system
 
@@ -56,3 +59,5 @@ def test_coverage_mission_with_two_wheeled_robots_launch_equals_run(tmp_path):
     assert {p.stem for p in logs.glob('*.log')} >= {'sim', 'service_4', 'wmr_4', 'wmr_6'}
     assert 'dropped input' not in (logs / 'wmr_4.log').read_text()
     assert not our_processes(str(launched))
+    # the service agents' markers are in the bag, with what the generated views need
+    assert view_problems(load_mission(launched / 'config.yaml'), launched / 'bag') == []

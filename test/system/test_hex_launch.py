@@ -13,7 +13,9 @@ import yaml
 from rosbags.rosbag2 import Reader
 from system_helpers import our_processes, run_cli
 from testing_utils import next_domain
+from viewer_checks import view_problems
 
+from coopsearch_agent.mission_io import load_mission
 from coopsearch_tools.results import read_topics
 
 pytestmark = pytest.mark.system
@@ -62,6 +64,12 @@ def test_launch_equals_run_byte_for_byte(runs):
     assert ml['violations'] == 0 and ml['fuel_outs'] == 0 and ml['refuels'] > 0
     assert set(ml['exit_codes'].values()) == {0}
     assert not our_processes(str(launched))
+
+
+def test_the_missions_generated_views_match_its_bag(runs):
+    assert runs['launch'].returncode == 0, runs['launch'].stderr[-3000:]
+    mission = load_mission(runs['launched'] / 'config.yaml')
+    assert view_problems(mission, runs['launched'] / 'bag') == []
 
 
 def test_the_bag_holds_every_step_and_the_regions(runs):

@@ -15,6 +15,7 @@ import yaml
 from PIL import Image
 from system_helpers import ROOT, run_cli
 from testing_utils import next_domain
+from viewer_checks import RVIZ_TYPES, foxglove_topics, rviz_topics, view_problems
 
 from coopsearch_tools import render
 from coopsearch_tools.results import read_topics
@@ -25,13 +26,6 @@ N_AGENTS = 3
 NAMESPACES = ('pose', 'label', 'plan', 'footprint', 'found', 'regions')
 CONFIG = ROOT / 'src' / 'coopsearch_tools' / 'config'
 INSTALLED = ROOT / 'install' / 'coopsearch_tools' / 'share' / 'coopsearch_tools' / 'config'
-#: RViz display class -> the message type its topic must carry
-RVIZ_TYPES = {
-    'rviz_default_plugins/Map': 'nav_msgs/msg/OccupancyGrid',
-    'rviz_default_plugins/Path': 'nav_msgs/msg/Path',
-    'rviz_default_plugins/MarkerArray': 'visualization_msgs/msg/MarkerArray',
-    'rviz_default_plugins/PoseArray': 'geometry_msgs/msg/PoseArray',
-}
 
 
 @pytest.fixture(scope='module')
@@ -96,38 +90,9 @@ def test_every_agent_publishes_markers_that_follow_its_state(demo):
 # ----------------------------------------------------------------------------- viewer configs
 
 
-def rviz_topics(path) -> list:
-    """``[(display class, topic, durability), ...]`` of an RViz2 config."""
-    config = yaml.safe_load(path.read_text())
-    out = []
-    for d in config['Visualization Manager']['Displays']:
-        if 'Topic' in d:
-            out.append((d['Class'], d['Topic']['Value'], d['Topic'].get('Durability Policy')))
-        assert 'Update Topic' not in d, d['Name']  # RViz derives <topic>_updates itself
-    return out
-
-
-def foxglove_topics(path) -> set:
-    """Every topic a Foxglove layout names: the 3D panels' topics, the plots' message paths
-    (``/topic.field``) and the raw-message panels' topic paths."""
-    layout = json.loads(path.read_text())
-    out = set()
-    for panel_id, panel in layout['configById'].items():
-        kind = panel_id.split('!')[0]
-        if kind == '3D':
-            out |= set(panel['topics'])
-        elif kind == 'Plot':
-            out |= {p['value'].split('.')[0] for p in panel['paths']}
-        elif kind == 'RawMessages':
-            out.add(panel['topicPath'].split('.')[0])
-        else:
-            pytest.fail(f'a panel this test cannot read: {panel_id}')
-    return out
-
-
 def test_team_rviz_shows_every_agent_from_topics_the_demo_bag_has(demo):
-    entries = rviz_topics(CONFIG / 'team.rviz')
     config = yaml.safe_load((CONFIG / 'team.rviz').read_text())
+    entries = rviz_topics(config)
     assert config['Visualization Manager']['Global Options']['Fixed Frame'] == 'map'
     for cls, topic, durability in entries:
         assert topic in demo['types'], topic
@@ -142,12 +107,18 @@ def test_team_rviz_shows_every_agent_from_topics_the_demo_bag_has(demo):
 
 
 def test_the_foxglove_layout_names_only_topics_the_demo_bag_has(demo):
-    named = foxglove_topics(CONFIG / 'foxglove_layout.json')
+    named = foxglove_topics(json.loads((CONFIG / 'foxglove_layout.json').read_text()))
     assert named <= set(demo['types']), named - set(demo['types'])
     for i in range(1, N_AGENTS + 1):
         assert {f'/agent_{i}/{t}' for t in ('markers', 'plan', 'belief_grid')} <= named
     layout = json.loads((CONFIG / 'foxglove_layout.json').read_text())
     assert layout['configById']['3D!team']['followTf'] == 'map'
+
+
+def test_the_demo_missions_generated_views_match_its_bag(demo):
+    from coopsearch_agent.mission_io import load_mission
+
+    assert view_problems(load_mission(demo['out'] / 'config.yaml'), demo['bag']) == []
 
 
 def test_the_viewer_configs_are_installed():

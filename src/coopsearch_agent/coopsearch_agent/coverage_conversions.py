@@ -1,5 +1,6 @@
 """Chapter 4 messages <-> plain values: a service agent's odometry, its per-step tick, its
-coverage status and the simulator's coverage metrics.
+coverage status, its markers for RViz and Foxglove (:func:`service_markers`) and the
+simulator's coverage metrics.
 
 Stamps are integer nanoseconds (``tick * dt_ns``), so pairing an odometry message with its
 tick is exact.  Headings travel as quaternions and are read back with
@@ -16,14 +17,29 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import AccelStamped, Point, Quaternion
 from nav_msgs.msg import Odometry
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
 
 from coopsearch_agent.conversions import FRAME, ConversionError, _finite
 from coopsearch_agent.core import frames
 from coopsearch_agent.core.control.wmr_sync import NS_PER_S, dt_ns  # noqa: F401 (re-exported)
+from coopsearch_agent.core.grid import cells_outline
+from coopsearch_agent.hex_conversions import AGENT_COLOURS
 from coopsearch_msgs.msg import CoverageMetrics, CoverageStatus, CoverageTick
 
 #: Frame of a service agent's body (the twist of its odometry).
 BASE_FRAME = 'base_link'
+
+# A service agent's markers (:func:`service_markers`): one (namespace, id = agent id) per kind.
+NS_POSE = 'coverage_pose'  # CYLINDER: the robot where it is
+NS_CELL = 'coverage_cell'  # LINE_LIST: outline of its local Voronoi cell (4-4)
+NS_CENTROID = 'coverage_centroid'  # SPHERE: the cell's centroid C_i (4-5)
+NS_GOAL = 'coverage_goal'  # LINE_LIST: from the robot to C_i, where (4-10) pulls it
+#: The namespaces of every array, in its order.
+NAMESPACES = (NS_POSE, NS_CELL, NS_CENTROID, NS_GOAL)
+#: Heights [m] above the map: lines over the grid, the robot over the lines.
+Z_LINES_M = 0.05
+Z_POSE_M = 0.1
 
 
 def ns_to_time(ns: int) -> Time:
@@ -154,3 +170,49 @@ def metrics_msg(stamp_ns: int, record, ids) -> CoverageMetrics:
     msg.x_m = [float(x) for x in record.x_m]
     msg.y_m = [float(y) for y in record.y_m]
     return msg
+
+
+def service_markers(
+    agent_id: int, stamp_ns: int, position, cmd, shape, resolution_m: float
+) -> MarkerArray:
+    """Service agent ``agent_id``'s markers at one control step, in its colour, frame ``map``:
+    its position (:data:`NS_POSE`, a disc of one cell's diameter, at least 5 cm), the outline
+    of its local cell (``cmd.cells`` on the grid ``shape`` of ``resolution_m`` metres:
+    :data:`NS_CELL`), the centroid ``cmd.centroid`` (:data:`NS_CENTROID`) and the line from
+    the robot to it (:data:`NS_GOAL`).  Every marker has the agent's id as its id, so each
+    array replaces the previous one marker by marker (lifetime 0: until replaced); a cell with
+    no cells (a robot off the density) has its outline sent as DELETE."""
+    r, g, b = AGENT_COLOURS[(agent_id - 1) % len(AGENT_COLOURS)]
+    res = float(resolution_m)
+    x, y = (float(v) for v in position)
+    cx, cy = (float(v) for v in cmd.centroid)
+
+    def marker(ns: str, kind: int, alpha: float = 1.0) -> Marker:
+        mk = Marker(ns=ns, id=int(agent_id), type=kind, action=Marker.ADD)
+        mk.header.stamp = ns_to_time(stamp_ns)
+        mk.header.frame_id = FRAME
+        mk.pose.orientation.w = 1.0
+        mk.color = ColorRGBA(r=r, g=g, b=b, a=alpha)
+        return mk
+
+    size = max(res, 0.05)
+    pose = marker(NS_POSE, Marker.CYLINDER)
+    pose.pose.position = Point(x=x, y=y, z=Z_POSE_M)
+    pose.scale.x = pose.scale.y = size
+    pose.scale.z = 0.2 * size
+    cell = marker(NS_CELL, Marker.LINE_LIST, 0.8)
+    cell.scale.x = 0.15 * size
+    segments = cells_outline(cmd.cells, shape) * res
+    if len(segments):
+        cell.points = [
+            Point(x=float(u), y=float(v), z=Z_LINES_M) for u, v in segments.reshape(-1, 2)
+        ]
+    else:
+        cell.action = Marker.DELETE
+    centroid = marker(NS_CENTROID, Marker.SPHERE)
+    centroid.pose.position = Point(x=cx, y=cy, z=Z_LINES_M)
+    centroid.scale.x = centroid.scale.y = centroid.scale.z = 0.5 * size
+    goal = marker(NS_GOAL, Marker.LINE_LIST, 0.6)
+    goal.scale.x = 0.1 * size
+    goal.points = [Point(x=x, y=y, z=Z_LINES_M), Point(x=cx, y=cy, z=Z_LINES_M)]
+    return MarkerArray(markers=[pose, cell, centroid, goal])

@@ -4,9 +4,11 @@ Each control step it holds its odometry (``odom``), the simulator's tick (``cove
 which snapshot of the search team's maps to use and which service agents it hears) and, when
 the tick names a new snapshot, that search agent's ``belief``; it then computes its command
 with :class:`ServiceCore` and publishes it on ``accel_cmd`` (``geometry_msgs/AccelStamped``:
-the double integrator's input, or the WMR node's) with its ``coverage_status``.  Inputs are
-buffered by step and stamp, so the order in which they arrive does not matter; start-up is a
-state machine on a timer (STARTING until matched, READY heartbeat on ``state``, then
+the double integrator's input, or the WMR node's) with its ``coverage_status``, and, every
+``markers_every`` steps, its position, local cell and centroid as a
+``visualization_msgs/MarkerArray`` on ``coverage/markers`` (latched, for RViz and Foxglove).
+Inputs are buffered by step and stamp, so the order in which they arrive does not matter;
+start-up is a state machine on a timer (STARTING until matched, READY heartbeat on ``state``, then
 SEARCHING), as for the search agents.
 """
 
@@ -19,6 +21,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
+from visualization_msgs.msg import MarkerArray
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import coverage_conversions as cconv
@@ -79,6 +82,15 @@ class ServiceNode(AccelAgent, Node):
             "'reliable' (the simulator: a lost odometry stalls the step) or 'best_effort' (a "
             'robot base that publishes best effort)',
         )
+        self.markers_every = node_main.declare_int(
+            self,
+            'markers_every',
+            10,
+            0,
+            1_000_000,
+            'control steps between two coverage/markers arrays (10: every second at the '
+            "thesis's dt of 0.1 s; 0: none); the first step's is always sent",
+        )
         node_main.declare_value(
             self, 'exit_on_done', True, 'shut down when the mission ends', read_only=False
         )
@@ -118,6 +130,7 @@ class ServiceNode(AccelAgent, Node):
         self.pub_accel = self.create_publisher(AccelStamped, topics.ACCEL_CMD, qos.STEP)
         self.pub_status = self.create_publisher(CoverageStatus, topics.COVERAGE_STATUS, qos.STEP)
         self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
+        self.pub_markers = self.create_publisher(MarkerArray, topics.COVERAGE_MARKERS, qos.LATCHED)
         self.sub_odom = self.create_subscription(Odometry, topics.ODOM, self._on_odom, odom_qos)
         self.sub_tick = self.create_subscription(
             CoverageTick, topics.COVERAGE_TICK, self._on_tick, qos.STEP
@@ -201,6 +214,13 @@ class ServiceNode(AccelAgent, Node):
         cmd = self.core.command(odom.position, odom.velocity, tick.heard_ids, tick.heard_positions)
         self.pub_accel.publish(cconv.accel_msg(tick.stamp_ns, cmd.accel))
         self.pub_status.publish(cconv.status_msg(tick.stamp_ns, self.agent_id, tick.tick, cmd))
+        if self.markers_every and tick.tick % self.markers_every == 0:
+            p = self.core.params
+            self.pub_markers.publish(
+                cconv.service_markers(
+                    self.agent_id, tick.stamp_ns, odom.position, cmd, p.shape, p.resolution_m
+                )
+            )
         del self.ticks[tick.tick]
         self.odoms = {k: v for k, v in self.odoms.items() if k > tick.stamp_ns}
         self.next_tick = tick.tick + 1

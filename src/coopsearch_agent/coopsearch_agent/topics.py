@@ -20,6 +20,7 @@ COVERAGE_TICK = 'coverage/tick'  # coopsearch_msgs/CoverageTick   sim -> service
 ACCEL_CMD = 'accel_cmd'  # geometry_msgs/AccelStamped     service agent -> sim or WMR node
 CMD_VEL = 'cmd_vel'  # geometry_msgs/TwistStamped     WMR node -> sim or robot base
 COVERAGE_STATUS = 'coverage_status'  # coopsearch_msgs/CoverageStatus service agent -> tools
+COVERAGE_MARKERS = 'coverage/markers'  # visualization_msgs/MarkerArray service agent -> RViz
 METRICS_COVERAGE = '/metrics/coverage'  # coopsearch_msgs/CoverageMetrics sim (ground truth)
 
 # chapter 5: the hex-grid team
@@ -63,6 +64,7 @@ SERVICE_TOPICS = {
     ACCEL_CMD: ('geometry_msgs/msg/AccelStamped', 'step'),
     STATE: ('coopsearch_msgs/msg/AgentState', 'step'),
     COVERAGE_STATUS: ('coopsearch_msgs/msg/CoverageStatus', 'step'),
+    COVERAGE_MARKERS: ('visualization_msgs/msg/MarkerArray', 'latched'),
 }
 HEX_TOPICS = {
     HEX_OBSERVATION: ('coopsearch_msgs/msg/HexObservation', 'step'),
@@ -145,3 +147,15 @@ def vorsearch_topics(mission) -> dict:
     out[METRICS_VORSEARCH] = ('coopsearch_msgs/msg/VorSearchMetrics', 'step')
     out[VORSEARCH_PRIOR] = ('coopsearch_msgs/msg/VorSearchPrior', 'latched')
     return out
+
+
+def topics_of(mission) -> dict:
+    """Every topic of ``mission``, whichever chapter's team it runs (the table the recorder
+    records and the viewers show): absolute name -> (type, qos profile name)."""
+    if mission.hex.enabled:
+        return hex_topics(mission)
+    if mission.vorsearch.enabled:
+        return vorsearch_topics(mission)
+    if mission.coverage.service_count:
+        return coverage_topics(mission)
+    return mission_topics(mission.agents.count)

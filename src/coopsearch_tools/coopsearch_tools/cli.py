@@ -32,6 +32,7 @@ VERBS = {
     'run': 'coopsearch_tools.verbs.run',
     'replay': 'coopsearch_tools.verbs.replay',
     'render': 'coopsearch_tools.verbs.render',
+    'viewer': 'coopsearch_tools.verbs.viewer',
     'mission': 'coopsearch_tools.verbs.mission',
     'validate': 'coopsearch_tools.verbs.validate',
     'experiment': 'coopsearch_tools.verbs.experiment',

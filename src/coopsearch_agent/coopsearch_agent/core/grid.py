@@ -106,3 +106,40 @@ def check_xy(sensor_xy, name: str = 'sensor_xy') -> np.ndarray:
 def flat_centres(cells, width) -> np.ndarray:
     i, j = np.divmod(cells, width)
     return np.stack([j + 0.5, i + 0.5], axis=1).astype(np.float64)
+
+
+def cells_outline(cells, shape) -> np.ndarray:
+    """The outline of a set of cells: every cell side between a cell of the set and a cell
+    outside it (or the grid's edge).
+
+    Parameters
+    ----------
+    cells : array_like of int
+        Flat indices ``q = i * W + j`` (duplicates allowed).
+    shape : (H, W)
+
+    Returns
+    -------
+    (K, 2, 2) ndarray of float64
+        Segments ``[[x0, y0], [x1, y1]]`` in grid units, cell ``(i, j)`` being the square
+        ``[j, j + 1] x [i, i + 1]``; south sides first, then north, west and east, each in
+        ascending flat index.  No segment twice; an empty set gives ``(0, 2, 2)``.
+    """
+    h, w = check_shape(shape)
+    cells = check_cells(cells, (h, w), unique=False)
+    inside = np.zeros((h + 2, w + 2), dtype=bool)  # a margin of outside cells all round
+    inside[1:-1, 1:-1].flat[cells] = True
+    core = inside[1:-1, 1:-1]
+    out = []
+    # (neighbour across the side, the side's two corners as (dx, dy) offsets from (j, i))
+    for di, dj, a, b in (
+        (-1, 0, (0, 0), (1, 0)),  # south
+        (1, 0, (0, 1), (1, 1)),  # north
+        (0, -1, (0, 0), (0, 1)),  # west
+        (0, 1, (1, 0), (1, 1)),  # east
+    ):
+        across = inside[1 + di : h + 1 + di, 1 + dj : w + 1 + dj]
+        i, j = np.nonzero(core & ~across)
+        p = np.stack([j, i], axis=1).astype(np.float64)
+        out.append(np.stack([p + a, p + b], axis=1))
+    return np.concatenate(out).reshape(-1, 2, 2)

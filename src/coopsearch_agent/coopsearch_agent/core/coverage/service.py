@@ -73,6 +73,7 @@ class ServiceCommand:
     mass: float  # M_i of the local cell (4-4)
     centroid: np.ndarray  # (2,) C_i [m] (own position when the mass is 0)
     n_cells: int  # cells of the local cell
+    cells: np.ndarray  # (n_cells,) their flat indices, ascending (read-only)
     cost: float  # H_i: the cell's share of (4-3)
     neighbours: tuple  # ids of the service agents heard, ascending
     map_step: int  # search step of the maps the density came from (-1: the prior)
@@ -172,6 +173,7 @@ class ServiceCore:
             mass=float(cell.mass),
             centroid=readonly(cell.centroid),
             n_cells=int(cell.cells.size),
+            cells=readonly(cell.cells),
             cost=cost * self.cell_area,
             neighbours=tuple(sorted(ids)),
             map_step=self.map_step,
