@@ -95,8 +95,8 @@ def test_bad_arguments_are_rejected_before_anything_runs(argv, message, root, ca
 
 def test_every_verb_is_a_module_with_help_arguments_and_main():
     assert list(cli.VERBS) == [
-        'launch', 'run', 'replay', 'render', 'mission', 'validate', 'experiment', 'kernel',
-        'figure', 'bench', 'deviations',
+        'launch', 'run', 'replay', 'render', 'viewer', 'mission', 'validate', 'experiment',
+        'kernel', 'figure', 'bench', 'deviations',
     ]  # fmt: skip
     for verb, module_name in cli.VERBS.items():
         module = importlib.import_module(module_name)

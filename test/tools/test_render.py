@@ -1,7 +1,9 @@
 """`coopsearch render`'s argument checks, its refusals and the parts of its bag reading that
 need no recorded mission (ROS-free: bags here are written with rosbags and standard types).
 
-The render of a launched mission's bag is tested in test/system/test_viewer_and_render.py."""
+The render of a launched chapter 2-3 mission's bag is tested in
+test/system/test_viewer_and_render.py, chapters 4, 5 and 6 (and the MP4) in
+test/tools/test_render_chapters.py."""
 
 import sys
 import types
@@ -93,31 +95,46 @@ def _bag(path, topics):
 
 
 @pytest.mark.parametrize(
-    'topic,what',
+    'present,missing',
     [
-        ('/metrics/coverage', 'chapter 4'),
-        ('/metrics/hex', 'chapter 5'),
-        ('/metrics/vorsearch', 'chapter 6'),
+        pytest.param(['/chatter'], '/mission/status', id='ch2-3-status'),
+        pytest.param(['/mission/status', '/agent_2/belief'], '/agent_1/belief',
+                     id='ch2-3-belief'),
+        pytest.param(['/metrics/coverage', '/agent_1/belief'], '/mission/status',
+                     id='ch4-status'),
+        pytest.param(['/metrics/coverage', '/mission/status'], '/agent_1/belief',
+                     id='ch4-belief'),
+        pytest.param(['/metrics/hex'], '/mission/status', id='ch5-status'),
+        pytest.param(['/metrics/vorsearch'], '/vorsearch/prior', id='ch6-prior'),
     ],
-)
-def test_bags_of_chapters_4_to_6_are_refused_naming_what_is_supported(tmp_path, topic, what):
-    _bag(tmp_path / 'bag', ['/mission/status', '/agent_1/belief', topic])
-    with pytest.raises(ValueError, match=rf'BAG: .* is the bag of a {what} .*mission \({topic}\)'
-                       r'; render draws the chapter 2-3 search missions'):  # fmt: skip
+)  # fmt: skip
+def test_a_bag_without_the_topics_render_needs_is_refused_naming_them(tmp_path, present, missing):
+    bag = _bag(tmp_path / 'bag', present)
+    with pytest.raises(ValueError, match=f'BAG: {bag} has no {missing} topic'):
+        render.read_recording(bag)
+    with pytest.raises(ValueError, match=f'has no {missing} topic'):
         render.render(tmp_path, tmp_path / 'm.gif')  # the run folder: its bag/ is found
     assert not (tmp_path / 'm.gif').exists()
 
 
 @pytest.mark.parametrize(
-    'present,missing',
+    'present,what',
     [
-        (['/chatter'], '/mission/status'),
-        (['/mission/status', '/agent_2/belief'], '/agent_1/belief'),
+        pytest.param(['/metrics/hex', '/mission/status'], "hex grid's width and height",
+                     id='ch5'),
+        pytest.param(['/metrics/vorsearch', '/vorsearch/prior'], "sensor's gamma0", id='ch6'),
     ],
-)
-def test_a_bag_without_the_topics_render_needs_is_refused_naming_them(tmp_path, present, missing):
+)  # fmt: skip
+def test_a_chapter_5_or_6_bag_without_its_config_yaml_is_refused_naming_it(
+    tmp_path, present, what
+):
     bag = _bag(tmp_path / 'bag', present)
-    with pytest.raises(ValueError, match=f'BAG: {bag} has no {missing} topic'):
+    with pytest.raises(ValueError, match=rf"BAG: {bag} holds no {what}.*there is no "
+                       rf"{tmp_path / 'config.yaml'}"):  # fmt: skip
+        render.read_recording(bag)
+    (tmp_path / 'config.yaml').write_text('steps: -3\n')
+    with pytest.raises(ValueError, match=rf"BAG: {tmp_path / 'config.yaml'} beside the bag is "
+                       'not a mission: .*steps'):  # fmt: skip
         render.read_recording(bag)
 
 
@@ -155,3 +172,52 @@ def test_the_map_is_log10_of_the_summed_probabilities_or_of_the_uncertainty():
     unc = np.array([[[0.3, 0.3], [0.3, 0.3]], [[0.1, 1e-3], [1.0, 1e-8]]])
     got = render.log_map(unc, ['target_1', 'uncertainty'])
     np.testing.assert_allclose(got, [[-1.0, -3.0], [0.0, -6.0]], atol=1e-12)
+
+
+# ---- chapter helpers that need no bag ----------------------------------------------------
+def test_the_partition_edges_separate_the_cells_of_two_owners():
+    from coopsearch_agent.core.coverage.voronoi import GridSpec
+    from coopsearch_tools.render_coverage import partition_edges
+
+    # 2 rows x 3 columns of 10 m; owners by hand: row 0 = A A B, row 1 = A B B
+    got = partition_edges(np.array([[5.0, 5.0], [25.0, 15.0]]), GridSpec(2, 3, 10.0))
+    assert {tuple(map(tuple, e)) for e in got.tolist()} == {
+        ((20.0, 0.0), (20.0, 10.0)),  # row 0, between columns 1 and 2
+        ((10.0, 10.0), (10.0, 20.0)),  # row 1, between columns 0 and 1
+        ((10.0, 10.0), (20.0, 10.0)),  # column 1, between rows 0 and 1
+    }
+
+
+def test_the_partition_edges_are_every_edge_between_nearest_agents_of_a_brute_force():
+    from coopsearch_agent.core.coverage.voronoi import GridSpec
+    from coopsearch_tools.render_coverage import partition_edges
+
+    rng = np.random.default_rng(5)
+    grid = GridSpec(9, 13, 2.0)
+    pts = rng.uniform(0.0, 26.0, (5, 2)) * (1.0, 18.0 / 26.0)
+    yy, xx = np.mgrid[0:9, 0:13]
+    centres = np.stack([(xx + 0.5) * 2.0, (yy + 0.5) * 2.0], axis=-1)
+    own = np.argmin(((centres[:, :, None, :] - pts) ** 2).sum(-1), axis=-1)
+    want = set()
+    for r in range(9):
+        for c in range(13):
+            if c + 1 < 13 and own[r, c] != own[r, c + 1]:
+                want.add((((c + 1) * 2.0, r * 2.0), ((c + 1) * 2.0, (r + 1) * 2.0)))
+            if r + 1 < 9 and own[r, c] != own[r + 1, c]:
+                want.add(((c * 2.0, (r + 1) * 2.0), ((c + 1) * 2.0, (r + 1) * 2.0)))
+    got = partition_edges(pts, grid)
+    assert len(got) == len(want) > 10
+    assert {tuple(map(tuple, e)) for e in got.tolist()} == want
+
+
+def test_hex_cells_at_inverts_the_grids_map_positions():
+    from coopsearch_agent.core.hex.grid import HexGrid
+    from coopsearch_tools.render_hex import cells_at
+
+    grid, res = HexGrid(7, 5), 2.5
+    cells = np.arange(grid.n_cells)
+    xy = grid.map_xy(cells, res)
+    np.testing.assert_array_equal(cells_at(grid, xy, res), cells)
+    # within a fifth of a cell of its centre, a position is still the cell's
+    nudged = xy + np.random.default_rng(1).uniform(-0.2, 0.2, xy.shape) * res
+    np.testing.assert_array_equal(cells_at(grid, nudged, res), cells)

@@ -1,28 +1,44 @@
-"""Animate a recorded chapter 2-3 search mission from its bag alone: ``coopsearch render``.
+"""Animate a recorded mission of any chapter from its bag alone: ``coopsearch render``.
 
-One frame per mission step, from step 0 (the start) to the final step, so a mission of N
-steps gives N + 1 frames.  Each frame shows, in the ``map`` frame [m]:
+One frame per mission step, from the start to the final step, each drawn in the ``map`` frame
+from what the bag recorded (never by re-running the mission).  The chapter is told by the
+bag's topics (:data:`CHAPTERS`: the simulator's metrics topic of chapters 4, 5 and 6; neither
+means a chapter 2-3 search), and each chapter has its reader and its frames:
 
-* one agent's maps (its ``belief``, the latest one published at or before the step) on a
-  log scale (:func:`log_map`): light = a target is likely there, dark = searched;
-* the targets' uncertainty regions (dashed, from the agent's ``markers`` when the bag has them);
-* the true targets (white stars, ``/mission/targets``);
-* every agent's position (a disc in its colour) and its trail so far, from
-  ``/mission/status`` (the simulator's truth, one record per step);
-* the targets declared found so far, from the agents' actions (rings: green where a true
-  target lies in the cell, orange where none does), and the simulator's count in the title.
+* chapters 2-3 (this module): a search of N steps gives N + 1 frames.  Each shows one agent's
+  maps (its ``belief``, the latest one published at or before the step) on a log scale
+  (:func:`log_map`: light = a target is likely there, dark = searched); the targets'
+  uncertainty regions (dashed, from the agent's ``markers`` when the bag has them); the true
+  targets (white stars, ``/mission/targets``); every agent's position (a disc in its colour)
+  and its trail so far, from ``/mission/status`` (the simulator's truth, one record per
+  step); the targets declared found so far, from the agents' actions (rings: green where a
+  true target lies in the cell, orange where none does), and the simulator's count in the
+  title;
+* chapter 4 (:mod:`coopsearch_tools.render_coverage`): one frame per ``/metrics/coverage``
+  record: the search team as above, the service agents (squares) with trails, and their
+  Voronoi partition (4-3);
+* chapter 5 (:mod:`coopsearch_tools.render_hex`): one frame per ``/metrics/hex`` step: the hex
+  grid, obstacles, bases, each agent's region, headings, fuel and mode, found cells;
+* chapter 6 (:mod:`coopsearch_tools.render_vorsearch`): one frame per ``/metrics/vorsearch``
+  scan: the uncertainty density, the agents' limited-range cells, sensing discs and trails,
+  E, the smallest pair distance and the collisions.
 
 Like :mod:`coopsearch_tools.results`, the bag is read with ``rosbags.highlevel.AnyReader``
 (message definitions from the bag), so rendering needs neither rclpy nor a sourced workspace.
-Frames are drawn with matplotlib (Agg) into numpy arrays; a GIF is written by Pillow, an MP4
-by the ffmpeg that the ``imageio-ffmpeg`` package ships (when installed).
+Two constants of chapters 5 and 6 are in no message (the hex grid's size, the sensor's
+``gamma0``): those readers take them from the ``config.yaml`` that ``coopsearch launch`` writes
+beside the bag (:func:`mission_beside`).  Frames are drawn with matplotlib (Agg) into numpy
+arrays; a GIF is written by Pillow, an MP4 by the ffmpeg that the ``imageio-ffmpeg`` package
+ships (requirements.txt).
 
-Bags of chapters 4 to 6 missions are refused (:data:`OTHER_CHAPTERS`): their positions are in
-hex and continuous coordinates, or the picture would leave out the service team.
+Every agent is drawn as a solid, edge-less marker in :func:`agent_colour` (its inner pixels
+are exactly that colour; nothing else in a frame is drawn in it at full opacity), so a frame
+can be checked against the bag's positions pixel by pixel.
 """
 
 from __future__ import annotations
 
+import importlib
 import pathlib
 import sys
 from collections.abc import Iterator
@@ -47,14 +63,15 @@ DEFAULT_FPS = 5
 DPI = 100
 #: The darkest value of a frame's map: log10 of a probability (or uncertainty) this small.
 LOG_FLOOR = -6.0
-#: Bags of these missions are not drawn: (topic that marks them, what they are).
-OTHER_CHAPTERS = (
-    (topics.METRICS_COVERAGE, 'chapter 4 (search and service coverage)'),
-    (topics.METRICS_HEX, 'chapter 5 (hex grid)'),
-    (topics.METRICS_VORSEARCH, 'chapter 6 (continuous Voronoi search)'),
+#: How the chapter of a bag is told: (topic that marks it, module that draws it, what it is).
+#: A bag with none of these topics is a chapter 2-3 search (drawn by this module).
+CHAPTERS = (
+    (topics.METRICS_COVERAGE, 'render_coverage', 'chapter 4 (search and service coverage)'),
+    (topics.METRICS_HEX, 'render_hex', 'chapter 5 (hex grid)'),
+    (topics.METRICS_VORSEARCH, 'render_vorsearch', 'chapter 6 (continuous Voronoi search)'),
 )
-SUPPORTED = 'the chapter 2-3 search missions of `coopsearch launch` (missions/demo.yaml, ...)'
-#: Colours of agents 1, 2, ... (matplotlib's tab10, as the markers' AGENT_COLOURS).
+SEARCH = 'a chapter 2-3 search mission'
+#: Colours of agents 1, 2, ... (matplotlib's tab10, as the viewers' AGENT_COLOURS).
 _TAB10 = (
     '#1f77b4',
     '#ff7f0e',
@@ -64,8 +81,12 @@ _TAB10 = (
     '#8c564b',
     '#e377c2',
     '#7f7f7f',
+    '#bcbd22',
+    '#17becf',
 )
 _FOUND_TRUE, _FOUND_FALSE = '#00ff00', '#ffa500'
+#: Opacity of the trails: below 1, so that no trail pixel has exactly an agent's colour.
+TRAIL_ALPHA = 0.6
 
 
 # ---- argument checks (the verb's argparse types call these) -------------------------------
@@ -114,10 +135,46 @@ def find_bag(path) -> pathlib.Path:
     )
 
 
+def bag_topics(bag: pathlib.Path) -> set:
+    """The topics recorded in ``bag``."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([pathlib.Path(bag)]) as reader:
+        return {c.topic for c in reader.connections}
+
+
+def require(bag: pathlib.Path, present: set, needed, what: str) -> None:
+    """A ValueError naming the first topic of ``needed`` that ``bag`` lacks."""
+    for need in needed:
+        if need not in present:
+            raise ValueError(
+                f'BAG: {bag} has no {need} topic; render draws {what} from its {", ".join(needed)}'
+            )
+
+
+def mission_beside(bag: pathlib.Path, why: str):
+    """The mission of the run folder that holds ``bag`` (its ``config.yaml``, which
+    ``coopsearch launch`` writes beside ``bag/``), for what no message of the bag carries
+    (``why``).  Raises ValueError naming the file when it is missing or not a mission."""
+    from coopsearch_agent.core.mission.schema import MissionError
+    from coopsearch_agent.mission_io import load_mission
+
+    path = pathlib.Path(bag).parent / 'config.yaml'
+    if not path.is_file():
+        raise ValueError(
+            f'BAG: {bag} holds no {why}; render reads it from the config.yaml that '
+            f'`coopsearch launch` writes beside the bag, and there is no {path}'
+        )
+    try:
+        return load_mission(path)
+    except MissionError as exc:
+        raise ValueError(f'BAG: {path} beside the bag is not a mission: {exc}') from None
+
+
 # ---- the mission as the bag tells it --------------------------------------------------------
 @dataclass(frozen=True)
 class Recording:
-    """What a frame needs, read from a bag.  Positions [m] in frame ``map``."""
+    """What a chapter 2-3 frame needs, read from a bag.  Positions [m] in frame ``map``."""
 
     steps: tuple  # (S,) steps 0 .. final
     agent_ids: tuple  # every agent seen in the statuses, ascending
@@ -165,6 +222,13 @@ def _records(status) -> list:
     return out
 
 
+def outcome(status) -> str:
+    """The name of the last state among ``/mission/status`` messages ``[(t_ns, msg), ...]``
+    (:func:`_records`' rule), RUNNING when there is none."""
+    records = _records(status)
+    return records[-1].state.name if records else 'RUNNING'
+
+
 def log_map(layers: np.ndarray, names: list) -> np.ndarray:
     """What a frame shows of an agent's maps, ``(H, W)``: ``log10`` of the probability of a
     target (its layers summed, the virtual target's too) or, in a mission that reduces
@@ -179,31 +243,35 @@ def log_map(layers: np.ndarray, names: list) -> np.ndarray:
         return np.clip(np.log10(value), LOG_FLOOR, 0.0)
 
 
-def read_recording(bag, map_agent: int = 1) -> Recording:
-    """The mission of ``bag`` (a rosbag2 folder or a run folder) for :func:`frames`.
+def chapter_module(present: set):
+    """The module that draws the bag whose topics are ``present`` (None: chapters 2-3)."""
+    for topic, module, _ in CHAPTERS:
+        if topic in present:
+            return importlib.import_module(f'coopsearch_tools.{module}')
+    return None
 
-    Raises ValueError naming what is missing: a bag of another chapter, no
-    ``/mission/status`` from step 0, no ``belief`` of agent ``map_agent``."""
-    from rosbags.highlevel import AnyReader
 
+def read_recording(bag, map_agent: int = 1):
+    """The mission of ``bag`` (a rosbag2 folder or a run folder) for :func:`frames`: a
+    :class:`Recording` for chapters 2-3, the chapter's own recording for chapters 4-6.
+
+    Raises ValueError naming what is missing (a topic, the config.yaml of chapters 5-6)."""
+    bag = find_bag(bag)
+    present = bag_topics(bag)
+    module = chapter_module(present)
+    if module is not None:
+        return module.read(bag, present, map_agent)
+    return read_search(bag, present, map_agent, SEARCH)
+
+
+def read_search(bag: pathlib.Path, present: set, map_agent: int, what: str) -> Recording:
+    """The search team's :class:`Recording` (chapters 2-3, and the search of chapter 4):
+    ``/mission/status`` from step 0 and agent ``map_agent``'s ``belief`` are needed."""
     from coopsearch_tools.results import accepted_found, read_topics
 
-    bag = find_bag(bag)
-    with AnyReader([bag]) as reader:
-        present = {c.topic for c in reader.connections}
-    for topic, what in OTHER_CHAPTERS:
-        if topic in present:
-            raise ValueError(
-                f'BAG: {bag} is the bag of a {what} mission ({topic}); render draws {SUPPORTED}'
-            )
     ns = topics.agent_ns(map_agent)
     belief_topic, marker_topic = f'{ns}/{topics.BELIEF}', f'{ns}/{topics.MARKERS}'
-    for need in (topics.STATUS, belief_topic):
-        if need not in present:
-            raise ValueError(
-                f'BAG: {bag} has no {need} topic; render draws {SUPPORTED}, from their '
-                f'{topics.STATUS} and {belief_topic}'
-            )
+    require(bag, present, (topics.STATUS, belief_topic), what)
     action_topics = {
         int(t.split('/')[1].removeprefix('agent_')): t
         for t in present
@@ -287,28 +355,112 @@ def read_recording(bag, map_agent: int = 1) -> Recording:
     )
 
 
-# ---- drawing ------------------------------------------------------------------------------
+# ---- drawing helpers (every chapter's frames use these) ------------------------------------
 def agent_colour(agent_id: int) -> str:
     """The colour agent ``agent_id`` is drawn in (``#rrggbb``)."""
     return _TAB10[(agent_id - 1) % len(_TAB10)]
 
 
-def frames(rec: Recording, size=DEFAULT_SIZE) -> Iterator[np.ndarray]:
-    """The frames of ``rec``, one per step: ``(H, W, 3) uint8`` RGB arrays of ``size`` [px]."""
+def agent_rgb(agent_id: int) -> np.ndarray:
+    """:func:`agent_colour` as ``(3,)`` uint8, the value of the marker's inner pixels."""
+    c = agent_colour(agent_id)
+    return np.array([int(c[k : k + 2], 16) for k in (1, 3, 5)], dtype=np.uint8)
+
+
+def figure(size):
+    """``(fig, canvas)``: a black Figure of ``size`` [px] on its own Agg canvas (no pyplot
+    state, no GUI backend)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.patches import Rectangle
 
     w_px, h_px = check_size(size)
-    res, w, h = rec.resolution_m, rec.width, rec.height
-    # a Figure of our own on an Agg canvas: no pyplot state, no GUI backend
     fig = Figure(figsize=(w_px / DPI, h_px / DPI), dpi=DPI, facecolor='black')
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.06, 0.05, 0.8, 0.87), facecolor='black')
-    ax.set_xlim(0, w * res)
-    ax.set_ylim(0, h * res)
+    return fig, FigureCanvasAgg(fig)
+
+
+def map_axes(fig, x_max: float, y_max: float, x_min: float = 0.0, y_min: float = 0.0):
+    """The map's axes (the left 78 % of the frame after its tick labels; the right strip is
+    for a colour bar or labels)."""
+    ax = fig.add_axes((0.08, 0.05, 0.78, 0.87), facecolor='black')
+    ax.set_xlim(x_min, x_max)
+    ax.set_ylim(y_min, y_max)
     ax.set_aspect('equal')
     ax.tick_params(colors='0.7', labelsize=8)
+    return ax
+
+
+def colour_bar(fig, image, label: str):
+    """A colour bar for ``image`` in the frame's right strip."""
+    bar = fig.colorbar(image, cax=fig.add_axes((0.89, 0.05, 0.025, 0.87)))
+    bar.set_label(label, color='0.85')
+    bar.ax.tick_params(colors='0.7', labelsize=8)
+    return bar
+
+
+def title(ax):
+    return ax.set_title('', color='white', fontsize=11)
+
+
+def grab(canvas) -> np.ndarray:
+    """The canvas as an ``(H, W, 3) uint8`` RGB array (drawn now)."""
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+class Team:
+    """Each agent's trail (translucent) and marker (solid, edge-less: its inner pixels are
+    exactly :func:`agent_colour`), updated by :meth:`show`."""
+
+    def __init__(self, ax, agent_ids, marker: str = 'o', size: float = 11, zorder: int = 5):
+        self.trails, self.marks = [], []
+        for i in agent_ids:
+            c = agent_colour(i)
+            self.trails.append(
+                ax.plot([], [], '-', color=c, lw=1.5, alpha=TRAIL_ALPHA, zorder=zorder)[0]
+            )
+            # not clipped: an agent on the boundary is drawn whole, where it is
+            mark = ax.plot([], [], marker, ms=size, mfc=c, mew=0, zorder=zorder + 1)[0]
+            mark.set_clip_on(False)
+            self.marks.append(mark)
+
+    def show(self, xy: np.ndarray, k: int) -> None:
+        """Trails up to frame ``k`` and markers at frame ``k`` of ``xy`` ``(S, n, 2)`` (NaN
+        where an agent is not live: nothing drawn)."""
+        for a, (trail, mark) in enumerate(zip(self.trails, self.marks)):
+            path = xy[: k + 1, a]
+            trail.set_data(path[:, 0], path[:, 1])
+            mark.set_data([xy[k, a, 0]], [xy[k, a, 1]])
+
+
+class FoundRings:
+    """Rings on the found declarations: green where a true target is, orange where none is."""
+
+    def __init__(self, ax, size: float = 16):
+        ring = dict(ls='none', marker='o', ms=size, mfc='none', mew=2.5, zorder=4)
+        self.lines = {
+            True: ax.plot([], [], mec=_FOUND_TRUE, **ring)[0],
+            False: ax.plot([], [], mec=_FOUND_FALSE, **ring)[0],
+        }
+
+    def show(self, found, step: int) -> None:
+        """``found``: ``((step, x, y, true?), ...)``; those of steps <= ``step`` are drawn."""
+        for truly, line in self.lines.items():
+            pts = [(x, y) for s, x, y, ok in found if s <= step and ok == truly]
+            line.set_data([p[0] for p in pts], [p[1] for p in pts])
+
+
+def stars(ax, xy) -> None:
+    """The true targets (white stars) at ``xy`` ``(K, 2)``."""
+    if len(xy):
+        ax.plot(*np.asarray(xy).T, '*', ms=14, mfc='white', mec='black', zorder=3)
+
+
+def search_background(fig, ax, rec: Recording):
+    """The search team's map image (with its colour bar), regions and true targets; returns
+    the image, for :func:`show_map`."""
+    from matplotlib.patches import Rectangle
+
+    res, w, h = rec.resolution_m, rec.width, rec.height
     image = ax.imshow(
         rec.grids[0],
         origin='lower',
@@ -318,42 +470,43 @@ def frames(rec: Recording, size=DEFAULT_SIZE) -> Iterator[np.ndarray]:
         vmax=0.0,
         interpolation='nearest',
     )
-    bar = fig.colorbar(image, cax=fig.add_axes((0.89, 0.05, 0.025, 0.87)))
-    bar.set_label(f'log10 {rec.map_label}', color='0.85')
-    bar.ax.tick_params(colors='0.7', labelsize=8)
+    colour_bar(fig, image, f'log10 {rec.map_label}')
     for x0, y0, x1, y1 in rec.regions:
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec='0.85', ls='--', lw=1))
-    if len(rec.truth_xy):
-        ax.plot(*rec.truth_xy.T, '*', ms=14, mfc='white', mec='black', zorder=3)
-    ring = dict(ls='none', marker='o', ms=16, mfc='none', mew=2.5, zorder=4)
-    found_true = ax.plot([], [], mec=_FOUND_TRUE, **ring)[0]
-    found_false = ax.plot([], [], mec=_FOUND_FALSE, **ring)[0]
-    trails, discs = [], []
-    for i in rec.agent_ids:
-        c = agent_colour(i)
-        trails.append(ax.plot([], [], '-', color=c, lw=1.5, alpha=0.6, zorder=5)[0])
-        # solid, edge-less discs: their inner pixels are exactly the agent's colour
-        discs.append(ax.plot([], [], 'o', ms=11, mfc=c, mew=0, zorder=6)[0])
-    title = ax.set_title('', color='white', fontsize=11)
+    stars(ax, rec.truth_xy)
+    return image
+
+
+def show_map(image, rec: Recording, step: int) -> None:
+    """The latest map published at or before ``step`` (before the first: the first)."""
+    g = np.searchsorted(rec.grid_steps, step, side='right') - 1
+    image.set_data(rec.grids[max(g, 0)])
+
+
+def frames(rec, size=DEFAULT_SIZE) -> Iterator[np.ndarray]:
+    """The frames of ``rec`` (any chapter's :func:`read_recording`), one per step:
+    ``(H, W, 3) uint8`` RGB arrays of ``size`` [px]."""
+    if isinstance(rec, Recording):
+        return _search_frames(rec, size)
+    return importlib.import_module(type(rec).__module__).frames(rec, size)
+
+
+def _search_frames(rec: Recording, size) -> Iterator[np.ndarray]:
+    fig, canvas = figure(size)
+    ax = map_axes(fig, rec.width * rec.resolution_m, rec.height * rec.resolution_m)
+    image = search_background(fig, ax, rec)
+    rings, team, text = FoundRings(ax), Team(ax, rec.agent_ids), title(ax)
     last = rec.steps[-1]
     for k, step in enumerate(rec.steps):
-        g = np.searchsorted(rec.grid_steps, step, side='right') - 1
-        image.set_data(rec.grids[max(g, 0)])  # before the first map: the first
-        for a, (trail, disc) in enumerate(zip(trails, discs)):
-            path = rec.xy[: k + 1, a]
-            trail.set_data(path[:, 0], path[:, 1])
-            here = rec.xy[k, a]  # NaN while the agent is not live: nothing drawn
-            disc.set_data([here[0]], [here[1]])
-        for line, truly in ((found_true, True), (found_false, False)):
-            pts = [(x, y) for s, x, y, ok in rec.found if s <= step and ok == truly]
-            line.set_data([p[0] for p in pts], [p[1] for p in pts])
+        show_map(image, rec, step)
+        team.show(rec.xy, k)
+        rings.show(rec.found, step)
         state = f'  [{rec.outcome}]' if step == last else ''
-        title.set_text(
+        text.set_text(
             f'step {step}/{last}  found {rec.found_true[k]}/{rec.n_targets} '
             f'(+{rec.found_false[k]} false)  map: agent {rec.map_agent}{state}'
         )
-        canvas.draw()
-        yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        yield grab(canvas)
 
 
 # ---- writers ------------------------------------------------------------------------------
@@ -409,8 +562,9 @@ def render(
     """Write the animation of ``bag`` to ``out`` (``.gif``, or ``.mp4`` with imageio-ffmpeg)
     and, if ``frame_png`` is given, the frame of ``frame_step`` (default: the last) as a PNG.
 
-    Returns the number of frames (the mission's steps + 1).  Raises ValueError naming the
-    argument for a bad one, a bag of another chapter or one that lacks the topics."""
+    Returns the number of frames (the mission's steps + 1; in chapter 4 its metrics records,
+    :mod:`coopsearch_tools.render_coverage`).  Raises ValueError naming the
+    argument for a bad one, or what the bag lacks (a topic, or chapter 5-6's config.yaml)."""
     out, fps, size = check_out(out), check_fps(fps), check_size(size)
     if out.suffix.lower() == '.mp4':
         _ffmpeg()  # before the bag is read: say at once that it cannot be written

@@ -1,8 +1,10 @@
 """``coopsearch render BAG --out mission.gif|mp4 [--fps N]``: animate a recorded mission.
 
-The drawing is :mod:`coopsearch_tools.render`'s; this verb checks the arguments (argparse
-``type=`` validators: a bad one exits with status 2 naming it before the bag is read) and
-reports the result.
+Any chapter: a chapter 2-3 search, a chapter 4 search and service coverage, a chapter 5 hex
+grid or a chapter 6 continuous Voronoi search, told by the bag's topics.  The drawing is
+:mod:`coopsearch_tools.render`'s (and its ``render_coverage``, ``render_hex`` and
+``render_vorsearch``); this verb checks the arguments (argparse ``type=`` validators: a bad one
+exits with status 2 naming it before the bag is read) and reports the result.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import sys
 from coopsearch_tools import render
 from coopsearch_tools.argtypes import int_in, non_negative_int
 
-HELP = 'animate a recorded chapter 2-3 mission (GIF, or MP4 with imageio-ffmpeg)'
+HELP = 'animate a recorded mission of any chapter (GIF, or MP4 with imageio-ffmpeg)'
 
 
 def _argtype(check, name: str):
@@ -32,7 +34,12 @@ def _argtype(check, name: str):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     # checked when the verb runs, not here: a README line must parse where no bag exists yet
-    parser.add_argument('bag', type=pathlib.Path, help='rosbag2 folder, or a run folder')
+    parser.add_argument(
+        'bag',
+        type=pathlib.Path,
+        help='a run folder of `coopsearch launch`, or its bag/ (chapters 5 and 6 also read '
+        'the config.yaml beside the bag)',
+    )
     parser.add_argument(
         '--out',
         type=_argtype(render.check_out, 'out'),
@@ -60,10 +67,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         '--frame-step',
         type=non_negative_int,
         default=None,
-        help='the step of the --frame-png frame',
+        help='the step of the --frame-png frame (chapter 4: the k-th /metrics/coverage '
+        'record; chapter 6: the scan)',
     )
     parser.add_argument(
-        '--map-agent', type=int_in(1, 64), default=1, help="whose map is drawn (default agent 1's)"
+        '--map-agent',
+        type=int_in(1, 64),
+        default=1,
+        help="whose map is drawn, a search agent of chapters 2-4 (default agent 1's)",
     )
 
 
