@@ -1,5 +1,6 @@
-"""Fakes the simulator node's tests drive it with (test_sim_node, test_mission_control_node):
-a monotonic clock moved by hand and an agent that answers on the agent's topics."""
+"""Fakes the simulator node's tests drive it with (test_sim_node, test_mission_control_node,
+test_mission_control_chapters): a monotonic clock moved by hand, an agent that answers on the
+agent's topics, and an operator calling the mission control services."""
 
 from testing_utils import wait_for
 
@@ -52,3 +53,25 @@ class FakeAgent:
     def act(self, step, turn=0):
         self.outbox.publish(TeamShare(agent_id=self.i, step=step))
         self.action.publish(AgentAction(agent_id=self.i, step=step, turn=turn, plan=[turn]))
+
+
+class Operator:
+    """``coopsearch mission`` in the test's executor: one client per service; a call returns
+    the reply's ``(success, message)``."""
+
+    def __init__(self, ros):
+        from std_srvs.srv import Trigger
+
+        self.ros, self.trigger = ros, Trigger
+        node = ros.node('operator')
+        self.clients = {
+            name: node.create_client(Trigger, f'/mission/{name}')
+            for name in ('pause', 'resume', 'abort', 'recall')
+        }
+
+    def __call__(self, name):
+        client = self.clients[name]
+        wait_for(client.service_is_ready, 10, self.ros.spin, f'/mission/{name}')
+        future = client.call_async(self.trigger.Request())
+        wait_for(future.done, 10, self.ros.spin, f'the answer of /mission/{name}')
+        return future.result().success, future.result().message

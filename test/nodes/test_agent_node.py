@@ -271,8 +271,8 @@ def test_stale_far_future_and_duplicate_inputs_are_dropped_by_name(ros, small_mi
         pytest.param(
             lambda m: setattr(m, 'seq', 0),
             Rejected.STALE_SEQ,
-            r'duplicate or stale sequence number \(step 0, seq 0\)',
-            id='stale-seq',
+            r'duplicate sequence number \(a reading already fused\) \(step 0, seq 0\)',
+            id='duplicate-seq',
         ),
         pytest.param(
             lambda m: setattr(m, 'seq', 2**63),
@@ -290,7 +290,9 @@ def test_stale_far_future_and_duplicate_inputs_are_dropped_by_name(ros, small_mi
 )
 def test_malformed_readings_are_dropped_not_applied(ros, small_mission, corrupt, key, why):
     sim, agent = ready_pair(ros, small_mission)
-    agent.core.last_seq[1] = 0  # as if reading 0 had been applied: seq 0 is now stale
+    # reading 0 was fused (a real one, as the simulator would have sent): seq 0 is now held
+    first = _reading(0, 0, 3.0, 0.5, 2, [5], [0])
+    assert agent.core.apply_reading(first)
     before = agent.core.maps.probabilities().copy()
     bad = conv.reading_msg(_reading(0, 5, 3.0, 0.5, 2, [0, 1], [1, 1]), sim.res, sim.dt, sim.nh)
     corrupt(bad)
@@ -304,7 +306,9 @@ def test_malformed_readings_are_dropped_not_applied(ros, small_mission, corrupt,
     sim.send_inbox(0)
     good = sim.send_reading(_reading(0, 6, 3.0, 0.5, 2, [16, 17], [1, 0]))
     wait_for(lambda: sim.actions, 10, ros.spin, 'step 0')
-    want = AgentCore(agent.mission, 1).decide(0, *state, [good], [])
+    ref = AgentCore(agent.mission, 1)
+    assert ref.apply_reading(first)
+    want = ref.decide(0, *state, [good], [])
     assert _key(sim.actions[0]) == _decision_key(want) and agent.drop_count == 1
 
 
@@ -358,6 +362,33 @@ def test_an_inbox_with_a_teammate_outside_the_grid_is_refused_whole(ros, small_m
     want = _in_order_decisions(agent.mission, seen + [seen[1]])[:2]
     assert [_key(a) for a in sim.actions] == [_decision_key(d) for d in want]
     assert agent.drop_count == 1
+
+
+@pytest.mark.parametrize(
+    'intent,plan',
+    [
+        pytest.param(((1e9, -1e9), (1e9, -1e9 + 3.0)), (0, 0), id='a-plan-1e9-cells-away'),
+        pytest.param(((12.0, 3.5),) * 11, (0,) * 11, id='more-steps-than-any-horizon'),
+        pytest.param(((12.0, 3.5), (12.0, 9.5)), (0, 0), id='two-steps-in-one'),
+    ],
+)
+def test_an_inbox_with_a_plan_no_teammate_can_fly_is_refused_whole(
+    ros, small_mission, intent, plan
+):
+    """With cooperation 'intent' the planner sweeps every segment of a teammate's shared plan:
+    one to a point 1e9 cells away (finite, a pose in the grid) asked for 7.45 GiB and killed
+    the agent."""
+    sim, agent = ready_pair(ros, small_mission, cooperation='intent')
+    seen = [_send_all(sim, 0)]
+    wait_for(lambda: sim.actions, 10, ros.spin, 'step 0')
+    sim.send_inbox(1, [Share(2, 0, 12.0, 0.5, 2, intent=intent, plan=plan)])
+    wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
+    assert dict(agent.dropped) == {('inbox', Rejected.BAD_PLAN): 1}
+    seen.append(_send_all(sim, 1))  # the genuine inbox of step 1 takes its place
+    wait_for(lambda: len(sim.actions) == 2, 10, ros.spin, 'step 1')
+    want = _in_order_decisions(agent.mission, seen + [seen[1]])[:2]
+    assert [_key(a) for a in sim.actions] == [_decision_key(d) for d in want]
+    assert agent.core.coop.mode == 'intent' and agent.drop_count == 1
 
 
 def test_a_share_with_a_nan_pose_does_not_displace_the_real_inbox(ros, small_mission):

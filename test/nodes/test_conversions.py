@@ -167,6 +167,7 @@ SHARE = Share(
     found=(FOUND,),
     intent=((4.0, 1.25), (4.5, 1.75)),
     plan=(0, 1),
+    digest=((1, ((1, 4), (7, 9))), (2, ((1, 11),)), (3, ((2**40, 2**40 + 3),))),
 )
 
 
@@ -175,6 +176,9 @@ def test_share_round_trip():
     assert msg.state.mode == AgentState.MODE_SEARCHING and msg.state.speed == 1.0
     assert [(p.x, p.y) for p in msg.intent] == [(2.0, 0.625), (2.25, 0.875)]
     assert conv.share_from_msg(msg, RES, NH) == SHARE
+    # the digest travels as one (agent, lo, hi) triple per range
+    assert list(msg.digest_agent) == [1, 1, 2, 3]
+    assert list(msg.digest_lo) == [1, 7, 1, 2**40] and list(msg.digest_hi)[-1] == 2**40 + 3
 
 
 @pytest.mark.parametrize(
@@ -195,6 +199,11 @@ def test_share_round_trip():
             lambda m: setattr(m.found[0], 'probability', math.inf),
             r'found\.probability is not finite',
             id='found',
+        ),
+        pytest.param(
+            lambda m: m.digest_hi.pop(),
+            r'digest arrays differ in length: 4 agents, 4 lo, 3 hi',
+            id='digest',
         ),
     ],
 )

@@ -7,8 +7,7 @@ import math
 import pytest
 import yaml
 from rclpy.parameter import Parameter
-from sim_fakes import FakeAgent, FakeClock
-from std_srvs.srv import Trigger
+from sim_fakes import FakeAgent, FakeClock, Operator
 from testing_utils import wait_for
 
 from coopsearch_agent.core.lockstep import Why
@@ -22,25 +21,6 @@ from coopsearch_sim.core.world import MissionSim
 from coopsearch_sim.sim_node import SimNode
 
 pytestmark = pytest.mark.node
-
-
-class Operator:
-    """``coopsearch mission`` in the test's executor: one client per service."""
-
-    def __init__(self, ros):
-        self.ros = ros
-        node = ros.node('operator')
-        self.clients = {
-            name: node.create_client(Trigger, f'/mission/{name}')
-            for name in ('pause', 'resume', 'abort', 'recall')
-        }
-
-    def __call__(self, name):
-        client = self.clients[name]
-        wait_for(client.service_is_ready, 10, self.ros.spin, f'/mission/{name}')
-        future = client.call_async(Trigger.Request())
-        wait_for(future.done, 10, self.ros.spin, f'the answer of /mission/{name}')
-        return future.result().success, future.result().message
 
 
 def mission_file(tmp_path, **timing):

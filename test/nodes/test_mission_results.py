@@ -99,6 +99,33 @@ def test_an_abort_replaces_the_running_status_of_its_step():
     assert got == records[:3] + [aborted] and got[-1].state is MissionState.ABORTED
 
 
+def test_a_late_joiner_comes_in_at_its_start_at_its_step():
+    """Agent 2 joins at step 2 (``agents.join_steps``): absent from the statuses before, at
+    its start in that of step 2; a forged status of step 1 with it already there is not the
+    simulator's (first in the bag, it would take step 1's row), nor is one of step 2 with it
+    in another pose."""
+    raw = {
+        'seed': 3,
+        'steps': 4,
+        'grid': {'width': 40, 'height': 40},
+        'targets': {'count': 2, 'region_size': 5},
+        'agents': {'count': 2, 'start': [[10.0, 0.5, 2], [30.0, 0.5, 2]], 'join_steps': [0, 2]},
+    }
+    m = resolve(parse_mission(raw))
+    sim = MissionSim(m)
+    records = [sim.record()]
+    while not sim.done:
+        sim.advance({i: 0 for i in sim.live_ids()}, {}, [])
+        records.append(sim.record())
+    assert [r.agent_ids for r in records] == [(1,), (1,), (1, 2), (1, 2), (1, 2)]
+    early = replace(records[2], step=1, x_m=(records[1].x_m[0],) + records[2].x_m[1:])
+    early = replace(early, y_m=(records[1].y_m[0],) + records[2].y_m[1:])
+    # and one of step 2 with agent 2 at its start but turned (its moves would still fit)
+    away = replace(records[2], heading_index=(records[2].heading_index[0], 3))
+    forged = [records[0], early, records[1], away] + records[2:]
+    assert step_records(statuses(sim, forged), 'bag', m) == records
+
+
 @pytest.mark.parametrize('final', [MissionState.ABORTED, MissionState.RECALLED], ids=str)
 def test_the_progress_bar_ends_with_a_control_state(final):
     sim = MissionSim(mission())

@@ -7,6 +7,7 @@ machine cannot make an agent look silent and nothing here waits for a timeout to
 import numpy as np
 import pytest
 import yaml
+from geometry_msgs.msg import Point
 from rclpy.parameter import Parameter
 from sim_fakes import FakeAgent, FakeClock
 from testing_utils import wait_for
@@ -151,6 +152,11 @@ def test_bad_actions_are_dropped_by_name_and_the_step_waits(ros, small_mission):
             lambda m: setattr(m.state.pose, 'y', -7.5), Rejected.OUTSIDE_GRID, id='outside-grid'
         ),
         pytest.param(lambda m: setattr(m, 'plan', [5]), Refused.MALFORMED, id='bad-plan-turn'),
+        pytest.param(
+            lambda m: setattr(m, 'intent', [Point(x=1e9, y=-1e9)]),
+            Rejected.BAD_PLAN,
+            id='a-plan-1e9-cells-away',
+        ),
     ],
 )
 def test_a_share_its_receivers_would_refuse_is_not_relayed(ros, small_mission, corrupt, key):

@@ -61,3 +61,47 @@ def test_coverage_mission_with_two_wheeled_robots_launch_equals_run(tmp_path):
     assert not our_processes(str(launched))
     # the service agents' markers are in the bag, with what the generated views need
     assert view_problems(load_mission(launched / 'config.yaml'), launched / 'bag') == []
+
+
+def test_a_search_that_finishes_early_leaves_the_service_team_covering(tmp_path):
+    """The search team finds its one target at step 5 of a 20 s mission: the status stays
+    RUNNING until the time is up, so the service agents keep covering (they used to read the
+    search's FINISHED as the mission's end, stop, and be declared failed), as in `run`."""
+    raw = {
+        'name': 'coverage-early-finish',
+        'seed': 3,
+        'steps': 40,
+        'grid': {'width': 12, 'height': 12, 'resolution_m': 10.0},
+        'targets': {'count': 1, 'region_size': 4},
+        'agents': {
+            'count': 2,
+            'speed': 2.0,
+            'phi_deg': 15.0,
+            'n_headings': 24,
+            'start': [[0.5, 0.5, 3], [1.5, 0.5, 3]],
+        },
+        'sensor': {'gamma': 0.95, 'epsilon': 0.02, 'footprint': 4},
+        'planner': {'kind': 'dp', 'T': 3, 'cooperation': 'geometric'},
+        'record': {'belief_every': 1},
+        'timing': {'agent_timeout_s': 5.0},
+        'coverage': {
+            'service_count': 2,
+            'sigma_m': 40.0,
+            'search_start_s': 0.5,
+            'decision_period_s': 0.5,
+            'duration_s': 20.0,
+            'metrics_period_s': 1.0,
+        },
+    }
+    mission = tmp_path / 'early.yaml'
+    mission.write_text(yaml.safe_dump(raw))
+    launched, ran = tmp_path / 'launch', tmp_path / 'run'
+    a = run_cli(['launch', str(mission), '--out', str(launched)], next_domain(), timeout=240)
+    assert a.returncode == 0, a.stderr[-3000:]
+    assert 'FINISHED at step 5' in a.stderr, a.stderr[-2000:]
+    b = run_cli(['run', str(mission), '--out', str(ran)], next_domain(), timeout=240)
+    assert b.returncode == 0, b.stderr[-3000:]
+    for name in ('coverage.csv', 'steps.csv'):
+        assert (launched / name).read_bytes() == (ran / name).read_bytes(), name
+    assert len((launched / 'coverage.csv').read_text().splitlines()) == 1 + 21  # 0 .. 20 s
+    assert 'declared failed' not in (launched / 'logs' / 'sim.log').read_text()

@@ -129,8 +129,8 @@ def test_a_chapter_5_or_6_bag_without_its_config_yaml_is_refused_naming_it(
     tmp_path, present, what
 ):
     bag = _bag(tmp_path / 'bag', present)
-    with pytest.raises(ValueError, match=rf"BAG: {bag} holds no {what}.*there is no "
-                       rf"{tmp_path / 'config.yaml'}"):  # fmt: skip
+    with pytest.raises(ValueError, match=rf"BAG: {bag} holds no {what}.* and no "
+                       rf"/mission/config.*there is no {tmp_path / 'config.yaml'}"):  # fmt: skip
         render.read_recording(bag)
     (tmp_path / 'config.yaml').write_text('steps: -3\n')
     with pytest.raises(ValueError, match=rf"BAG: {tmp_path / 'config.yaml'} beside the bag is "

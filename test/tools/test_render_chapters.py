@@ -215,16 +215,38 @@ def test_chapter_5_regions_found_cells_obstacles_and_bases_are_the_bags(ch5):
     assert len(rec.targets) == 3 and not rec.blocked[list(rec.targets)].any()
 
 
+def _as_if_only_beside(monkeypatch, raw):
+    """Render as from a bag recorded before /mission/config existed, whose config.yaml
+    beside it says ``raw``: the checks of that config against the bag are what is tested."""
+    from coopsearch_agent.core.mission.schema import parse_mission
+
+    monkeypatch.setattr(render, 'mission_beside', lambda bag, why: parse_mission(raw))
+
+
 @pytest.mark.parametrize('width,height', [(11, 10), (12, 5)], ids=['narrower', 'lower'])
-def test_a_chapter_5_config_that_is_not_the_bags_is_refused(ch5, tmp_path, width, height):
-    shutil.copytree(ch5 / 'bag', tmp_path / 'bag')
+def test_a_chapter_5_config_that_is_not_the_bags_is_refused(ch5, monkeypatch, width, height):
     raw = yaml.safe_load((ch5 / 'config.yaml').read_text())
     raw['grid'].update(width=width, height=height)
-    (tmp_path / 'config.yaml').write_text(yaml.safe_dump(raw))
+    _as_if_only_beside(monkeypatch, raw)
     with pytest.raises(
         ValueError, match=rf'config.yaml does not match the bag: its {width} x {height} grid'
     ):
-        render.read_recording(tmp_path)
+        render.read_recording(ch5)
+
+
+@pytest.mark.parametrize('chapter', ['ch5', 'ch6'])
+def test_a_bag_alone_renders_from_its_own_mission_whatever_lies_beside_it(
+    chapter, request, tmp_path
+):
+    run = request.getfixturevalue(chapter)
+    shutil.copytree(run / 'bag', tmp_path / 'alone' / 'bag')  # no config.yaml
+    want = render.read_recording(run)
+    got = render.read_recording(tmp_path / 'alone' / 'bag')
+    where = 'cells' if chapter == 'ch5' else 'xy'
+    assert got.steps == want.steps and np.array_equal(getattr(got, where), getattr(want, where))
+    shutil.copytree(run / 'bag', tmp_path / 'wrong' / 'bag')
+    (tmp_path / 'wrong' / 'config.yaml').write_text('steps: -3\n')  # ignored: the bag says
+    assert render.read_recording(tmp_path / 'wrong').steps == want.steps
 
 
 # ----------------------------------------------------------------------------- chapter 6
@@ -279,14 +301,13 @@ def test_chapter_6_density_is_the_simulators_and_the_cells_the_agents(ch6):
     assert checked > len(rows)  # most steps of most agents
 
 
-def test_a_chapter_6_config_with_another_sensor_is_refused(ch6, tmp_path):
-    shutil.copytree(ch6 / 'bag', tmp_path / 'bag')
+def test_a_chapter_6_config_with_another_sensor_is_refused(ch6, monkeypatch):
     raw = yaml.safe_load((ch6 / 'config.yaml').read_text())
     raw['vorsearch']['gamma0'] = 0.8
-    (tmp_path / 'config.yaml').write_text(yaml.safe_dump(raw))
+    _as_if_only_beside(monkeypatch, raw)
     with pytest.raises(ValueError, match=r'config.yaml does not match the bag: its sensor '
                        r'\(gamma0 0.8, r_gamma 1 m\) replays E = .* at scan 0'):  # fmt: skip
-        render.read_recording(tmp_path)
+        render.read_recording(ch6)
 
 
 # ----------------------------------------------------------------------------- MP4

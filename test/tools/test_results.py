@@ -8,6 +8,7 @@ import pathlib
 import subprocess
 import sys
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -44,7 +45,8 @@ def _rec(step, state, found_true, found_false, agents):
     )
 
 
-RUNNING, FINISHED = MissionState.RUNNING, MissionState.FINISHED
+RUNNING, FINISHED, ABORTED = MissionState.RUNNING, MissionState.FINISHED, MissionState.ABORTED
+RETURNING, RECALLED = MissionState.RETURNING, MissionState.RECALLED
 #: agent 2 drops out after step 1; positions with awkward binary expansions
 RECORDS = [
     _rec(0, RUNNING, 0, 0, {1: (0.5, 0.5, 2), 2: (9.5, 0.5, 2)}),
@@ -85,7 +87,8 @@ def _mission():
                 'steps': 10,
                 'grid': {'width': W, 'height': 8},
                 'targets': {'count': 2, 'regions': [[0, 0, 5, 5], [5, 3, 5, 5]]},
-                'agents': {'count': 2},
+                # RECORDS' starts, and a speed that takes their longest move (3.0046 m)
+                'agents': {'count': 2, 'start': [[0.5, 0.5, 2], [9.5, 0.5, 2]], 'speed': 4.0},
                 'belief': {'scenario': 7},
             }
         )
@@ -172,9 +175,12 @@ def _write_bag(path, statuses, actions, belief=True, forged=(), late=()):
     if belief:
         layers = np.zeros((3, 8, W), np.float32)
         layers[0, 2, 3] = 0.9
-        msg = T['coopsearch_msgs/msg/BeliefMap'](
+        belief_type = T['coopsearch_msgs/msg/BeliefMap']
+        # the double-precision copy of the layers, where the message has one, stays empty
+        double = {'data64': np.zeros(0)} if 'data64' in belief_type.__dataclass_fields__ else {}
+        msg = belief_type(
             hdr, 1, 3, 7, 1.0, W, 8, T['geometry_msgs/msg/Pose'](point(0.0, 0.0, 0.0), quat),
-            ['target_1', 'target_2', 'virtual'], layers.ravel(),
+            ['target_1', 'target_2', 'virtual'], layers.ravel(), **double,
         )  # fmt: skip
         put('/agent_1/belief', 'coopsearch_msgs/msg/BeliefMap', msg, True)
     writer.close()
@@ -208,11 +214,22 @@ def test_outputs_rebuilt_from_a_bag(tmp_path):
     assert (tmp_path / 'out' / 'summary.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
-def test_a_repeated_status_counts_once_and_order_is_by_step(tmp_path):
-    statuses = [RECORDS[0], RECORDS[2], RECORDS[1], RECORDS[1], RECORDS[3]]
+def test_a_repeated_status_counts_once(tmp_path):
+    statuses = [RECORDS[0], RECORDS[1], RECORDS[1], RECORDS[2], RECORDS[3], RECORDS[3]]
     _write_bag(tmp_path / 'bag', statuses, ACTIONS, belief=False)
-    outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {})
+    got = Counter()
+    outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {}, got)
     assert (tmp_path / 'out' / 'steps.csv').read_bytes() == EXPECTED_CSV.encode()
+    assert not got
+
+
+def test_statuses_out_of_the_simulators_order_are_not_its_own(tmp_path):
+    """One publisher's messages reach the recorder in the order it sent them: step 2 before
+    step 1 is not the simulator's, and without its own step 2 after step 1 the bag lacks one."""
+    statuses = [RECORDS[0], RECORDS[2], RECORDS[1], RECORDS[3]]
+    _write_bag(tmp_path / 'bag', statuses, ACTIONS, belief=False)
+    with pytest.raises(RuntimeError, match=r'no sequence of statuses the simulator could have'):
+        outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {})
 
 
 def test_a_bag_missing_a_step_is_refused(tmp_path):
@@ -298,6 +315,38 @@ SHORT_ARRAYS = (
             {'not this mission': 1},
             id='outside-the-grid',
         ),
+        # well-formed statuses of the mission's shape, within its steps: they would end it
+        # early (steps.csv cut at step 2) or rewrite a row, and the launch would exit 0
+        pytest.param(
+            [replace(RECORDS[2], state=FINISHED)] + RECORDS,
+            {'a second status of its step': 1},
+            id='an-end-at-step-2-before-step-0',
+        ),
+        pytest.param(
+            RECORDS[:3] + [replace(RECORDS[2], state=ABORTED)] + RECORDS[3:],
+            {'a second status of its step': 1},
+            id='a-copy-of-step-2-aborted-before-step-3',
+        ),
+        pytest.param(
+            RECORDS[:3] + [_rec(2, ABORTED, 1, 0, {1: (5.0, 5.0, 0)})] + RECORDS[3:],
+            {'a second status of its step': 1},
+            id='an-end-of-step-2-elsewhere',
+        ),
+        pytest.param(
+            RECORDS[:2] + [_rec(2, RUNNING, 1, 0, {1: (9.0, 7.0, 0)})] + RECORDS[2:],
+            {'a second status of its step': 1},
+            id='step-2-first-but-out-of-reach',
+        ),
+        pytest.param(
+            [_rec(0, RUNNING, 0, 0, {1: (1.5, 0.5, 2), 2: (9.5, 0.5, 2)})] + RECORDS,
+            {'a second status of its step': 1},
+            id='step-0-first-but-not-at-the-starts',
+        ),
+        pytest.param(
+            RECORDS[:2] + [_rec(2, RUNNING, 0, 0, {1: (1.0 / 3.0, 2.5, 0)})] + RECORDS[2:],
+            {'a second status of its step': 1},
+            id='step-2-first-with-fewer-found',
+        ),
     ],
 )
 def test_statuses_not_of_the_mission_leave_the_rebuild_unchanged(tmp_path, statuses, dropped):
@@ -306,6 +355,71 @@ def test_statuses_not_of_the_mission_leave_the_rebuild_unchanged(tmp_path, statu
     summary = outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {}, got)
     assert (tmp_path / 'out' / 'steps.csv').read_bytes() == EXPECTED_CSV.encode()
     assert dict(got) == dropped and summary['steps'] == 3
+
+
+def test_the_actions_of_a_step_a_recall_ended_are_not_applied(tmp_path):
+    """Recalled during step 1: the simulator dropped the step's actions (agent 1 had declared
+    target 1 at its true cell) and flew the team home, finding nothing more."""
+    home = [
+        _rec(2, RETURNING, 0, 0, {1: (0.5, 0.5, 6), 2: (9.5, 0.5, 6)}),
+        _rec(3, RECALLED, 0, 0, {1: (0.5, 0.5, 6), 2: (9.5, 0.5, 6)}),
+    ]
+    _write_bag(tmp_path / 'bag', RECORDS[:2] + home, ACTIONS)
+    summary = outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {})
+    metrics = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
+    assert metrics['found'] == [] and summary['outcome'] == 'RECALLED'
+
+
+def test_a_forged_end_of_the_last_step_is_not_the_simulators(tmp_path):
+    """The chapter 4 simulator ends a search with a second status of its last step, equal to
+    the first but for the state; an end of that step with other values is not its own."""
+    running = replace(RECORDS[3], state=RUNNING)
+    forged = replace(RECORDS[3], state=ABORTED, x_m=(2.5,))
+    _write_bag(tmp_path / 'bag', RECORDS[:3] + [running, forged, RECORDS[3]], ACTIONS)
+    got = Counter()
+    outputs_from_bag(_mission(), tmp_path / 'bag', tmp_path / 'out', {}, got)
+    assert (tmp_path / 'out' / 'steps.csv').read_bytes() == EXPECTED_CSV.encode()
+    assert dict(got) == {'a second status of its step': 1}
+
+
+@pytest.mark.parametrize(
+    'forged',
+    [
+        pytest.param(replace(RECORDS[3], found_true=0), id='fewer-found-than-the-step-before'),
+        pytest.param(
+            _rec(3, FINISHED, 2, 0, {1: (2.0, 1e-17, 7), 2: (9.5, 2.0, 2)}),
+            id='an-agent-back-that-had-left',
+        ),
+        # an abort comes as a second status of the step it ends, never as a new step
+        pytest.param(replace(RECORDS[3], state=ABORTED), id='aborted-as-a-new-step'),
+    ],
+)
+def test_without_the_actions_the_sequence_still_holds_the_team_and_its_finds(tmp_path, forged):
+    """The records alone (the launcher's last progress line reads them so): a forged end of
+    step 3, first in the bag, that the simulator cannot have published after step 2."""
+    from coopsearch_tools.results import step_records
+
+    _write_bag(tmp_path / 'bag', RECORDS[:3] + [forged, RECORDS[3]], {}, belief=False)
+    got = Counter()
+    status = read_topic(tmp_path / 'bag', '/mission/status')
+    assert step_records(status, 'bag', _mission(), got) == RECORDS
+    assert dict(got) == {'a second status of its step': 1}
+
+
+def test_without_the_truth_a_recalled_step_applies_no_action(tmp_path):
+    """accepted_found (what the video draws, from a bag without the truth): the actions of a
+    step a recall ended are not the simulator's declarations."""
+    from coopsearch_tools.results import accepted_found
+
+    home = _rec(2, RETURNING, 0, 0, {1: (0.5, 0.5, 6), 2: (9.5, 0.5, 6)})
+    _write_bag(tmp_path / 'bag', [], ACTIONS, belief=False)
+    actions = {i: read_topic(tmp_path / 'bag', f'/agent_{i}/action') for i in (1, 2)}
+    assert accepted_found(RECORDS[:2] + [home], actions) == []
+    got = accepted_found(RECORDS, actions)
+    assert [(f.target_id, f.cell, f.step, f.agent_id) for f in got] == [
+        (1, 23, 1, 1),
+        (2, 67, 2, 1),
+    ]
 
 
 def test_the_same_step_again_ending_the_mission_is_its_final_status(tmp_path):
@@ -345,6 +459,11 @@ def test_the_rebuild_cli_fails_loudly_when_the_missions_steps_are_missing(tmp_pa
         pytest.param([(1, 1, 1, 5, [(2, 67)])], [], id='a-bad-turn'),
         pytest.param([(2, 2, 1, 0, [(2, 67)])], [], id='an-agent-that-failed-in-the-step'),
         pytest.param([], [(1, 1, 0, 0, [(1, 23), (2, 67)])], id='a-second-action-of-a-step'),
+        # well-formed, on agent 1's topic with its id, of a step agent 1 was live in, first in
+        # the bag for its step: published while the simulator was at an earlier step (refused
+        # as too far ahead), it finds target 2 at its true cell a step early
+        pytest.param([(1, 1, 1, 0, [(2, 67)])], [], id='an-action-ahead-of-its-step'),
+        pytest.param([(1, 1, 2, 0, [(1, 5)])], [], id='a-false-find-ahead-of-its-step'),
     ],
 )
 def test_the_found_list_holds_only_what_the_simulator_accepted(tmp_path, forged, late):

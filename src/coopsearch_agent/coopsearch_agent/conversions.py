@@ -151,7 +151,26 @@ def share_msg(
     msg.found = [found_msg(f) for f in s.found]
     msg.intent = [Point(x=float(x * res), y=float(y * res), z=0.0) for x, y in s.intent]
     msg.plan = [int(t) for t in s.plan]
+    ranges = [(j, lo, hi) for j, rs in s.digest for lo, hi in rs]
+    msg.digest_agent = _array('I', [j for j, _, _ in ranges], np.uint32)
+    msg.digest_lo = _array('Q', [lo for _, lo, _ in ranges], np.uint64)
+    msg.digest_hi = _array('Q', [hi for _, _, hi in ranges], np.uint64)
     return msg
+
+
+def digest_from_msg(msg: TeamShare) -> tuple:
+    """A share's digest ``((agent_id, ((lo, hi), ...)), ...)`` from its three arrays, grouped
+    by agent in the order the agents first appear (the share check refuses a bad order)."""
+    n = len(msg.digest_agent)
+    if not len(msg.digest_lo) == len(msg.digest_hi) == n:
+        raise ConversionError(
+            f'digest arrays differ in length: {n} agents, {len(msg.digest_lo)} lo, '
+            f'{len(msg.digest_hi)} hi'
+        )
+    out: dict[int, list] = {}
+    for j, lo, hi in zip(msg.digest_agent, msg.digest_lo, msg.digest_hi):
+        out.setdefault(int(j), []).append((int(lo), int(hi)))
+    return tuple((j, tuple(rs)) for j, rs in out.items())
 
 
 def share_from_msg(msg: TeamShare, res: float, n_headings: int) -> Share:
@@ -170,6 +189,7 @@ def share_from_msg(msg: TeamShare, res: float, n_headings: int) -> Share:
         found=tuple(found_from_msg(f) for f in msg.found),
         intent=tuple((p.x / res, p.y / res) for p in msg.intent),
         plan=tuple(int(t) for t in msg.plan),
+        digest=digest_from_msg(msg),
     )
 
 
@@ -248,7 +268,9 @@ def belief_msg(
     names: list,
     res: float,
     dt_s: float,
+    double: bool = False,
 ) -> BeliefMap:
+    """A snapshot of an agent's maps; ``double``: in float64 (``data64``) instead of float32."""
     n, h, w = layers.shape
     msg = BeliefMap(
         agent_id=int(agent_id),
@@ -263,7 +285,10 @@ def belief_msg(
     msg.header.frame_id = FRAME
     msg.origin = Pose()
     msg.origin.orientation.w = 1.0
-    msg.data = _array('f', layers.ravel(), np.float32)
+    if double:
+        msg.data64 = _array('d', layers.ravel(), np.float64)
+    else:
+        msg.data = _array('f', layers.ravel(), np.float32)
     return msg
 
 

@@ -38,8 +38,14 @@ def drop_summary(dropped, last_drop: dict) -> str:
 
 
 def belief_layers(msg) -> np.ndarray:
-    """``(n_layers, height, width)`` float32 maps of a ``coopsearch_msgs/msg/BeliefMap``."""
-    data = np.asarray(msg.data, dtype=np.float32)
+    """``(n_layers, height, width)`` maps of a ``coopsearch_msgs/msg/BeliefMap``: float32, or
+    float64 when it carries ``data64`` (``record.belief_precision: double``; bags written
+    before the field existed have none)."""
+    data64 = getattr(msg, 'data64', ())
+    if len(data64):
+        data = np.asarray(data64, dtype=np.float64)
+    else:
+        data = np.asarray(msg.data, dtype=np.float32)
     return data.reshape(len(msg.layer_names), msg.height, msg.width)
 
 

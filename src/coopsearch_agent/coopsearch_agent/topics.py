@@ -44,6 +44,8 @@ METRICS_VORSEARCH = '/metrics/vorsearch'  # coopsearch_msgs/VorSearchMetrics sim
 CLOCK = '/clock'  # rosgraph_msgs/Clock            sim
 STATUS = '/mission/status'  # coopsearch_msgs/MissionStatus  sim
 TARGETS = '/mission/targets'  # geometry_msgs/PoseArray        sim (ground truth, latched)
+MISSION_CONFIG = '/mission/config'  # std_msgs/String          sim (the mission's YAML, latched)
+PAUSED = '/mission/paused'  # std_msgs/Bool                   sim (paused by the operator, latched)
 
 # relative name -> (type, qos profile name)
 AGENT_TOPICS = {
@@ -88,6 +90,8 @@ GLOBAL_TOPICS = {
     CLOCK: ('rosgraph_msgs/msg/Clock', 'clock'),
     STATUS: ('coopsearch_msgs/msg/MissionStatus', 'step'),
     TARGETS: ('geometry_msgs/msg/PoseArray', 'latched'),
+    MISSION_CONFIG: ('std_msgs/msg/String', 'latched'),
+    PAUSED: ('std_msgs/msg/Bool', 'latched'),
 }
 
 

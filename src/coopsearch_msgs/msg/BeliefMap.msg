@@ -15,3 +15,4 @@ uint32 height                   # number of rows
 geometry_msgs/Pose origin       # pose of cell (0, 0)'s corner in frame_id
 string[] layer_names            # one per layer: "target_1", ..., "virtual", "uncertainty"
 float32[] data                  # len(layer_names) * width * height values: probabilities in [0, 1] (uncertainty layer: in [0, 1])
+float64[] data64                # the same values in double precision when the mission sets record.belief_precision: double (data is then empty)

@@ -13,6 +13,13 @@ Lockstep, per control step k (the same order as the in-process runner, spec 1.3)
 
 All world logic is in :class:`CoverageWorld`; a service agent silent for
 ``timing.agent_timeout_s`` is declared failed and gets zero commands from then on.
+
+Mission control (:mod:`coopsearch_sim.mission_services`, the services of :class:`SimNode`):
+paused, no control step advances (neither a search step nor the service team's integration)
+and the watchdogs' clock stands still; an abort ends the mission at its tick (the last metrics
+and the search's step again, ``ABORTED``); a recall flies both teams home
+(:meth:`CoverageWorld.recall`, :data:`RECALL_STEPS_PER_POLL` ticks per timer period, no agent
+asked) and ends ``RECALLED``.
 """
 
 from __future__ import annotations
@@ -31,8 +38,11 @@ from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
 from coopsearch_msgs.msg import AgentState, CoverageMetrics, CoverageTick
 from coopsearch_sim.conversions import status_msg
+from coopsearch_sim.core.control import Request
 from coopsearch_sim.core.coverage_world import UNICYCLE, CoverageWorld
+from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import CommandInput
+from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL
 from coopsearch_sim.sim_node import LINGER_S, SimNode
 
 
@@ -57,7 +67,8 @@ class CoverageSimNode(CommandInput, SimNode):
         self.dt_ns = cconv.dt_ns(m.coverage.dt_s)
         self.substeps = m.coverage.wmr.substeps
         self.service_failed: set[int] = set()
-        self.phase = 'starting'
+        self.phase = 'starting'  # 'search', 'service', 'returning' (a recall), then 'over'
+        self._metrics_tick = -1  # the last tick whose /metrics/coverage went out
         self.pub_odom, self.pub_tick = {}, {}
         for j, kind in zip(self.world.ids, self.world.kinds):
             ns = topics.agent_ns(j)
@@ -126,6 +137,10 @@ class CoverageSimNode(CommandInput, SimNode):
         if self.phase == 'over' or self.gate.state is Start.TIMED_OUT:
             return
         now = self.monotonic()
+        if self.control.paused:
+            return  # no control step advances, and the watchdogs' clock stands still
+        if self.phase == 'returning':
+            return self._return_ticks()
         if not self.started:
             start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
             if start is Start.OPEN:
@@ -139,6 +154,7 @@ class CoverageSimNode(CommandInput, SimNode):
                 )
                 self.done.set_result(False)
             return
+        now = self.control.mission_time(now)
         if self.phase == 'search':
             for i in self.barrier.silent(now):
                 self.get_logger().error(f'search agent {i} silent: declared failed')
@@ -156,6 +172,57 @@ class CoverageSimNode(CommandInput, SimNode):
             if self.commands.complete:
                 self._integrate()
 
+    # ---- mission control ------------------------------------------------------------------
+    def _mission_progress(self) -> tuple:
+        return self.world.state, self.world.status_record().step
+
+    def _apply_request(self, request: Request) -> str:
+        """A taken mission control request, applied (:class:`MissionServices`)."""
+        w = self.world
+        when = f' (t = {w.t_s:g} s)'
+        if request is Request.RESUME:  # every answer may have come in while paused
+            if self.phase == 'search':
+                self._try_advance()
+            elif self.phase == 'service' and self.commands.complete:
+                self._integrate()
+        elif request is Request.ABORT:
+            w.abort()
+            self._finish()
+        elif request is Request.RECALL:
+            self.barrier.end()  # the agents' answers no longer count
+            self.commands.end()
+            last = w.recall()
+            if w.over:  # everyone was home already
+                self._finish()
+                return f'{when[:-1]}; every agent is home already)'
+            self.phase = 'returning'
+            return f'{when[:-1]}; at most {last - w.tick} control steps, until t = ' + (
+                f'{last * w.dt_s:g} s)'
+            )
+        return when
+
+    def _return_ticks(self) -> None:
+        """The flight home: :data:`RECALL_STEPS_PER_POLL` ticks (the clock, a status per step
+        of the search team, the metrics when due), and the end."""
+        w = self.world
+        for _ in range(RECALL_STEPS_PER_POLL):
+            self._publish_metrics()
+            stepped = w.return_tick()
+            clock = Clock()
+            clock.clock = cconv.ns_to_time(w.tick * self.dt_ns)
+            self.pub_clock.publish(clock)
+            if w.over:
+                return self._finish()
+            if stepped:
+                self.pub_status.publish(status_msg(w.status_record(), self.dt))
+
+    def _publish_metrics(self) -> None:
+        """This tick's ``/metrics/coverage`` when due and not out yet."""
+        w = self.world
+        if w.metrics_due and self._metrics_tick != w.tick:
+            self._metrics_tick = w.tick
+            self.pub_metrics.publish(cconv.metrics_msg(w.tick * self.dt_ns, w.record(), w.ids))
+
     # ---- one control step -----------------------------------------------------------------
     def _begin_tick(self) -> None:
         clock = Clock()
@@ -163,7 +230,8 @@ class CoverageSimNode(CommandInput, SimNode):
         self.pub_clock.publish(clock)
         if self.world.search_due:
             self.phase = 'search'
-            self.barrier.begin(self.sim.step, self.sim.live_ids(), self.monotonic())
+            now = self.control.mission_time(self.monotonic())
+            self.barrier.begin(self.sim.step, self.sim.live_ids(), now)
             self._publish_search_inputs()
             return
         self._service_phase()
@@ -176,15 +244,13 @@ class CoverageSimNode(CommandInput, SimNode):
         turns = {i: turn for i, (turn, _) in actions.items()}
         found = [f for _, fs in actions.values() for f in fs]
         self.sim.advance(turns, shares, found)
-        self.pub_status.publish(status_msg(self.sim.record(), self.dt))
+        self.pub_status.publish(status_msg(self.world.status_record(), self.dt))
         self._service_phase()
 
     def _service_phase(self) -> None:
         w = self.world
-        if w.metrics_due:
-            rec = w.record()
-            self.pub_metrics.publish(cconv.metrics_msg(w.tick * self.dt_ns, rec, w.ids))
-        if w.done:
+        self._publish_metrics()
+        if w.over:
             return self._finish()
         stamp = w.tick * self.dt_ns
         source = w.map_source() or 0
@@ -200,7 +266,8 @@ class CoverageSimNode(CommandInput, SimNode):
             if j not in self.service_failed
         }
         self.phase = 'service'
-        self.commands.begin(w.tick, stamp, self.dt_ns, expected, self.monotonic())
+        now = self.control.mission_time(self.monotonic())
+        self.commands.begin(w.tick, stamp, self.dt_ns, expected, now)
         if self.commands.complete:  # every service agent failed
             self._integrate()
 
@@ -216,16 +283,22 @@ class CoverageSimNode(CommandInput, SimNode):
         self._begin_tick()
 
     def _finish(self) -> None:
+        """The end: the time is up (a search still running times out), an abort, or the
+        recall's end; the tick's metrics if not out yet, and the last status."""
         self.phase = 'over'
         self.commands.end()
         self.barrier.end()
-        if not self.sim.done:
-            self.world.finish()
-        rec = self.sim.record()
+        w = self.world
+        if not w.state.final:
+            w.finish()
+        self._publish_metrics()
+        rec = w.status_record()
         self.pub_status.publish(status_msg(rec, self.dt))
+        away = w.away() if rec.state is MissionState.RECALLED else ()
         self.get_logger().info(
-            f'coverage mission over at {self.world.t_s:g} s: {rec.found_true} found, '
-            f'{rec.found_false} falsely found; H = {self.world.cost_exact():.6g}'
+            f'coverage mission {rec.state.name} at {w.t_s:g} s: {rec.found_true} found, '
+            f'{rec.found_false} falsely found; H = {w.cost_exact():.6g}'
+            + (f'; agents {list(away)} not home' if away else '')
         )
         if self.get_parameter('exit_on_done').value:
             self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))

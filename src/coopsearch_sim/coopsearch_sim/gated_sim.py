@@ -48,7 +48,9 @@ class CommandInput:
     wheeled robot (through its ``wmr_node``) or a double integrator's ``accel_cmd`` (the node's
     own ``_on_accel``), gathered in ``self.commands`` (a
     :class:`~coopsearch_agent.core.lockstep.CommandBarrier`); when all have come in the phase
-    ``COMMAND_PHASE``, ``self._integrate()``.  Refused inputs go to ``self._drop``."""
+    ``COMMAND_PHASE``, ``self._integrate()``, unless the operator has paused the mission
+    (``self.control``, :mod:`coopsearch_sim.mission_services`: the node integrates on resume).
+    Refused inputs go to ``self._drop``."""
 
     #: The value of ``self.phase`` in which the step waits for its commands.
     COMMAND_PHASE = 'commands'
@@ -64,5 +66,5 @@ class CommandInput:
         drop = self.commands.add(i, stamp_ns, value)
         if drop is not None:
             return self._drop(str(drop))
-        if self.phase == self.COMMAND_PHASE and self.commands.complete:
+        if self.phase == self.COMMAND_PHASE and self.commands.complete and not self.control.paused:
             self._integrate()

@@ -11,6 +11,12 @@ All world logic is :class:`HexWorld`; this node converts, checks and publishes. 
 for ``timing.agent_timeout_s`` ends the mission as failed: the hex world has no way to go on
 without a robot (its cell stays occupied), and a result with a missing agent is not the
 mission's.
+
+Mission control (:mod:`coopsearch_sim.mission_services`): paused, no phase advances and the
+watchdog's clock stands still; an abort ends the mission at its step (its status again,
+``ABORTED``); a recall flies every agent to its base (:meth:`HexWorld.recall`,
+:mod:`coopsearch_sim.core.hex_recall`; :data:`RECALL_STEPS_PER_POLL` steps per timer period,
+no agent asked, each with its metrics and status) and ends ``RECALLED``.
 """
 
 from __future__ import annotations
@@ -39,15 +45,18 @@ from coopsearch_msgs.msg import (
     MissionStatus,
 )
 from coopsearch_sim import hex_conversions as sconv
+from coopsearch_sim.core.control import SERVICES, Request
 from coopsearch_sim.core.hex_world import HexRecord, HexWorld
+from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import GatedSim
+from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL, MissionServices
 
 #: Seconds between throttled warnings about dropped input.
 #: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
 
 
-class HexSimNode(GatedSim, Node):
+class HexSimNode(MissionServices, GatedSim, Node):
     """``monotonic``: the clock of the start and agent timeouts [s] (tests pass a fake one)."""
 
     def __init__(self, *, monotonic=time.monotonic, **kwargs):
@@ -72,7 +81,7 @@ class HexSimNode(GatedSim, Node):
         self.gate = StartGate(self.ids, m.timing.start_timeout_s, now_s=monotonic())
         self.shares = StepBarrier(m.timing.agent_timeout_s, kinds=('share',))
         self.actions = StepBarrier(m.timing.agent_timeout_s, kinds=('action',))
-        self.phase = None  # 'share' or 'action' once started
+        self.phase = None  # 'share' or 'action' once started, 'returning' in a recall
         self.declared = [set() for _ in self.ids]
         self.drop_count = 0
         self.dropped: Counter = Counter()
@@ -111,11 +120,13 @@ class HexSimNode(GatedSim, Node):
         self.pub_obstacles.publish(
             sconv.obstacle_markers(self.grid, w.blocked.nonzero()[0], list(w.bases), self.res)
         )
+        self._offer_mission_control()
+        self._publish_mission(m)
         self.timer = self.create_timer(0.05, self._on_timer)
         self.get_logger().info(
             f'hex sim up: mission "{m.name}" seed {m.seed}, {self.n} agents, '
             f'{self.grid.width}x{self.grid.height} hex cells, {int(w.blocked.sum())} obstacles, '
-            f'{len(w.targets)} targets'
+            f'{len(w.targets)} targets; mission control on {", ".join(SERVICES.values())}'
         )
 
     # ---- input ---------------------------------------------------------------------------
@@ -160,6 +171,10 @@ class HexSimNode(GatedSim, Node):
         if self.world.done or self.gate.state is Start.TIMED_OUT or self.done.done():
             return
         now = self.monotonic()
+        if self.control.paused:
+            return  # the lockstep holds, and so does the watchdog: its clock stands still
+        if self.phase == 'returning':
+            return self._return_steps()
         if not self.started:
             start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
             if start is Start.OPEN:
@@ -173,7 +188,7 @@ class HexSimNode(GatedSim, Node):
                 self.done.set_result(False)
             return
         barrier = self.shares if self.phase == 'share' else self.actions
-        silent = barrier.silent(now)
+        silent = barrier.silent(self.control.mission_time(now))
         if silent:
             self.get_logger().error(
                 f'agent(s) {list(silent)} silent for {m.timing.agent_timeout_s} s at step '
@@ -183,12 +198,47 @@ class HexSimNode(GatedSim, Node):
             self.actions.end()
             self.done.set_result(False)
 
+    # ---- mission control ------------------------------------------------------------------
+    def _mission_progress(self) -> tuple:
+        return self.world.state, self.world.step
+
+    def _apply_request(self, request: Request) -> str:
+        """A taken mission control request, applied (:class:`MissionServices`)."""
+        w = self.world
+        if request is Request.RESUME:
+            self._try_advance()  # every answer may have come in while paused
+        elif request is Request.ABORT:
+            w.abort()
+            self._publish_step(clock=False)  # the same step again, ABORTED
+        elif request is Request.RECALL:
+            self.shares.end()  # the agents' answers no longer count
+            self.actions.end()
+            last = w.recall()
+            if w.done:  # everyone was home already
+                self._publish_step(clock=False)  # the same step again, RECALLED
+                return ' (every agent is on its base already)'
+            self.phase = 'returning'
+            return f' (at most {last - w.step} steps, until step {last})'
+        return ''
+
+    def _return_steps(self) -> None:
+        """The flight home: :data:`RECALL_STEPS_PER_POLL` steps, each published as a step."""
+        for _ in range(RECALL_STEPS_PER_POLL):
+            self.world.return_step()
+            self._publish_step()
+            if self.world.done:
+                return
+
+    # ---- the lockstep ---------------------------------------------------------------------
     def _try_advance(self) -> None:
+        if self.control.paused:
+            return  # the lockstep holds: every answer waits for the resume
         if self.phase == 'share' and self.shares.complete:
             (shares,) = self.shares.take()
             inboxes = self.world.route([shares[i] for i in self.ids])
             self.phase = 'action'
-            self.actions.begin(self.world.step, self.ids, self.monotonic())
+            now = self.control.mission_time(self.monotonic())
+            self.actions.begin(self.world.step, self.ids, now)
             for i in self.ids:
                 self.pub[i][1].publish(
                     hconv.inbox_msg(i - 1, self.world.step, inboxes[i - 1], self.dt)
@@ -202,31 +252,42 @@ class HexSimNode(GatedSim, Node):
 
     def _begin_step(self) -> None:
         w = self.world
-        record = HexRecord(w.metrics(), w.score(self.declared))
-        clock = Clock()
-        clock.clock = conv.stamp(w.step, self.dt)
-        self.pub_clock.publish(clock)
-        self.pub_metrics.publish(sconv.metrics_msg(record, self.dt))
-        self.pub_status.publish(
-            sconv.hex_status_msg(record, self.grid, len(w.targets), w.done, self.res, self.dt)
-        )
+        self._publish_step()
         if w.done:
-            self.phase = None
-            self.shares.end()
-            self.actions.end()
-            s = record.score
-            self.get_logger().info(
-                f'mission over at step {w.step}: {s.true_first} found on agent 1 map '
-                f'({s.false_first} falsely), {s.true_union} on any map; '
-                f'{record.metrics.fuel_outs} fuel-outs, {record.metrics.collision} collisions'
-            )
-            if self.get_parameter('exit_on_done').value:
-                self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
             return
         self.phase = 'share'
-        self.shares.begin(w.step, self.ids, self.monotonic())
+        self.shares.begin(w.step, self.ids, self.control.mission_time(self.monotonic()))
         for i, (state, reading) in zip(self.ids, w.observe()):
             self.pub[i][0].publish(hconv.observation_msg(state, reading, self.dt))
+
+    def _publish_step(self, clock: bool = True) -> None:
+        """The step's clock (``clock``: False for a status that ends the step already
+        published), metrics and status, in the world's state; at the end, the summary."""
+        w = self.world
+        record = HexRecord(w.metrics(), w.score(self.declared))
+        if clock:
+            tick = Clock()
+            tick.clock = conv.stamp(w.step, self.dt)
+            self.pub_clock.publish(tick)
+            self.pub_metrics.publish(sconv.metrics_msg(record, self.dt))
+        status = sconv.hex_status_msg(record, self.grid, len(w.targets), w.done, self.res, self.dt)
+        status.state = int(w.state)  # RUNNING or TIMED_OUT as it says, or the operator's
+        self.pub_status.publish(status)
+        if not w.done:
+            return
+        self.phase = None
+        self.shares.end()
+        self.actions.end()
+        s = record.score
+        away = w.away() if w.state is MissionState.RECALLED else ()
+        self.get_logger().info(
+            f'mission {w.state.name} at step {w.step}: {s.true_first} found on agent 1 map '
+            f'({s.false_first} falsely), {s.true_union} on any map; '
+            f'{record.metrics.fuel_outs} fuel-outs, {record.metrics.collision} collisions'
+            + (f'; agents {list(away)} not on their base' if away else '')
+        )
+        if self.get_parameter('exit_on_done').value:
+            self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
 
 
 def main(args=None) -> int:

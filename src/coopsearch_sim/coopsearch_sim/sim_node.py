@@ -8,8 +8,11 @@ step barrier and the silent-agent watchdog in ``core/lockstep.py``, which this
 node feeds with its monotonic clock (injectable, so tests need not wait).
 
 Mission control: ``std_srvs/Trigger`` services ``/mission/pause``, ``/mission/resume``,
-``/mission/abort`` and ``/mission/recall`` (``core/control.py`` decides, ``core/recall.py``
-flies the team home).  While paused no step advances and the watchdog's clock stands still.
+``/mission/abort`` and ``/mission/recall`` (``mission_services.py`` offers them,
+``core/control.py`` decides, ``core/recall.py`` flies the team home).  While paused no step
+advances and the watchdog's clock stands still, and the simulator says so on
+``/mission/paused`` (``topics.PAUSED``; ``MissionStatus`` has no paused state), so that the
+launcher leaves the paused time out of its own deadline.
 """
 
 from __future__ import annotations
@@ -22,7 +25,6 @@ from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Trigger
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import node_main, qos, topics
@@ -39,16 +41,20 @@ from coopsearch_msgs.msg import (
     TeamShare,
 )
 from coopsearch_sim.conversions import status_msg, targets_msg
-from coopsearch_sim.core.control import SERVICES, MissionControl, Request
+from coopsearch_sim.core.control import SERVICES, Request
 from coopsearch_sim.core.world import MissionSim, MissionState
+from coopsearch_sim.mission_services import MissionServices
 
 #: Seconds between throttled warnings about dropped input.
 WARN_PERIOD_S = 5.0
 #: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
+#: Whether the operator holds the mission (``/mission/pause`` until ``/mission/resume``, an abort
+#: or a recall): ``std_msgs/Bool``, latched, False from the start.  (Its name belongs beside the
+#: others in ``coopsearch_agent.topics``.)
 
 
-class SimNode(Node):
+class SimNode(MissionServices, Node):
     """``monotonic``: the clock of the start and agent timeouts, in seconds (tests pass a fake
     one); the ROS clock would not do, since this node is the source of /clock."""
 
@@ -133,14 +139,8 @@ class SimNode(Node):
                 qos.STEP,
             )
         self.pub_targets.publish(targets_msg(self.sim.truth, m.grid.width, self.res))
-        #: The operator's requests; its clock (paused time left out) is the watchdog's.
-        self.control = MissionControl(monotonic())
-        self.control_services = [
-            self.create_service(
-                Trigger, name, lambda _req, response, r=r: self._on_request(r, response)
-            )
-            for r, name in SERVICES.items()
-        ]
+        self._offer_mission_control()
+        self._publish_mission(m)
         # lockstep: the period of the start gate's and the watchdog's polls, and of the steps
         # of a recall's flight home (which waits for no agent)
         self.timer = self.create_timer(
@@ -258,31 +258,25 @@ class SimNode(Node):
             >= len(self.sim.ids) + self.extra + self.status_extra
         )
 
-    def _on_request(self, request: Request, response):
-        """A mission control service: the core decides, the node applies."""
+    def _mission_progress(self) -> tuple:
+        return self.sim.state, self.sim.step
+
+    def _apply_request(self, request: Request) -> str:
+        """A taken mission control request, applied (:class:`MissionServices`)."""
         sim = self.sim
-        reply = self.control.request(request, self.monotonic(), self.started, sim.state, sim.step)
-        message = reply.message
-        if reply.success and request is Request.RESUME:
+        if request is Request.RESUME:
             self._try_advance()  # every answer may have come in while paused
-        elif reply.success and request is Request.ABORT:
+        elif request is Request.ABORT:
             sim.abort()
             self._publish_step(clock=False)  # the same step again, ABORTED
-        elif reply.success and request is Request.RECALL:
+        elif request is Request.RECALL:
             self.barrier.end()  # the agents' answers no longer count
             last = sim.recall()
             if sim.done:  # everyone was home already
-                message += ' (every agent is within one step of it already)'
                 self._publish_step(clock=False)  # the same step again, RECALLED
-            else:
-                message += f' (at most {last - sim.step} steps, until step {last})'
-        # one call site per severity: rclpy refuses a call site that changes its severity
-        if reply.success:
-            self.get_logger().info(f'{request.value}: {message}')
-        else:
-            self.get_logger().warning(f'{request.value} refused: {message}')
-        response.success, response.message = reply.success, message
-        return response
+                return ' (every agent is within one step of it already)'
+            return f' (at most {last - sim.step} steps, until step {last})'
+        return ''
 
     def _on_timer(self) -> None:
         m = self.sim.mission

@@ -19,10 +19,18 @@ All world logic is :class:`~coopsearch_sim.core.vorsearch_world.VorSearchWorld`;
 converts, checks and publishes.  An agent silent for ``timing.agent_timeout_s`` ends the mission
 as failed: a team with a robot that no longer moves is not the mission's team, and its result
 would not be the in-process run's.
+
+Mission control (:mod:`coopsearch_sim.mission_services`): paused, no step advances and the
+watchdog's clock stands still; an abort ends the mission at its step (its status again,
+``ABORTED``); a recall flies the team to its starts under the braking governor
+(:mod:`coopsearch_sim.core.vorsearch_recall`; :data:`RECALL_STEPS_PER_POLL` steps per timer
+period, no agent asked, nothing sensed, each step's metrics and status) and ends ``RECALLED``.
+A team with wheeled robots is not recalled (the reply says why).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import Counter
 
@@ -47,7 +55,11 @@ from coopsearch_msgs.msg import (
     VorSearchPrior,
 )
 from coopsearch_sim import vorsearch_conversions as sconv
+from coopsearch_sim.core.control import SERVICES, Request
+from coopsearch_sim.core.vorsearch_recall import WHEELED_REFUSAL, VorSearchRecall
+from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import CommandInput, GatedSim
+from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL, MissionServices
 from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
 
 #: Seconds between throttled warnings about dropped input.
@@ -55,7 +67,7 @@ from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
 LINGER_S = 1.0
 
 
-class VorSearchSimNode(GatedSim, CommandInput, Node):
+class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
     """``monotonic``: the clock of the start and agent timeouts [s] (tests pass a fake one)."""
 
     def __init__(self, *, monotonic=time.monotonic, **kwargs):
@@ -81,7 +93,12 @@ class VorSearchSimNode(GatedSim, CommandInput, Node):
         self.wheeled = set(s.unicycles)
         #: commands per agent and step: a wheeled robot's DFL substeps, else one accel_cmd
         self.expected = {i: m.vorsearch.wmr.substeps if i in self.wheeled else 1 for i in self.ids}
-        self.phase = 'starting'  # then 'commands' while a step waits, 'over' at the end
+        # then 'commands' while a step waits, 'returning' in a recall, 'over' at the end
+        self.phase = 'starting'
+        #: RUNNING, then the final state (or RETURNING in a recall)
+        self.state = MissionState.RUNNING
+        self.last_record = None  # the ScanRecord of the current step
+        self.recall: VorSearchRecall | None = None
         self.clamps = 0  # coordinates clamped by the last move (O6-7)
         self.clamps_total = 0
         self.drop_count = 0
@@ -122,13 +139,16 @@ class VorSearchSimNode(GatedSim, CommandInput, Node):
                 )
         p = s.params
         self.pub_prior.publish(vconv.prior_msg(s.phi0, p.grid, p.phi_star, s.scenario, s.centres))
+        self._offer_mission_control(WHEELED_REFUSAL if self.wheeled else None)
+        self._publish_mission(m)
         self.timer = self.create_timer(0.05, self._on_timer)
         x = m.vorsearch
         self.get_logger().info(
             f'vorsearch sim up: mission "{m.name}" seed {m.seed}, {len(self.ids)} agents, '
             f'{x.width_m:g} x {x.height_m:g} m ({p.grid.cols} x {p.grid.rows} cells), scenario '
             f'{x.scenario}, E0 = {self.world.e0:.6g}, cap {x.cap_s:g} s in steps of {x.dt_s:g} s'
-            f'; wheeled robots: {sorted(self.wheeled) or "none"}'
+            f'; wheeled robots: {sorted(self.wheeled) or "none"}; mission control on '
+            f'{", ".join(SERVICES.values())}'
         )
 
     # ---- input ----------------------------------------------------------------------------
@@ -166,6 +186,10 @@ class VorSearchSimNode(GatedSim, CommandInput, Node):
         if self.phase == 'over' or self.gate.state is Start.TIMED_OUT or self.done.done():
             return
         now = self.monotonic()
+        if self.control.paused:
+            return  # the lockstep holds, and so does the watchdog: its clock stands still
+        if self.phase == 'returning':
+            return self._return_steps()
         if not self.started:
             start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
             if start is Start.OPEN:
@@ -178,7 +202,7 @@ class VorSearchSimNode(GatedSim, CommandInput, Node):
                 )
                 self.done.set_result(False)
             return
-        silent = self.commands.silent(now)
+        silent = self.commands.silent(self.control.mission_time(now))
         if silent:
             self.get_logger().error(
                 f'agent(s) {list(silent)} silent for {m.timing.agent_timeout_s} s at step '
@@ -188,16 +212,71 @@ class VorSearchSimNode(GatedSim, CommandInput, Node):
             self.commands.end()
             self.done.set_result(False)
 
+    # ---- mission control ------------------------------------------------------------------
+    def _mission_progress(self) -> tuple:
+        return self.state, self.world.step
+
+    def _apply_request(self, request: Request) -> str:
+        """A taken mission control request, applied (:class:`MissionServices`)."""
+        if request is Request.RESUME:  # every command may have come in while paused
+            if self.phase == 'commands' and self.commands.complete:
+                self._integrate()
+        elif request is Request.ABORT:
+            self.state = MissionState.ABORTED
+            self._publish_status(self.last_record)  # the same step again, ABORTED
+            self._finish(self.last_record)
+        elif request is Request.RECALL:
+            self.commands.end()  # the agents' commands no longer count
+            self.state = MissionState.RETURNING
+            self.recall = VorSearchRecall(self.world, self.setup.positions)
+            if self.recall.over:  # everyone was home already
+                self.state = MissionState.RECALLED
+                self._publish_status(self.last_record)  # the same step again, RECALLED
+                self._finish(self.last_record)
+                return ' (every agent is home already)'
+            self.phase = 'returning'
+            last = self.recall.last_step
+            return f' (at most {last - self.world.step} steps, until step {last})'
+        return ''
+
+    def _return_steps(self) -> None:
+        """The flight home: :data:`RECALL_STEPS_PER_POLL` steps, each published as a step."""
+        w, r = self.world, self.recall
+        for _ in range(RECALL_STEPS_PER_POLL):
+            self.clamps = r.step()
+            self.clamps_total += self.clamps
+            over = r.over
+            if over:
+                self.state = MissionState.RECALLED
+            rec = scan_record(w, w.survey(), self.clamps, self.clamps_total, self.setup.steps)
+            self._publish_scan(dataclasses.replace(rec, done=over))
+            if over:
+                return self._finish(self.last_record)
+
+    def _publish_scan(self, rec) -> None:
+        """A step's clock, metrics and status."""
+        self.last_record = rec
+        clock = Clock()
+        clock.clock = cconv.ns_to_time(rec.step * self.dt_ns)
+        self.pub_clock.publish(clock)
+        self.pub_metrics.publish(sconv.metrics_msg(rec.step * self.dt_ns, rec))
+        self._publish_status(rec)
+
+    def _publish_status(self, rec) -> None:
+        """``/mission/status`` of ``rec`` in the mission's state (the operator's, once he has
+        stepped in; else RUNNING, FINISHED or TIMED_OUT as the record says)."""
+        msg = sconv.status_msg(rec.step * self.dt_ns, rec)
+        if self.state is not MissionState.RUNNING:
+            msg.state = int(self.state)
+        self.pub_status.publish(msg)
+
+    # ---- the steps --------------------------------------------------------------------------
     def _begin_step(self) -> None:
         w = self.world
         scan = w.sense()
         rec = scan_record(w, scan, self.clamps, self.clamps_total, self.setup.steps)
+        self._publish_scan(rec)
         stamp = w.step * self.dt_ns
-        clock = Clock()
-        clock.clock = cconv.ns_to_time(stamp)
-        self.pub_clock.publish(clock)
-        self.pub_metrics.publish(sconv.metrics_msg(stamp, rec))
-        self.pub_status.publish(sconv.status_msg(stamp, rec))
         if rec.done:
             return self._finish(rec)
         p = w.positions
@@ -208,7 +287,8 @@ class VorSearchSimNode(GatedSim, CommandInput, Node):
                 sconv.tick_msg(stamp, w.step, [self.ids[j] for j in mates], p[mates])
             )
         self.phase = 'commands'
-        self.commands.begin(w.step, stamp, self.dt_ns, self.expected, self.monotonic())
+        now = self.control.mission_time(self.monotonic())
+        self.commands.begin(w.step, stamp, self.dt_ns, self.expected, now)
 
     def _integrate(self) -> None:
         got = self.commands.take()
@@ -226,11 +306,15 @@ class VorSearchSimNode(GatedSim, CommandInput, Node):
     def _finish(self, rec) -> None:
         self.phase = 'over'
         self.commands.end()
+        if self.state is MissionState.RUNNING:  # the end the record says
+            self.state = MissionState.FINISHED if rec.error == 0.0 else MissionState.TIMED_OUT
+        away = self.recall.away() if self.state is MissionState.RECALLED else ()
         self.get_logger().info(
-            f'mission over at {self.world.step * self.mission.vorsearch.dt_s:g} s (step '
-            f'{rec.step}): E = {rec.error:.6g} ({rec.error / rec.error0 if rec.error0 else 0:.3%}'
-            f' of E0), smallest distance {rec.min_distance:.4g} m, {rec.clamps_total} wall '
-            f'clamps'
+            f'mission {self.state.name} at {self.world.step * self.mission.vorsearch.dt_s:g} s '
+            f'(step {rec.step}): E = {rec.error:.6g} '
+            f'({rec.error / rec.error0 if rec.error0 else 0:.3%} of E0), smallest distance '
+            f'{rec.min_distance:.4g} m, {rec.clamps_total} wall clamps'
+            + (f'; agents {list(away)} not home' if away else '')
         )
         if self.get_parameter('exit_on_done').value:
             self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))

@@ -310,32 +310,84 @@ class Progress:
             self.bar = None
 
 
+#: Why the progress monitor left a /mission/status message out (the keys of
+#: :attr:`StatusMonitor.dropped`): a fixed set, the offending values are not kept.
+MONITOR_DROPS = (
+    'malformed',  # an unknown state, per-agent arrays of the wrong length, ... (a reader's)
+    'not this mission',  # agents, targets, positions or step outside the mission (results')
+    'before this launch',  # published before this launch began: latched by an earlier one
+    'out of order',  # a step before the newest one shown, or anything after a final status
+)
+
+
 class StatusMonitor:
-    """Follows ``/mission/status`` on ``node`` for the progress line: :attr:`latest` is the
-    newest record of ``mission`` received.
+    """Follows ``/mission/status`` on ``node`` for the progress line (:attr:`latest`: the
+    newest record of ``mission`` received) and the simulator's pauses (``topics.PAUSED`` of
+    :mod:`coopsearch_sim.sim_node`), so that :meth:`mission_time` leaves them out.
 
     Anyone on the domain can publish there, and a status latched (transient-local) by an
     earlier launch reaches a later one in the same domain: a message that is malformed (an
-    unknown state, mismatched arrays) or cannot be this mission's
-    (:func:`coopsearch_tools.results.status_problem`) is left out and counted in
-    :attr:`dropped` by reason (:data:`coopsearch_tools.results.STATUS_DROPS`), and the monitor
-    carries on.
+    unknown state, mismatched arrays), cannot be this mission's
+    (:func:`coopsearch_tools.results.status_problem`), was published before ``since_ns`` (its
+    source timestamp, the publisher's wall clock: this launch's simulator starts after the
+    monitor) or goes back (a step before the newest one, anything after a final status) is left
+    out and counted in :attr:`dropped` by reason (:data:`MONITOR_DROPS`), and the monitor
+    carries on.  A pause announced before ``since_ns`` is ignored, and one still held when a
+    newer step comes in ends there: the simulator advances no step while paused.
+
+    ``since_ns``: the wall clock [ns] at which the launch began (default: now); ``monotonic``:
+    the clock of :meth:`mission_time` [s].
     """
 
-    def __init__(self, node, mission: Mission):
+    def __init__(self, node, mission: Mission, since_ns: int | None = None, monotonic=None):
         from collections import Counter
+
+        from std_msgs.msg import Bool
 
         from coopsearch_agent import qos, topics
         from coopsearch_msgs.msg import MissionStatus
+        from coopsearch_sim.core.control import MissionControl
 
         self.mission = mission
         self.latest = None
         self.dropped: Counter = Counter()
+        self.since_ns = time.time_ns() if since_ns is None else int(since_ns)
+        self.monotonic = time.monotonic if monotonic is None else monotonic
+        #: The simulator's pauses as it announces them (the same bookkeeping as its own).
+        self.control = MissionControl(self.monotonic())
+        self._paused_at_ns = 0  # the source timestamp of the pause held
         self.sub = node.create_subscription(
             MissionStatus, topics.STATUS, self._on_status, qos.STEP
         )
+        self.sub_paused = node.create_subscription(
+            Bool, topics.PAUSED, self._on_paused, qos.LATCHED
+        )
 
-    def _on_status(self, msg) -> None:
+    def mission_time(self) -> float:
+        """The monotonic time [s] without the simulator's pauses: it stands still while the
+        mission is paused."""
+        return self.control.mission_time(self.monotonic())
+
+    def _before(self, info) -> bool:
+        """Published before this launch began (0: a middleware without source timestamps)."""
+        return 0 < info['source_timestamp'] < self.since_ns
+
+    def _hold(self, paused: bool, at_ns: int) -> None:
+        from coopsearch_sim.core.control import Request
+        from coopsearch_sim.core.world import MissionState
+
+        step = 0 if self.latest is None else self.latest.step
+        request = Request.PAUSE if paused else Request.RESUME
+        # refused (and nothing changes) when already so
+        reply = self.control.request(request, self.monotonic(), True, MissionState.RUNNING, step)
+        if reply.success and paused:
+            self._paused_at_ns = at_ns
+
+    def _on_paused(self, msg, info) -> None:
+        if not self._before(info):
+            self._hold(bool(msg.data), info['source_timestamp'])
+
+    def _on_status(self, msg, info) -> None:
         from coopsearch_agent.readers import ConversionError
         from coopsearch_sim.readers import status_from_msg
         from coopsearch_tools.results import status_problem
@@ -346,19 +398,29 @@ class StatusMonitor:
             self.dropped['malformed'] += 1
             return
         why = status_problem(rec, self.mission)
+        if why is None and self._before(info):
+            why = 'before this launch'
+        last = self.latest
+        if why is None and last is not None and (last.state.final or rec.step < last.step):
+            why = 'out of order'
         if why is not None:
             self.dropped[why] += 1
             return
+        sent_ns = info['source_timestamp']
+        if self.control.paused and last is not None and rec.step > last.step:
+            if sent_ns > self._paused_at_ns:  # a step taken after the pause: it is over
+                self._hold(False, sent_ns)
         self.latest = rec
 
 
-def _monitor_node(mission: Mission):
-    """An rclpy node of our own with a :class:`StatusMonitor`, for the progress line."""
+def _monitor_node(mission: Mission, since_ns: int):
+    """An rclpy node of our own with a :class:`StatusMonitor`, for the progress line and the
+    deadline."""
     import rclpy
 
     rclpy.init()
     node = rclpy.create_node('launcher')
-    return rclpy, node, StatusMonitor(node, mission)
+    return rclpy, node, StatusMonitor(node, mission, since_ns)
 
 
 def _exit_text(code: int) -> str:
@@ -383,8 +445,10 @@ def launch(
 
     0: the mission completed (and, when recording, its results were rebuilt from the bag);
     1: a process failed (the simulator exited non-zero, the recorder died), the mission did not
-    finish within ``timeout_s`` (default: the start timeout plus every step's agent timeout),
-    or the bag misses steps; 130: interrupted.  Every process is stopped in each case.
+    finish within ``timeout_s`` (default: the start timeout plus every step's agent timeout;
+    the time the operator held the mission paused, ``coopsearch mission pause``, is not
+    counted), or the bag misses steps; 130: interrupted.  Every process is stopped in each
+    case.
     """
     stream = sys.stderr if stream is None else stream
     mission = resolve(load_mission(mission_path))  # validated before anything starts
@@ -415,7 +479,7 @@ def launch(
     t0 = time.perf_counter()
     status = 1
     codes = {}
-    rclpy, node, monitor = _monitor_node(mission)
+    rclpy, node, monitor = _monitor_node(mission, time.time_ns())
     shown = None
 
     def show_latest() -> None:
@@ -434,7 +498,7 @@ def launch(
         stream.write(
             f'launch: {len(specs)} processes on ROS_DOMAIN_ID={domain_id}, logs in {logs}\n'
         )
-        deadline = time.monotonic() + timeout_s
+        start = monitor.mission_time()  # the deadline leaves the mission's pauses out
         failed = None
         while group.alive('sim'):
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -450,9 +514,12 @@ def launch(
                 name, code = dead[0], group.procs[dead[0]].returncode
                 failed = f'the {name} {_exit_text(code)}{step_label()}; see {logs / name}.log'
                 break
-            if time.monotonic() > deadline:
+            if monitor.mission_time() - start > timeout_s:
+                held = monitor.control.paused_total_s
+                paused = f', {held:.1f} s paused not counted' if held else ''
                 failed = (
-                    f'the mission did not finish within {timeout_s:g} s (timeout){step_label()}'
+                    f'the mission did not finish within {timeout_s:g} s (timeout{paused})'
+                    f'{step_label()}'
                 )
                 break
         end = time.monotonic() + 0.5  # take the last status messages for the progress line

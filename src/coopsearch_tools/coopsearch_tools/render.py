@@ -153,17 +153,29 @@ def require(bag: pathlib.Path, present: set, needed, what: str) -> None:
 
 
 def mission_beside(bag: pathlib.Path, why: str):
-    """The mission of the run folder that holds ``bag`` (its ``config.yaml``, which
-    ``coopsearch launch`` writes beside ``bag/``), for what no message of the bag carries
-    (``why``).  Raises ValueError naming the file when it is missing or not a mission."""
-    from coopsearch_agent.core.mission.schema import MissionError
-    from coopsearch_agent.mission_io import load_mission
+    """The mission a bag recorded, for what no other message of it carries (``why``): the
+    simulator's latched ``/mission/config`` (the mission's YAML) when the bag has it, else the
+    ``config.yaml`` that ``coopsearch launch`` writes beside ``bag/`` (bags recorded before
+    the topic existed).  Raises ValueError naming what is missing or not a mission."""
+    import yaml
 
-    path = pathlib.Path(bag).parent / 'config.yaml'
+    from coopsearch_agent.core.mission.schema import MissionError, parse_mission
+    from coopsearch_agent.mission_io import load_mission
+    from coopsearch_tools.results import read_topics
+
+    bag = pathlib.Path(bag)
+    recorded = read_topics(bag, [topics.MISSION_CONFIG]).get(topics.MISSION_CONFIG, [])
+    if recorded:
+        text = recorded[-1][1].data
+        try:
+            return parse_mission(yaml.safe_load(text))
+        except (MissionError, yaml.YAMLError) as exc:
+            raise ValueError(f'BAG: its {topics.MISSION_CONFIG} is not a mission: {exc}') from None
+    path = bag.parent / 'config.yaml'
     if not path.is_file():
         raise ValueError(
-            f'BAG: {bag} holds no {why}; render reads it from the config.yaml that '
-            f'`coopsearch launch` writes beside the bag, and there is no {path}'
+            f'BAG: {bag} holds no {why} and no {topics.MISSION_CONFIG}; render then reads the '
+            f'config.yaml that `coopsearch launch` writes beside the bag, and there is no {path}'
         )
     try:
         return load_mission(path)

@@ -15,7 +15,11 @@ arrays as numpy arrays), not as rclpy messages.
 from __future__ import annotations
 
 import argparse
+import copy
+import dataclasses
+import itertools
 import json
+import math
 import pathlib
 import sys
 from collections import Counter
@@ -71,13 +75,36 @@ def bag_counts(bag_dir: pathlib.Path) -> dict:
 STATUS_DROPS = (
     'malformed',  # an unknown state, per-agent arrays of the wrong length, ...
     'not this mission',  # agents, targets, positions or step outside the mission
-    'after the end',  # a step beyond the first final one (FINISHED, TIMED_OUT, ...)
-    'a second status of its step',  # not the first well-formed one, nor one ending it
+    'after the end',  # a step beyond the final one (FINISHED, TIMED_OUT, ...)
+    'a second status of its step',  # not in the simulator's sequence of statuses
 )
 _FINAL = FINAL_STATES
 #: The states of a recall's flight home (and of an abort during it), which may go on past
 #: the mission's ``steps`` by up to the recall's step limit.
 _HOMEWARD = (MissionState.RETURNING, MissionState.RECALLED, MissionState.ABORTED)
+#: The states a status of step k + 1 may have after one of step k, for each state of step k:
+#: the simulator's world advances (``MissionSim.advance``: running, finished, timed out) or
+#: flies home (``return_step``: returning, recalled).  An abort, and a recall or a chapter 4
+#: end that finds nothing left to do, come as a second status of the step they end.
+_NEXT = {
+    MissionState.RUNNING: frozenset(
+        {
+            MissionState.RUNNING,
+            MissionState.FINISHED,
+            MissionState.TIMED_OUT,
+            MissionState.RETURNING,
+            MissionState.RECALLED,
+        }
+    ),
+    MissionState.RETURNING: frozenset({MissionState.RETURNING, MissionState.RECALLED}),
+}
+#: The states of a step after which the step before it was the world's advance: the agents'
+#: actions of that step were applied.
+_ADVANCED = (MissionState.RUNNING, MissionState.FINISHED, MissionState.TIMED_OUT)
+#: How much farther [m] than one step of the mission's speed an agent may lie from its
+#: position in the status before: only rounding (a move is ``speed`` exactly, or less when the
+#: simulator clips it at a wall).
+MOVE_SLACK_M = 1e-6
 
 
 def status_problem(rec, mission) -> str | None:
@@ -106,20 +133,238 @@ def status_problem(rec, mission) -> str | None:
     return None if ok else 'not this mission'
 
 
-def step_records(status, bag_dir, mission, dropped=None) -> list:
-    """The mission's step records from its ``/mission/status`` messages ``[(t_ns, msg), ...]``:
-    one per step, in step order, from step 0 to the first final one (FINISHED, TIMED_OUT,
-    ABORTED or RECALLED).
+@dataclasses.dataclass(frozen=True)
+class _Team:
+    """What the simulator's statuses must keep to of a mission's team: each agent's start pose
+    ``(x_m, y_m, heading)`` (the same float products the simulator takes), the step it joins at
+    (``agents.join_steps``; 0 for all by default) and one step's travel ``step_m`` [m]."""
 
-    Only well-formed statuses of ``mission`` count (:func:`status_problem`), the first of
-    each step (or a later one of it that ends the mission), none after the end; the others
-    are counted by reason into ``dropped`` (a Counter, if given), so a message published into
-    the mission by anyone else neither breaks nor rewrites the rebuild.  Raises
-    ``RuntimeError`` naming ``bag_dir`` when the mission's own steps are missing: no final
-    status, or a gap before it."""
+    starts: dict
+    joins: dict
+    step_m: float
+
+    @classmethod
+    def of(cls, mission) -> _Team:
+        a, res = mission.agents, mission.grid.resolution_m
+        ids = range(1, a.count + 1)
+        joins = tuple(getattr(a, 'join_steps', ()) or (0,) * a.count)  # late joiners
+        return cls(
+            starts={
+                i: (float(s[0]) * res, float(s[1]) * res, int(s[2])) for i, s in zip(ids, a.start)
+            },
+            joins=dict(zip(ids, (int(k) for k in joins))),
+            step_m=float(a.speed) * res,
+        )
+
+    def at_start(self, rec, ids) -> bool:
+        """Whether agents ``ids`` are at their start poses in ``rec``."""
+        pose = {
+            i: (x, y, h) for i, x, y, h in zip(rec.agent_ids, rec.x_m, rec.y_m, rec.heading_index)
+        }
+        return all(pose[i] == self.starts[i] for i in ids)
+
+
+def _first_status(rec, team: _Team) -> bool:
+    """Whether ``rec`` is the simulator's status of step 0: running, nothing found, every
+    agent that joins at step 0 at its start, no other."""
+    return (
+        rec.step == 0
+        and rec.state is MissionState.RUNNING
+        and (rec.found_true, rec.found_false) == (0, 0)
+        and rec.agent_ids == tuple(i for i, k in sorted(team.joins.items()) if k == 0)
+        and team.at_start(rec, rec.agent_ids)
+    )
+
+
+def _follows(prev, rec, team: _Team) -> bool:
+    """Whether the simulator can publish ``rec`` right after ``prev`` (not a final one): the
+    same step again, ending the mission and otherwise equal; or the next step in a state
+    :data:`_NEXT` allows, with no fewer found, no agent back that had left (one that joins at
+    that step comes in at its start), and every agent at most one step (``team.step_m``) from
+    where it was (the number of targets is the mission's: :func:`status_problem`)."""
+    if rec.step == prev.step:
+        return rec.state in _FINAL and dataclasses.replace(rec, state=prev.state) == prev
+    if rec.step != prev.step + 1 or rec.state not in _NEXT.get(prev.state, ()):
+        return False
+    new = set(rec.agent_ids) - set(prev.agent_ids)
+    if any(team.joins[i] != rec.step for i in new) or not team.at_start(rec, new):
+        return False
+    if rec.found_true < prev.found_true or rec.found_false < prev.found_false:
+        return False
+    was = {i: (x, y) for i, x, y in zip(prev.agent_ids, prev.x_m, prev.y_m)}
+    return all(
+        math.hypot(x - was[i][0], y - was[i][1]) <= team.step_m + MOVE_SLACK_M
+        for i, x, y in zip(rec.agent_ids, rec.x_m, rec.y_m)
+        if i in was
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class StatusSequence:
+    """The simulator's statuses of one mission as the rebuild takes them
+    (:func:`status_sequence`).
+
+    ``records``: one per step, from step 0 to the final one (the second status of a step that
+    ends it replaces the first); ``times_ns``: the receive time of each step's first status
+    [ns]; ``advanced``: the steps whose agents' actions the simulator applied (the world
+    advanced from them: the next step's first status is running, finished or timed out);
+    ``found``: the declarations it accepted (:class:`Found`, by step then agent) when the
+    actions were given, else None.
+    """
+
+    records: tuple
+    times_ns: tuple
+    advanced: frozenset
+    found: tuple | None = None
+
+
+#: At most this many combinations of candidate actions are tried for one step (one candidate
+#: per agent; far more than a step ever has unless someone floods the agents' topics).
+MAX_COMBINATIONS = 4096
+
+
+def _action_candidates(actions: dict) -> dict:
+    """``{(agent, step): [(t_ns, declarations), ...]}`` in bag order: agent ``i``'s valid
+    actions (a turn of -1, 0, +1, finite probabilities) on its own topic with its own id, the
+    only ones the simulator takes; the declarations as :class:`Found` of that step and agent."""
+    out = {}
+    for i, msgs in sorted(actions.items()):
+        for t_ns, msg in msgs:
+            try:
+                agent_id, step, _, newly = action_from_msg(msg)
+            except ConversionError:
+                continue
+            if agent_id != i:
+                continue
+            found = tuple(
+                Found(
+                    target_id=f.target_id,
+                    cell=f.cell,
+                    probability=f.probability,
+                    step=step,
+                    agent_id=i,
+                )
+                for f in newly
+            )
+            out.setdefault((i, step), []).append((t_ns, found))
+    return out
+
+
+def _ranked(candidates, lo_ns, hi_ns) -> list:
+    """One agent's candidate declarations of a step, each once, in the order the simulator
+    most likely took them: the actions received between the step's status (``lo_ns``) and
+    the next one's (``hi_ns``, None: no end) first, then the others, each group in bag order;
+    nothing applied (``()``) last."""
+    inside = [f for t, f in candidates if _within(t, lo_ns, hi_ns)]
+    outside = [f for t, f in candidates if not _within(t, lo_ns, hi_ns)]
+    kept, seen = [], set()
+    for found in inside + outside + [()]:
+        what = tuple(sorted((f.target_id, f.cell) for f in found))
+        if what not in seen:
+            seen.add(what)
+            kept.append(found)
+    return kept
+
+
+def _within(t_ns, lo_ns, hi_ns) -> bool:
+    return lo_ns is not None and lo_ns <= t_ns and (hi_ns is None or t_ns < hi_ns)
+
+
+def _step_options(by_agent, ids, k, lo_ns, hi_ns) -> list:
+    """Per agent of ``ids`` (live in step ``k`` and after it), ascending, its ranked
+    declarations."""
+    return [_ranked(by_agent.get((i, k), ()), lo_ns, hi_ns) for i in sorted(ids)]
+
+
+def _search(cands, by_step, mission, by_agent=None, score=None):
+    """The first sequence the simulator could have published, as ``[(index into cands,
+    declarations applied before it), ...]`` from step 0 to a final state, or None.
+
+    ``cands``: the well-formed statuses of the mission, ``[(t_ns, rec), ...]`` in bag order.
+    Step 0 is at the mission's starts; each status comes after the one before in the bag and
+    :func:`_follows` it.  With ``score`` (a fresh Scoreboard of the truth) and ``by_agent``
+    (:func:`_action_candidates`), every status the world advanced to must also count the
+    targets found truly and falsely that the agents' declarations of the step before give
+    (one candidate of each agent live after it, :func:`_ranked`): the simulator's own count of
+    what it accepted, so a forged status or action that does not fit it is not taken.
+
+    Depth first, earliest candidates first, a step's next step before a status ending it (a
+    forged end of a running step wins only when no sequence goes on from it to an end), each
+    (status, targets declared) abandoned once it has led nowhere."""
+    team = _Team.of(mission)
+
+    def successors(i, board):
+        t_i, rec = cands[i]
+        k = rec.step
+        later = [j for j in by_step.get(k + 1, ()) if j > i]
+        for j in later + [j for j in by_step.get(k, ()) if j > i]:
+            t_j, nxt = cands[j]
+            if not _follows(rec, nxt, team):
+                continue
+            if board is None:
+                yield j, (), None
+                continue
+            counts = (nxt.found_true, nxt.found_false)
+            if nxt.step == k or nxt.state not in _ADVANCED:  # nothing applied
+                if counts == (board.found_true, board.found_false):
+                    yield j, (), board
+                continue
+            both = set(rec.agent_ids) & set(nxt.agent_ids)  # live in the step and after it
+            options = _step_options(by_agent, both, k, t_i, t_j)
+            for combination in itertools.islice(itertools.product(*options), MAX_COMBINATIONS):
+                found = tuple(f for fs in combination for f in fs)
+                trial = board
+                if found:
+                    trial = copy.deepcopy(board)
+                    trial.declare(found)
+                if (trial.found_true, trial.found_false) == counts:
+                    yield j, found, trial
+
+    def state(i, board):
+        return i if board is None else (i, frozenset(board.declared), frozenset(board.false_cells))
+
+    board0 = None if score is None else copy.deepcopy(score)
+    dead = set()
+    for first in by_step.get(0, ()):
+        if not _first_status(cands[first][1], team):
+            continue
+        stack = [(first, (), board0, successors(first, board0))]
+        while stack:
+            i, _, board, nexts = stack[-1]
+            if cands[i][1].state in _FINAL:
+                return [(j, found) for j, found, _, _ in stack]
+            for j, found, trial in nexts:
+                if state(j, trial) not in dead:
+                    stack.append((j, found, trial, successors(j, trial)))
+                    break
+            else:
+                dead.add(state(i, board))
+                stack.pop()
+    return None
+
+
+def status_sequence(status, bag_dir, mission, dropped=None, actions=None, truth=None):
+    """The mission's :class:`StatusSequence` from its ``/mission/status`` messages
+    ``[(t_ns, msg), ...]`` (bag order), and with ``actions`` (``{agent_id: [(t_ns,
+    AgentAction), ...]}``) and ``truth`` (the targets' cells) the declarations the simulator
+    accepted.
+
+    Only well-formed statuses of ``mission`` count (:func:`status_problem`); among them, the
+    ones that make the simulator's own sequence: one status per step in the order the
+    recorder received them (one publisher's messages arrive in the order they were sent), step
+    0 at the mission's starts, each next one consistent with the one before (:func:`_follows`:
+    kinematics, found counts, the team), up to a final state (FINISHED, TIMED_OUT, ABORTED or
+    RECALLED), and with the actions, counting what they declared (:func:`_search`).  rclpy
+    tells a subscriber no publisher's identity (Jazzy's message info has no publisher GID), so
+    the sequence is the simulator's by these fields, which a message published into the
+    mission by anyone else does not keep consistent.  A repeat of a status taken is no news;
+    the others are counted by reason into ``dropped`` (a Counter, if given), so such a message
+    neither breaks nor rewrites the rebuild.  Raises ``RuntimeError`` naming ``bag_dir`` when
+    the mission's own steps are missing: no final status, a gap before it, or no sequence the
+    simulator could have published (with the actions: none its counts of found targets fit)."""
     dropped = Counter() if dropped is None else dropped
-    by_step = {}
-    for _, msg in status:
+    cands, seen = [], set()
+    for t_ns, msg in status:
         try:
             rec = status_from_msg(msg)
         except ConversionError:
@@ -128,62 +373,98 @@ def step_records(status, bag_dir, mission, dropped=None) -> list:
         why = status_problem(rec, mission)
         if why is not None:
             dropped[why] += 1
-        elif rec.step not in by_step:
-            by_step[rec.step] = rec
-        elif rec.state in _FINAL and by_step[rec.step].state not in _FINAL:
-            # the chapter 4 simulator ends a search still running at its last step: the same
-            # step again, timed out; an abort (or a recall that finds everyone home) ends the
-            # step it comes in
-            by_step[rec.step] = rec
-        elif rec != by_step[rec.step]:  # a repeat of the same status is no news
-            dropped['a second status of its step'] += 1
-    final = min((k for k, r in by_step.items() if r.state in _FINAL), default=None)
-    if final is None:
+        elif rec not in seen:  # a repeat of a status is no news
+            seen.add(rec)
+            cands.append((t_ns, rec))
+    by_step = {}
+    for i, (_, rec) in enumerate(cands):
+        by_step.setdefault(rec.step, []).append(i)
+    finals = [rec.step for _, rec in cands if rec.state in _FINAL]
+    if not finals:
         raise RuntimeError(
             f'the bag {bag_dir} misses mission status steps: no FINISHED or TIMED_OUT status '
             '(nor an ABORTED or RECALLED one) '
             f'among steps {sorted(by_step)[:10]}...'
         )
-    late = sum(1 for k in by_step if k > final)
-    if late:
-        dropped['after the end'] += late
-    got = sorted(k for k in by_step if k <= final)
-    if got != list(range(final + 1)):
+    got = sorted(k for k in by_step if k <= min(finals))
+    if got != list(range(min(finals) + 1)):
         raise RuntimeError(
             f'the bag {bag_dir} misses mission status steps: got {got[:10]}... '
-            f'up to the final step {final}'
+            f'up to the final step {min(finals)}'
         )
-    return [by_step[k] for k in got]
+    score = None
+    if actions is not None and truth is not None:
+        score = Scoreboard(truth, mission.belief.scenario in KNOWN_NUMBER)
+    chain = _search(cands, by_step, mission, _action_candidates(actions or {}), score)
+    if chain is None:
+        raise RuntimeError(
+            f'the bag {bag_dir} misses mission status steps: no sequence of statuses the '
+            'simulator could have published (each step after the one before, from the '
+            f"mission's starts to a final state{', counting the actions found' if score else ''})"
+            f' among steps 0..{max(finals)}'
+        )
+    final = cands[chain[-1][0]][1].step
+    on_chain = {i for i, _ in chain}
+    for i, (_, rec) in enumerate(cands):
+        if i not in on_chain:
+            dropped['after the end' if rec.step > final else 'a second status of its step'] += 1
+    records, times, advanced = {}, {}, set()
+    for i, _ in chain:
+        t_ns, rec = cands[i]
+        if rec.step not in records:
+            times[rec.step] = t_ns
+            before = records.get(rec.step - 1)
+            if before is not None and before.state in _NEXT and rec.state in _ADVANCED:
+                advanced.add(rec.step - 1)
+        records[rec.step] = rec  # the second status of a step ends it
+    return StatusSequence(
+        records=tuple(records[k] for k in range(final + 1)),
+        times_ns=tuple(times[k] for k in range(final + 1)),
+        advanced=frozenset(advanced),
+        found=None if score is None else tuple(f for _, found in chain for f in found),
+    )
 
 
-def accepted_found(records, actions: dict) -> list:
+def step_records(status, bag_dir, mission, dropped=None) -> list:
+    """The mission's step records from its ``/mission/status`` messages ``[(t_ns, msg), ...]``:
+    one per step, in step order, from step 0 to the first final one
+    (:attr:`StatusSequence.records` of :func:`status_sequence`, which says which statuses count
+    and when it raises ``RuntimeError``)."""
+    return list(status_sequence(status, bag_dir, mission, dropped).records)
+
+
+def accepted_found(records, actions: dict, *, advanced=None, times_ns=None) -> list:
     """The found declarations the simulator accepted, from the agents' actions in the bag
-    (``{agent_id: [(t_ns, AgentAction), ...]}``) and its own step records.
+    (``{agent_id: [(t_ns, AgentAction), ...]}``) and its own step records, by step then agent.
 
-    The simulator applies at step k, k < the final step, the first valid action for k of each
-    agent that is still live after it (in the record of k + 1), sent on the agent's own topic
-    with its own id; everything else it refused (a stale, duplicated or future step, another
-    agent's id, a bad turn, a non-finite probability), and so does this rebuild."""
-    after = {r.step - 1: set(r.agent_ids) for r in records[1:]}
-    taken = {}
-    for i, msgs in sorted(actions.items()):
-        for _, msg in msgs:
-            try:
-                agent_id, step, _, newly = action_from_msg(msg)
-            except ConversionError:
-                continue
-            if agent_id == i and i in after.get(step, ()) and (i, step) not in taken:
-                taken[(i, step)] = [
-                    Found(
-                        target_id=f.target_id,
-                        cell=f.cell,
-                        probability=f.probability,
-                        step=step,
-                        agent_id=i,
-                    )
-                    for f in newly
-                ]
-    return [f for _, fs in sorted(taken.items(), key=lambda kv: (kv[0][1], kv[0][0])) for f in fs]
+    The simulator applies at step k the first valid action for k of each agent that is still
+    live after it (in the record of k + 1), sent on the agent's own topic with its own id,
+    provided the world advanced from step k (``advanced``: :attr:`StatusSequence.advanced`;
+    without it, the steps whose next record is running, finished or timed out, or aborted
+    after a running one: a recall's flight home applies no action); everything else it refused
+    (a stale, duplicated or future step, another agent's id, a bad turn, a non-finite
+    probability).  Which action of a step came first is the bag's word only: the one received
+    between the statuses of the step and the next (``times_ns``:
+    :attr:`StatusSequence.times_ns`) is taken first.  This is the rule without the
+    simulator's counts; :func:`status_sequence` with the actions also checks the declarations
+    against them (what the results rebuild uses)."""
+    if advanced is None:
+        advanced = {
+            r.step
+            for r, nxt in zip(records, records[1:])
+            if nxt.state in _ADVANCED
+            or (nxt.state is MissionState.ABORTED and r.state is MissionState.RUNNING)
+        }
+    times = {} if times_ns is None else dict(zip((r.step for r in records), times_ns))
+    by_agent = _action_candidates(actions)
+    out = []
+    for r, nxt in zip(records, records[1:]):
+        if r.step in advanced:
+            both = set(r.agent_ids) & set(nxt.agent_ids)  # live in the step and after it
+            options = _step_options(by_agent, both, r.step, times.get(r.step), times.get(nxt.step))
+            for ranked in options:
+                out.extend(ranked[0])
+    return out
 
 
 def outputs_from_bag(
@@ -191,14 +472,13 @@ def outputs_from_bag(
 ) -> dict:
     """Write steps.csv, metrics.json (with ``extra``) and summary.png into ``out`` from the
     mission's bag; returns the mission summary.  Raises ``RuntimeError`` if the bag misses a
-    step of ``/mission/status``; the statuses left out are counted into ``dropped``
-    (:func:`step_records`)."""
+    step of ``/mission/status`` or the actions the simulator accepted; the statuses left out
+    are counted into ``dropped`` (:func:`status_sequence`)."""
     actions = {
         i: f'{topics.agent_ns(i)}/{topics.ACTION}' for i in range(1, mission.agents.count + 1)
     }
     belief_topic = f'{topics.agent_ns(1)}/{topics.BELIEF}'
     bag = read_topics(bag_dir, [topics.STATUS, topics.TARGETS, belief_topic, *actions.values()])
-    records = step_records(bag[topics.STATUS], bag_dir, mission, dropped)
     res, w = mission.grid.resolution_m, mission.grid.width
     targets = bag[topics.TARGETS]
     truth = (
@@ -206,7 +486,15 @@ def outputs_from_bag(
         if targets
         else []
     )
-    found = accepted_found(records, {i: bag[name] for i, name in actions.items()})
+    by_agent = {i: bag[name] for i, name in actions.items()}
+    # the simulator's counts of what it found check the declarations where the truth is known
+    seq = status_sequence(
+        bag[topics.STATUS], bag_dir, mission, dropped, by_agent, truth if targets else None
+    )
+    records = list(seq.records)
+    found = seq.found
+    if found is None:
+        found = accepted_found(records, by_agent, advanced=seq.advanced, times_ns=seq.times_ns)
     score = Scoreboard(truth, mission.belief.scenario in KNOWN_NUMBER)
     for step in sorted({f.step for f in found}):  # step by step, as the simulator scored them
         score.declare([f for f in found if f.step == step])

@@ -61,6 +61,7 @@ BAD_VALUES = [
     ('agents', 'speed', -1, 'agents.speed: must be in (0, inf), got -1.0'),
     ('agents', 'phi_deg', 180, 'agents.phi_deg: must be in (0, 180), got 180.0'),
     ('agents', 'n_headings', 2, 'agents.n_headings: must be in [3, 360], got 2'),
+    ('agents', 'join_steps', 'x', "agents.join_steps: expected a list of integers, got 'x'"),
     (
         'sensor',
         'model',
@@ -125,7 +126,27 @@ BAD_VALUES = [
     ('comms', 'delay', 1001, 'comms.delay: must be in [0, 1000], got 1001'),
     ('comms', 'drop', 1, 'comms.drop: must be in [0, 1), got 1.0'),
     ('comms', 'range_m', -1, 'comms.range_m: must be in [0, inf), got -1.0'),
+    ('comms', 'resync', 'maybe', "comms.resync: expected true or false, got 'maybe'"),
+    ('comms', 'resync_batch', 0, 'comms.resync_batch: must be in [1, 100000], got 0'),
+    (
+        'comms',
+        'resync_window',
+        -1,
+        'comms.resync_window: must be in [0, 1000000000], got -1',
+    ),
+    (
+        'comms',
+        'outages',
+        [[1]],
+        'comms.outages[0]: expected [first_step, last_step, [agent ids]], got [1]',
+    ),
     ('record', 'belief_every', -1, 'record.belief_every: must be in [0, 100000], got -1'),
+    (
+        'record',
+        'belief_precision',
+        'half',
+        "record.belief_precision: must be one of ['single', 'double'], got 'half'",
+    ),
     ('timing', 'mode', 'fast', "timing.mode: must be one of ['lockstep', 'realtime'], got 'fast'"),
     ('timing', 'rate_hz', 1001, 'timing.rate_hz: must be in (0, 1000], got 1001.0'),
     ('timing', 'dt_s', 0, 'timing.dt_s: must be in (0, inf), got 0.0'),
@@ -324,14 +345,14 @@ ALLOWED = {
     'grid': "['height', 'resolution_m', 'width']",
     'targets': "['count', 'positions', 'prior_mass', 'region_size', 'regions', 'types', "
     "'virtual', 'virtual_mass']",
-    'agents': "['count', 'n_headings', 'phi_deg', 'speed', 'start']",
+    'agents': "['count', 'join_steps', 'n_headings', 'phi_deg', 'speed', 'start']",
     'sensor': "['confusion', 'epsilon', 'footprint', 'gamma', 'model', 'range_m']",
     'belief': "['form', 'mu', 'objective', 'scenario', 'threshold', 'zeta_outside', "
     "'zeta_region']",
     'planner': "['K', 'K_intent', 'T', 'alpha', 'beta', 'cooperation', 'decision_order', "
     "'delay_compensation', 'kernel_file', 'kernel_samples', 'kind', 'lambda']",
-    'comms': "['delay', 'drop', 'range_m']",
-    'record': "['belief_every']",
+    'comms': "['delay', 'drop', 'outages', 'range_m', 'resync', 'resync_batch', 'resync_window']",
+    'record': "['belief_every', 'belief_precision']",
     'timing': "['agent_timeout_s', 'dt_s', 'mode', 'rate_hz', 'start_timeout_s']",
 }
 

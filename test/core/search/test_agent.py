@@ -81,6 +81,21 @@ def _reading(agent_id, step, seq, cells, outcomes):
             Rejected.BAD_FOUND,
             id='found-cell-outside-grid',
         ),
+        pytest.param(
+            Share(2, 0, 12.0, 0.5, 2, digest=((5, ((1, 3),)),)),
+            Rejected.BAD_DIGEST,
+            id='digest-of-an-unknown-agent',
+        ),
+        pytest.param(
+            Share(2, 0, 12.0, 0.5, 2, digest=((2, ((4, 9), (1, 2))),)),
+            Rejected.BAD_DIGEST,
+            id='digest-out-of-order',
+        ),
+        pytest.param(
+            Share(2, 0, 12.0, 0.5, 2, digest='garbage'),
+            Rejected.BAD_DIGEST,
+            id='digest-not-ranges',
+        ),
     ],
 )
 @pytest.mark.parametrize('cooperation', ['none', 'probabilistic', 'full', 'intent'])
@@ -105,7 +120,7 @@ def test_a_teammate_reading_with_seq_two_to_the_63_does_not_silence_the_teammate
         share = Share(2, k, 12.0, 0.5, 2, readings=(_reading(2, k, seq, [44 + k], [1]),))
         core.decide(k + 1, 3.0, 1.5, 2, [], [share])
         clean.decide(k + 1, 3.0, 1.5, 2, [], [share])
-    assert core.last_seq[2] == 3 and core.applied == clean.applied == 2
+    assert core.last_seq(2) == 3 and core.applied == clean.applied == 2
     np.testing.assert_array_equal(core.maps.probabilities(), clean.maps.probabilities())
 
 
@@ -122,8 +137,9 @@ def test_a_teammate_reading_with_seq_two_to_the_63_does_not_silence_the_teammate
 def test_sequence_numbers_must_fall_in_the_window_after_the_last(seq, step, last, why):
     """Within MAX_READINGS_PER_STEP (16) per step since the sender's last reading."""
     core = AgentCore(_pair('none'), 1)
-    if last is not None:
-        core.last_seq[2], core.last_seq_step[2] = last
+    if last is not None:  # the sender's reading of seq last[0] at step last[1] was fused
+        seq0, step0 = last
+        assert core.apply_reading(_reading(2, step0, seq0, [27], [0]))
     assert core.check_reading(_reading(2, step, seq, [28], [1])) is why
 
 

@@ -52,7 +52,7 @@ def test_a_same_step_relay_draws_like_a_send():
     pos = {1: (0, 0), 2: (1, 0), 3: (9, 0), 4: (2, 0)}  # agent 3 out of range
     draws = np.random.default_rng(4).random((50, 3))  # receivers 2, 3, 4 of each relay
     for k in range(50):
-        reached = a.relay_now(1, k, pos, [4, 3, 2, 1])
+        reached = a.relay_now(1, k, pos, [4, 3, 2, 1], k)
         b.send(k, 1, k, pos)
         assert reached == sorted(b.deliver(k + 3))
         assert reached == [j for j, u in zip((2, 3, 4), draws[k]) if u >= drop and j != 3]
@@ -88,3 +88,33 @@ def test_channel_rejects(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         Channel(**args)
+
+
+def test_an_outage_cuts_exactly_the_links_across_its_group_during_its_steps():
+    ch = Channel(4, 0, 0.0, 0.0, np.random.default_rng(0), outages=[(3, 5, [3, 4])])
+    pos = {i: (0, 0) for i in range(1, 5)}
+    for k in range(8):
+        for i in range(1, 5):
+            ch.send(k, i, (k, i), pos)
+        got = ch.deliver(k + 1)
+        for i in range(1, 5):
+            senders = {s for _, s in got.get(i, [])}
+            across = 3 <= k <= 5
+            same_side = {j for j in range(1, 5) if j != i and ((j >= 3) == (i >= 3))}
+            assert senders == (same_side if across else set(range(1, 5)) - {i}), (k, i)
+    assert ch.dropped == 3 * 8  # 8 cut links (4 agents x 2 across) at each of steps 3, 4, 5
+    assert ch.cut(4, 1, 3) and not ch.cut(4, 3, 4) and not ch.cut(6, 1, 3)
+    assert ch.relay_now(1, 'x', pos, [2, 3, 4], 4) == [2]  # a same-step relay is cut too
+
+
+@pytest.mark.parametrize(
+    'outages, match',
+    [
+        ([(5, 4, [1])], r'comms\.outages\[0\]: steps must satisfy 0 <= first <= last'),
+        ([(0, 4, [5])], r'comms\.outages\[0\]: the group must be distinct agent ids in \[1, 4\]'),
+        ([(0, 4)], r'comms\.outages\[0\] must be \[first_step, last_step, \[agent ids\]\]'),
+    ],
+)
+def test_a_bad_outage_is_refused_by_name(outages, match):
+    with pytest.raises(ValueError, match=match):
+        Channel(4, 0, 0.0, 0.0, np.random.default_rng(0), outages=outages)

@@ -121,3 +121,24 @@ def test_a_bad_time_is_refused_naming_now_s(now):
 def test_an_unknown_request_is_refused():
     with pytest.raises(ValueError, match="'land' is not a valid Request"):
         MissionControl(now_s=0.0).request('land', 1.0, True, RUNNING, 0)
+
+
+def test_a_mission_that_cannot_be_recalled_refuses_the_recall_and_nothing_else():
+    c = MissionControl(now_s=0.0, recall_refusal='no way home here')
+    assert c.request(Request.PAUSE, 1.0, True, RUNNING, 3) == Reply(True, 'paused at step 3')
+    assert c.request(Request.RECALL, 2.0, True, RUNNING, 3) == Reply(
+        False, 'this mission cannot be recalled: no way home here'
+    )
+    assert c.paused  # the refused recall did not end the pause
+    assert c.request(Request.ABORT, 3.0, True, RUNNING, 3).success
+    # before the start and after the end, the usual replies
+    assert c.request(Request.RECALL, 4.0, False, RUNNING, 0).message.startswith('the mission has')
+    assert c.request(Request.RECALL, 4.0, True, MissionState.ABORTED, 3).message.startswith(
+        'the mission is over'
+    )
+
+
+@pytest.mark.parametrize('reason', ['', '  ', 3], ids=['empty', 'blank', 'not-text'])
+def test_a_bad_recall_refusal_is_refused_naming_it(reason):
+    with pytest.raises(ValueError, match='recall_refusal must be None or a non-empty reason'):
+        MissionControl(now_s=0.0, recall_refusal=reason)

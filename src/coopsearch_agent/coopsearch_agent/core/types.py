@@ -73,6 +73,9 @@ class Share:
     found: tuple = ()  # tuple[Found, ...]
     intent: tuple = ()  # ((x, y), ...) planned positions for steps k+1..k+T [cells]
     plan: tuple = ()  # the chosen turns for steps k..k+T-1; plan[0] is executed
+    # the readings the sender has fused, ((agent_id, ((lo, hi), ...)), ...) by sender: its
+    # teammates answer with the readings it lacks (core.search.resync); () when not resyncing
+    digest: tuple = ()
 
 
 @dataclass(frozen=True)

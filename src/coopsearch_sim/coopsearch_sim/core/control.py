@@ -16,7 +16,9 @@ request       taken when the mission is                        effect
 ============  ===============================================  =============================
 
 Every request is refused before the start (the team is still coming up: the start gate has
-its own timeout) and after the end.  A paused mission holds its lockstep: the simulator
+its own timeout) and after the end.  A simulator that cannot fly its team home creates its
+control with ``recall_refusal``, the reason its recall requests are refused (and nothing else
+changes: a paused mission stays paused).  A paused mission holds its lockstep: the simulator
 neither advances nor declares a silent agent failed, because its watchdog runs on
 :meth:`MissionControl.mission_time`, a monotonic clock that stands still while paused (so
 an agent's ``timing.agent_timeout_s`` counts only the time the mission ran).
@@ -61,10 +63,19 @@ class MissionControl:
     ----------
     now_s : float
         The caller's monotonic time at creation [s].
+    recall_refusal : str, optional
+        Why this mission cannot be recalled (None: it can): the message of a refused recall.
     """
 
-    def __init__(self, now_s: float):
+    def __init__(self, now_s: float, recall_refusal: str | None = None):
         self._check_now(now_s)
+        if recall_refusal is not None and (
+            not isinstance(recall_refusal, str) or not recall_refusal.strip()
+        ):
+            raise ValueError(
+                f'recall_refusal must be None or a non-empty reason, got {recall_refusal!r}'
+            )
+        self.recall_refusal = recall_refusal
         self.paused_at_s: float | None = None  # the caller's time the pause began
         self.paused_total_s = 0.0  # time spent in pauses that have ended [s]
         self.pauses = 0
@@ -121,6 +132,8 @@ class MissionControl:
             return Reply(True, f'resumed at step {step} after {held:.1f} s paused')
         if request is Request.RECALL and returning:
             return Reply(False, f'already returning to base (step {step})')
+        if request is Request.RECALL and self.recall_refusal is not None:
+            return Reply(False, f'this mission cannot be recalled: {self.recall_refusal}')
         if self.paused:
             self._end_pause(now_s)
         if request is Request.ABORT:

@@ -53,6 +53,13 @@ non-base cells (O5-2).  Agents start at their bases facing the grid's centre (th
 to the direction of the mean of all cell centres, ties to the lower heading; 0 on the centre),
 with ``hex.fuel``.  Agents are indexed ``0 .. n - 1``.
 
+Mission control (:mod:`coopsearch_sim.core.control`; beyond the thesis): :attr:`HexWorld.state`
+is RUNNING until the mission's ``steps`` (then TIMED_OUT: a chapter 5 mission always runs its
+steps, L1989), ABORTED after :meth:`HexWorld.abort` (the agents stay where they are), RETURNING
+after :meth:`HexWorld.recall` and RECALLED once :meth:`HexWorld.return_step` has brought every
+agent to its base or reached its bound (:mod:`coopsearch_sim.core.hex_recall`: the way home,
+landing, collisions, the bound); a recall may go on past ``steps``.
+
 Random streams (SeedSequence keys, as :mod:`coopsearch_sim.core.world` numbers them):
 ``[seed, 2]`` targets, ``[seed, 3]`` sensing, ``[seed, 4]`` radio; given ``rng``, the three are
 ``rng.spawn(3)`` in that order.  Everything else is exact, so a run is a function of the mission
@@ -85,7 +92,9 @@ from coopsearch_agent.core.hex.types import (
 from coopsearch_agent.core.mission.schema import Mission, MissionError
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_sim.core.channel import Channel
+from coopsearch_sim.core.hex_recall import hex_recall_limit, home_actions
 from coopsearch_sim.core.hex_structures import hex_truth_layout
+from coopsearch_sim.core.world import MissionState
 
 # SeedSequence keys of the world's independent random streams (as in core/world.py)
 _STREAM_TRUTH, _STREAM_SENSOR, _STREAM_COMMS = 2, 3, 4
@@ -274,11 +283,15 @@ class HexWorld:
         )
         self._observed: tuple[int, list] | None = None
         self._routed_step = -1
+        self.state = MissionState.RUNNING
+        self._landed = np.zeros(n, dtype=bool)  # on the base for good, from a recall on
+        self._recall_end: int | None = None  # the step a recall ends at the latest
 
     # ---- sensing --------------------------------------------------------------------------
     @property
     def done(self) -> bool:
-        return self.step >= self.mission.steps
+        """The mission is over (:attr:`state` is final)."""
+        return self.state.final
 
     def states(self) -> list[HexState]:
         """Every agent's :class:`HexState` at the current step, in id order."""
@@ -387,12 +400,21 @@ class HexWorld:
         list of HexOutcome
             In id order.
         """
-        n, x = self.n_agents, self.mission.hex
+        n = self.n_agents
         if len(actions) != n:
             raise ValueError(f'actions must have one entry per agent ({n}), got {len(actions)}')
-        if self.done:
-            raise RuntimeError('the mission is over')
+        if self.state is not MissionState.RUNNING:
+            raise RuntimeError(f'the mission is over or recalled ({self.state.name})')
         self.observe()  # the sensing stream advances one block per step, observed or not
+        out = self._apply(actions, np.zeros(n, dtype=bool))
+        if self.step >= self.mission.steps:
+            self.state = MissionState.TIMED_OUT
+        return out
+
+    def _apply(self, actions, hold: np.ndarray) -> list[HexOutcome]:
+        """The rules of :meth:`apply`; agents of ``hold`` take no action (they stay, nothing
+        is refused or counted; a refuelling one counts down)."""
+        n, x = self.n_agents, self.mission.hex
         reason = [HexReason.ACCEPTED] * n
         modes: list[HexMode | None] = [None] * n
         target = self.cell.copy()
@@ -400,6 +422,8 @@ class HexWorld:
         cost = np.zeros(n)
         moving = np.zeros(n, dtype=bool)
         for i, a in enumerate(actions):
+            if hold[i]:
+                continue
             why, kind, mode = self._check(i, a)
             modes[i] = mode
             if why is not HexReason.ACCEPTED:
@@ -470,6 +494,66 @@ class HexWorld:
             )
             for i in range(n)
         ]
+
+    # ---- mission control (the operator's abort and recall) --------------------------------
+    def abort(self) -> None:
+        """End the mission now, at the current step: the agents stay where they are, and the
+        state becomes ``ABORTED``."""
+        if self.done:
+            raise RuntimeError(f'the mission is over ({self.state.name})')
+        self.state = MissionState.ABORTED
+
+    def recall(self) -> int:
+        """Fly every agent to its base from the current step on
+        (:mod:`coopsearch_sim.core.hex_recall`); returns the step by which the recall ends at
+        the latest.  The state becomes ``RETURNING``, or at once ``RECALLED`` when every agent
+        is on its base; then :meth:`return_step` advances."""
+        if self.state is not MissionState.RUNNING:
+            raise RuntimeError(f'the mission is over or recalled already ({self.state.name})')
+        self.state = MissionState.RETURNING
+        m = self.mission.hex
+        limit = hex_recall_limit(
+            self.grid, self.blocked, self.cell, self.heading, self.bases, m.action_model
+        )
+        self._recall_end = self.step + limit
+        self._landed = self.cell == self.bases
+        self._end_recall()
+        return self._recall_end
+
+    def return_step(self) -> list[HexOutcome]:
+        """One step of the flight home: the agents not yet landed take their next action home
+        (:func:`~coopsearch_sim.core.hex_recall.home_actions`, mode ``REFUEL``) under the rules
+        of :meth:`apply`, nothing is sensed nor routed, the reference map ages (5-1); those on
+        their base then land.  Ends the mission (``RECALLED``) when every agent has landed or at
+        the recall's bound."""
+        if self.state is not MissionState.RETURNING:
+            raise RuntimeError(f'the mission is not returning ({self.state.name})')
+        kinds = home_actions(
+            self.grid,
+            self.blocked,
+            self.cell,
+            self.heading,
+            self.bases,
+            self._landed,
+            self.mission.hex.action_model,
+        )
+        actions = [
+            None if k is None else HexAction(i, self.step, int(k), int(HexMode.REFUEL))
+            for i, k in enumerate(kinds)
+        ]
+        hold = np.array([a is None for a in actions], dtype=bool)
+        out = self._apply(actions, hold)
+        self._landed |= self.cell == self.bases
+        self._end_recall()
+        return out
+
+    def _end_recall(self) -> None:
+        if self._landed.all() or self.step >= self._recall_end:
+            self.state = MissionState.RECALLED
+
+    def away(self) -> tuple:
+        """The agents (ids ``1 .. n``) not on their base."""
+        return tuple(int(i) + 1 for i in np.flatnonzero(self.cell != self.bases))
 
     def _resolve_collisions(self, target, moving, reason) -> None:
         """Refuse moves into a shared cell or swaps until no cell is shared (in place)."""

@@ -33,7 +33,10 @@ robot then presses into a corner for the rest of the mission (missions/ch6_wmr.y
 517 clamps, against 86 with the speed kept; seed 3 did not reach ``E = 0`` in 60 s).  Kept, the
 outward speed is damped by the agent's own law and the robot turns off the wall.
 
-The run stops when ``E = 0`` after a scan or at the cap (O6-8).
+The run stops when ``E = 0`` after a scan or at the cap (O6-8).  A recall (the operator's, beyond
+the thesis) flies the team home without sensing: :mod:`coopsearch_sim.core.vorsearch_recall`
+drives :meth:`VorSearchWorld.advance`, measures with :meth:`VorSearchWorld.survey` and lands
+agents with :meth:`VorSearchWorld.halt`.
 
 Scenarios (spec 3.4, O6-3): ``'uniform'`` (scenario 1: ``phi = total / cells`` everywhere, 1
 per cell by default, ``E0 = 9000`` at ``phi* = 0.1``) and ``'gaussians'`` (scenario 2: the sum of
@@ -263,6 +266,12 @@ class VorSearchWorld:
         """The scan of step ``n`` from the true positions (6-5), then its metrics."""
         prm = self.params
         self.phi = _sen._sense(self.phi, prm.grid, self.positions, self._mu0, prm.r_gamma_m)
+        return self.survey()
+
+    def survey(self) -> Scan:
+        """The metrics of step ``n`` without a scan (``phi`` unchanged: a recall's flight
+        home senses nothing)."""
+        prm = self.params
         d = pair_distances(self.positions)
         return Scan(
             step=self.step,
@@ -321,6 +330,15 @@ class VorSearchWorld:
         self.theta, self.speed = theta, speed
         self.step += 1
         return int(np.count_nonzero(low | high))
+
+    def halt(self, which) -> None:
+        """Bring the agents ``which`` ((n,) bool) to rest where they are: a landed agent's
+        velocity, and a unicycle's speed, become 0."""
+        mask = np.asarray(which)
+        if mask.dtype != bool or mask.shape != (self.n_agents,):
+            raise ValueError(f'which must be a ({self.n_agents},) bool array, got {which!r}')
+        self.velocities = np.where(mask[:, None], 0.0, self.velocities)
+        self.speed = np.where(mask, 0.0, self.speed)
 
     def _twist(self, twists, k: int) -> np.ndarray:
         if twists is None or k not in twists:

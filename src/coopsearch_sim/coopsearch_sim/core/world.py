@@ -95,12 +95,17 @@ class MissionSim:
             m.comms.drop,
             m.comms.range_m / res,
             np.random.default_rng([m.seed, _STREAM_COMMS]),
+            m.comms.outages,
         )
         self.x = {i: float(s[0]) for i, s in zip(self.ids, m.agents.start)}
         self.y = {i: float(s[1]) for i, s in zip(self.ids, m.agents.start)}
         self.h = {i: int(s[2]) for i, s in zip(self.ids, m.agents.start)}
         self.home = {i: (self.x[i], self.y[i]) for i in self.ids}  # the starts [cells]
-        self.live = {i: True for i in self.ids}
+        #: the step each agent joins at (agents.join_steps; 0 for all by default)
+        self.join_step = {
+            i: int(k) for i, k in zip(self.ids, m.agents.join_steps or [0] * len(self.ids))
+        }
+        self.live = {i: self.join_step[i] == 0 for i in self.ids}
         self.seq = {i: 0 for i in self.ids}
         self.step = 0
         self.state = MissionState.RUNNING
@@ -108,7 +113,9 @@ class MissionSim:
         self.time_to_find_all: int | None = None
         self.trajectories = {i: [(self.x[i], self.y[i])] for i in self.ids}
         self.readings = {
-            i: self._sense(i, self.motion.footprint_cells(self.x[i], self.y[i])) for i in self.ids
+            i: self._sense(i, self.motion.footprint_cells(self.x[i], self.y[i]))
+            for i in self.ids
+            if self.live[i]
         }
         self.inbox: dict[int, list] = {}
         self._landed: dict[int, bool] = {}  # agent -> landed, from a recall on
@@ -192,6 +199,12 @@ class MissionSim:
         for i in self.ids:
             if not self.live[i]:
                 self.readings.pop(i, None)
+        for i in self.ids:  # late joiners come in at their start pose, with a first reading
+            if self.join_step[i] == self.step:
+                self.live[i] = True
+                self.readings[i] = self._sense(
+                    i, self.motion.footprint_cells(self.x[i], self.y[i])
+                )
         self.inbox = self.channel.deliver(self.step)
         if self.truly_found == len(self.truth) and self.time_to_find_all is None:
             self.time_to_find_all = self.step
@@ -214,7 +227,7 @@ class MissionSim:
         if sender not in positions:
             return []
         return self.channel.relay_now(
-            sender, payload, positions, [j for j in positions if j > sender]
+            sender, payload, positions, [j for j in positions if j > sender], self.step
         )
 
     # ---- mission control (the operator's abort and recall) --------------------------------

@@ -165,6 +165,36 @@ def _pose(row) -> tuple[float, float, int]:
     return float(x), float(y), int(h)
 
 
+def _outage(row) -> tuple[int, int, tuple[int, ...]]:
+    """``[first_step, last_step, [agent ids]]``: integers, ``0 <= first <= last``, a non-empty
+    group of distinct ids (their range is checked against ``agents.count`` with the mission)."""
+    if not isinstance(row, (list, tuple)) or len(row) != 3:
+        raise _fail('expected [first_step, last_step, [agent ids]]', repr(row))
+    first, last, group = row
+    if not (_is_int(first) and _is_int(last) and 0 <= first <= last):
+        raise _fail('expected integer steps 0 <= first_step <= last_step', repr(row))
+    if (
+        not isinstance(group, (list, tuple))
+        or not group
+        or not all(_is_int(j) for j in group)
+        or len(set(group)) != len(group)
+    ):
+        raise _fail('expected a non-empty list of distinct agent ids', repr(group))
+    return int(first), int(last), tuple(int(j) for j in group)
+
+
+def _outages(value) -> tuple:
+    if not isinstance(value, (list, tuple)):
+        raise _fail('expected a list of [first_step, last_step, [agent ids]]', repr(value))
+    out = []
+    for i, row in enumerate(value):
+        try:
+            out.append(_outage(row))
+        except _Invalid as exc:
+            raise _Invalid(str(exc), f'[{i}]') from None
+    return tuple(out)
+
+
 def _int_list(value) -> tuple[int, ...]:
     if not isinstance(value, (list, tuple)) or not all(_is_int(v) for v in value):
         raise _fail('expected a list of integers', repr(value))
@@ -205,6 +235,7 @@ Poses = Annotated[
     BeforeValidator(_rows(_POSE)),
 ]
 IntList = Annotated[tuple[int, ...], BeforeValidator(_int_list)]
+Outages = Annotated[tuple, BeforeValidator(_outages)]
 Matrix = Annotated[tuple[tuple[float, ...], ...], BeforeValidator(_matrix)]
 
 
@@ -255,6 +286,9 @@ class AgentsConfig(Section):
     speed: Float = Field(3.0, gt=0)  # [cells/step]
     phi_deg: Float = Field(45.0, gt=0, lt=180)  # turn per action [deg]; k * 360 / n_headings
     n_headings: Int = Field(8, ge=3, le=360)
+    # the step each agent joins the mission at (late joiners; beyond the thesis): before it the
+    # agent neither moves nor senses nor talks; [] = every agent from step 0
+    join_steps: IntList = ()
 
 
 class SensorConfig(Section):
@@ -305,11 +339,23 @@ class CommsConfig(Section):
     delay: Int = Field(0, ge=0, le=1000)
     drop: Float = Field(0.0, ge=0, lt=1)  # probability that a message to one teammate is lost
     range_m: Float = Field(0.0, ge=0)  # communication range [m]; 0 = unlimited
+    # anti-entropy (beyond the thesis): each share carries a digest of the readings its sender
+    # has fused, and teammates resend, in their next shares, the readings it lacks (lost,
+    # out of range, or before a restart): at most `resync_batch` per share
+    resync: Bool = True
+    resync_batch: Int = Field(64, ge=1, le=100000)
+    # steps of readings each agent keeps for resending (0 = the whole mission)
+    resync_window: Int = Field(0, ge=0, le=10**9)
+    # scripted radio partitions (fault injection): [[first_step, last_step, [agent ids]], ...]:
+    # a share sent at a step of [first, last] between the group and the rest is lost
+    outages: Outages = ()
 
 
 class RecordConfig(Section):
     # publish a BeliefMap snapshot every this many steps (0 = never)
     belief_every: Int = Field(5, ge=0, le=100000)
+    # the snapshots' values: 'single' (float32) or 'double' (float64, for exact comparisons)
+    belief_precision: _choice('single', 'double') = 'single'
 
 
 class TimingConfig(Section):
@@ -706,12 +752,33 @@ def _check_consistency(m: Mission) -> None:
         raise MissionError(
             f'sensor.footprint: must be in [1, {min(g.width, g.height)}], got {m.sensor.footprint}'
         )
+    if a.join_steps:
+        if len(a.join_steps) != a.count:
+            raise MissionError(
+                f'agents.join_steps: {len(a.join_steps)} given for agents.count = {a.count}'
+            )
+        for i, k in enumerate(a.join_steps):
+            if not 0 <= k < m.steps:
+                raise MissionError(
+                    f'agents.join_steps[{i}]: must be a step in [0, {m.steps - 1}], got {k}'
+                )
+        if min(a.join_steps) != 0:
+            raise MissionError(
+                f'agents.join_steps: at least one agent must start at step 0, got '
+                f'{list(a.join_steps)}'
+            )
+    for i, (_, _, group) in enumerate(m.comms.outages):
+        if not all(1 <= j <= a.count for j in group):
+            raise MissionError(
+                f'comms.outages[{i}]: agent ids must be in [1, {a.count}], got {list(group)}'
+            )
     if m.planner.cooperation in ('full', 'joint'):
-        if m.comms.delay or m.comms.drop or m.comms.range_m:
+        if m.comms.delay or m.comms.drop or m.comms.range_m or m.comms.outages:
             raise MissionError(
                 f'planner.cooperation: {m.planner.cooperation} cooperation plans from every '
                 "teammate's current state; "
-                'it needs comms.delay = 0, comms.drop = 0 and comms.range_m = 0'
+                'it needs comms.delay = 0, comms.drop = 0, comms.range_m = 0 and no '
+                'comms.outages'
             )
         if m.planner.decision_order == 'sequential':
             raise MissionError(

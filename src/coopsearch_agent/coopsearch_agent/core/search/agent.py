@@ -23,7 +23,12 @@ from coopsearch_agent.core.search.cooperation import TEAM_MODES, CoopParams, pla
 from coopsearch_agent.core.search.delay import DelayEstimate, update_delay_estimate
 from coopsearch_agent.core.search.kernel import learn_transition_kernel, load_kernel
 from coopsearch_agent.core.search.motion import MotionModel, motion_model
-from coopsearch_agent.core.search.planner import dempster_after_look, miss_posterior_after_look
+from coopsearch_agent.core.search.planner import (
+    MAX_HORIZON,
+    dempster_after_look,
+    miss_posterior_after_look,
+)
+from coopsearch_agent.core.search.resync import ReadingLog, check_digest
 from coopsearch_agent.core.search.uncertainty import dempster_update
 from coopsearch_agent.core.types import Decision, Found, Reading, Share
 
@@ -36,6 +41,10 @@ _STREAM_KERNEL = 5
 #: since the sender's last reading is refused: accepted, a corrupt seq (2^63, say) would make
 #: every later genuine reading of that sender look stale, for good.
 MAX_READINGS_PER_STEP = 16
+#: How much farther than one step [cells] two consecutive positions of a shared plan may lie:
+#: a plan's positions are one move apart exactly (``x + speed cos``, clipped or not, and the
+#: metres round trip of the message), so this only absorbs rounding.
+PLAN_STEP_SLACK = 1e-6
 
 
 class Rejected(enum.Enum):
@@ -47,10 +56,12 @@ class Rejected(enum.Enum):
     OUTSIDE_GRID = 'pose outside the grid'
     BAD_HEADING = 'heading index out of range'
     FUTURE_STEP = 'a step not reached yet'
-    STALE_SEQ = 'duplicate or stale sequence number'
+    STALE_SEQ = 'duplicate sequence number (a reading already fused)'
     IMPLAUSIBLE_SEQ = 'sequence number beyond the plausible window'
     BAD_READING = 'cells or outcomes that do not fit the maps'
     BAD_FOUND = 'a found target outside the mission'
+    BAD_PLAN = "a shared plan the mission's kinematics cannot fly"
+    BAD_DIGEST = 'a digest of readings that does not fit the team'
 
 
 def mission_kernel(mission: Mission, motion: MotionModel):
@@ -70,9 +81,10 @@ def mission_kernel(mission: Mission, motion: MotionModel):
 def share_problem(mission: Mission, s: Share, step: int) -> Rejected | None:
     """Why a share delivered at ``step`` must be dropped whole, or None: an unknown sender, a
     send step not before ``step``, a pose the planner refuses (non-finite, outside the grid, a
-    bad heading index), a found target the mission has not.  Its readings are checked one by
-    one when they are fused; the intent may leave the grid (a plan's forced moves are clipped
-    when it is used).  The simulator relays only shares without a problem."""
+    bad heading index), a plan no planner of the mission makes (:func:`_plan_is_flyable`), a
+    found target the mission has not.  Its readings are checked one by one when they are
+    fused; the intent may leave the grid by a step (a plan's forced moves are clipped when it
+    is used).  The simulator relays only shares without a problem."""
     g = mission.grid
     if not 1 <= s.agent_id <= mission.agents.count:
         return Rejected.UNKNOWN_AGENT
@@ -84,21 +96,41 @@ def share_problem(mission: Mission, s: Share, step: int) -> Rejected | None:
         return Rejected.OUTSIDE_GRID
     if not 0 <= s.heading_index < mission.agents.n_headings:
         return Rejected.BAD_HEADING
+    if not _plan_is_flyable(s, mission.agents.speed):
+        return Rejected.BAD_PLAN
     n_cells, n_real = g.width * g.height, mission.targets.count
     if any(not (0 <= f.target_id <= n_real and 0 <= f.cell < n_cells) for f in s.found):
         return Rejected.BAD_FOUND
+    try:
+        check_digest(s.digest, mission.agents.count)
+    except (TypeError, ValueError):
+        return Rejected.BAD_DIGEST
     return None
+
+
+def _plan_is_flyable(s: Share, speed: float) -> bool:
+    """Whether a share's plan could be a planner's: at most :data:`MAX_HORIZON` turns and
+    positions, and every position one step (``speed`` [cells]) from the one before, starting
+    at the sender's pose.  A position farther out would make the ``intent`` cooperation sweep
+    the segment to it, cell by cell: one at 1e9 cells asks for gigabytes."""
+    if len(s.plan) > MAX_HORIZON or len(s.intent) > MAX_HORIZON:
+        return False
+    if not s.intent:
+        return True
+    path = np.vstack([[s.x, s.y], np.asarray(s.intent, dtype=float).reshape(-1, 2)])
+    return bool(np.all(np.hypot(*np.diff(path, axis=0).T) <= speed + PLAN_STEP_SLACK))
 
 
 def decision_share(share: Share) -> Share:
     """What a predecessor tells its successors within a step when agents decide in id order
     (``planner.decision_order: sequential``): its pose, its turn and its plan, without the
-    readings and found targets its regular share carries through the channel's delay."""
-    return dataclasses.replace(share, readings=(), found=())
+    readings, found targets and digest its regular share carries through the channel's
+    delay."""
+    return dataclasses.replace(share, readings=(), found=(), digest=())
 
 
 def is_decision_share(s: Share) -> bool:
-    return not s.readings and not s.found
+    return not s.readings and not s.found and not s.digest
 
 
 class AgentCore:
@@ -113,8 +145,16 @@ class AgentCore:
         self.maps = Belief(mission)
         self.n_real = mission.targets.count
         self.found: dict[tuple, Found] = {}  # (target_id, cell if target_id == 0 else -1) -> Found
-        self.last_seq: dict[int, int] = {}
-        self.last_seq_step: dict[int, int] = {}  # the step of each sender's last reading
+        c = mission.comms
+        #: Every reading fused, by (sender, seq): duplicates are refused, and the readings a
+        #: teammate lacks are resent from here (core.search.resync).
+        self.log = ReadingLog(c.resync_window)
+        self.last_seq_step: dict[int, int] = {}  # the step of each sender's highest seq
+        self.resync = c.resync
+        #: teammate -> (the step of its share, its digest): what it had fused by then
+        self.peer_digests: dict[int, tuple] = {}
+        self._resent: dict[tuple, int] = {}  # (sender, seq) -> the step it was last resent
+        self.resent = 0  # readings resent so far
         self.step: int | None = None  # the step being decided (None before the first)
         self.teammates: dict[int, Share] = {}
         self.dropped: Counter = Counter()  # Rejected -> count
@@ -161,16 +201,20 @@ class AgentCore:
     def check_reading(self, r: Reading) -> Rejected | None:
         """Why a reading must be dropped, or None if it is acceptable.
 
-        Its sequence number must follow the sender's last one within the plausible window
-        (:data:`MAX_READINGS_PER_STEP` per step since that reading).
+        A reading already fused (its ``(agent_id, seq)`` is in :attr:`log`) is a duplicate;
+        one not fused yet is taken whatever its place in the sender's sequence (a resent
+        reading comes late), provided its sequence number lies within the plausible window
+        after the sender's highest one (:data:`MAX_READINGS_PER_STEP` per step since that
+        reading).
         """
         if not 1 <= r.agent_id <= self.mission.agents.count:
             return Rejected.UNKNOWN_AGENT
         if not (np.isfinite(r.x) and np.isfinite(r.y)):
             return Rejected.NON_FINITE
-        if r.seq <= self.last_seq.get(r.agent_id, -1):
+        if r.seq < 0 or self.log.holds(r.agent_id, r.seq):
             return Rejected.STALE_SEQ
-        last = self.last_seq.get(r.agent_id, 0)  # the simulator numbers readings from 1
+        held = self.log.held.get(r.agent_id)
+        last = max(held.max, 0) if held is not None else 0  # the simulator numbers from 1
         since = max(1, r.step - self.last_seq_step.get(r.agent_id, -1))
         if r.seq > last + MAX_READINGS_PER_STEP * since:
             return Rejected.IMPLAUSIBLE_SEQ
@@ -208,10 +252,16 @@ class AgentCore:
             self.uncertainty[r.cells] = dempster_update(
                 self.uncertainty[r.cells], 1, self.mission.belief.mu
             )
-        self.last_seq[r.agent_id] = r.seq
-        self.last_seq_step[r.agent_id] = r.step
+        self.log.add(r)
+        if r.seq == self.log.held[r.agent_id].max:
+            self.last_seq_step[r.agent_id] = r.step
         self.applied += 1
         return True
+
+    def last_seq(self, agent_id: int) -> int:
+        """The highest sequence number of ``agent_id`` fused so far (-1: none)."""
+        held = self.log.held.get(agent_id)
+        return -1 if held is None else held.max
 
     def apply_share(self, s: Share) -> None:
         """Fuse a teammate's share (already checked): its readings, its found targets, its
@@ -226,6 +276,37 @@ class AgentCore:
         prev = self.teammates.get(s.agent_id)
         if prev is None or s.step >= prev.step:
             self.teammates[s.agent_id] = s
+            if s.digest:
+                self.peer_digests[s.agent_id] = (s.step, s.digest)
+
+    def resend(self, step: int) -> tuple:
+        """The readings to resend in this step's share: those a teammate's latest digest
+        lacks although they cannot still be in flight to it (of steps up to its share's step
+        minus 1 + d), from teammates heard within the last 2 + d steps (a silent one is not
+        served), each resent at most once per round trip of 2 (1 + d) steps, oldest first by
+        ``(step, agent_id, seq)``, at most ``comms.resync_batch``."""
+        if not self.resync:
+            return ()
+        c = self.mission.comms
+        rtt = 2 * (1 + c.delay)
+        self._resent = {k: t for k, t in self._resent.items() if step - t < rtt}
+        todo: dict[tuple, Reading] = {}
+        for j in sorted(self.peer_digests):
+            sj, digest = self.peer_digests[j]
+            if step - sj > 2 + c.delay:
+                continue
+            # the oldest it lacks, past the ones resent and still on their way
+            limit = c.resync_batch + len(self._resent)
+            lacks = self.log.missing(digest, sj - 1 - c.delay, limit, self.mission.agents.count)
+            for r in lacks:
+                key = (r.agent_id, r.seq)
+                if key not in self._resent:
+                    todo[key] = r
+        out = sorted(todo.values(), key=lambda r: (r.step, r.agent_id, r.seq))[: c.resync_batch]
+        for r in out:
+            self._resent[(r.agent_id, r.seq)] = step
+        self.resent += len(out)
+        return tuple(out)
 
     def _teammate_inputs(self, step: int):
         """Teammates' states for the planner, the age of that information, and their plans.
@@ -306,10 +387,11 @@ class AgentCore:
             x=x,
             y=y,
             heading_index=heading_index,
-            readings=tuple(own),
+            readings=tuple(own) + self.resend(step),
             found=tuple(self.found[k] for k in sorted(self.found)),
             intent=positions,
             plan=tuple(int(t) for t in plan.turns),
+            digest=self.log.digest() if self.resync else (),
         )
         return Decision(
             step=step,
