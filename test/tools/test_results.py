@@ -386,9 +386,10 @@ def test_a_forged_end_of_the_last_step_is_not_the_simulators(tmp_path):
     'forged',
     [
         pytest.param(replace(RECORDS[3], found_true=0), id='fewer-found-than-the-step-before'),
+        # a failed agent that restarts comes back where it left (9.5, 2.0), never elsewhere
         pytest.param(
-            _rec(3, FINISHED, 2, 0, {1: (2.0, 1e-17, 7), 2: (9.5, 2.0, 2)}),
-            id='an-agent-back-that-had-left',
+            _rec(3, FINISHED, 2, 0, {1: (2.0, 1e-17, 7), 2: (9.5, 4.0, 2)}),
+            id='an-agent-back-elsewhere-than-it-left',
         ),
         # an abort comes as a second status of the step it ends, never as a new step
         pytest.param(replace(RECORDS[3], state=ABORTED), id='aborted-as-a-new-step'),

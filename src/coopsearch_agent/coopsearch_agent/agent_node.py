@@ -125,6 +125,7 @@ class AgentNode(Node):
         self.nh = self.mission.agents.n_headings
         self.mode = AgentState.MODE_STARTING
         self.steps = StepAssembler()
+        self.skipped_steps = 0  # steps passed over (StepInputs.skipped)
         self.last_state = None
         self.done = Future()
         self.drop_count = 0
@@ -228,6 +229,11 @@ class AgentNode(Node):
             over = conv.mission_over(msg)
         except conv.ConversionError as exc:
             return self._drop('status', Refused.MALFORMED, str(exc))
+        if msg.state == MissionStatus.STATE_RUNNING and self.mode != AgentState.MODE_DONE:
+            # the simulator is at msg.step: a step before it that this agent has not decided
+            # will never be complete (it was not live then: restarted, joins late, behind)
+            if self.steps.advance_to(int(msg.step)):
+                self._try_step()
         if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self._publish_belief(msg.step)
@@ -300,7 +306,17 @@ class AgentNode(Node):
         step = inputs.step
         self.mode = AgentState.MODE_SEARCHING
         x, y, h = inputs.state
-        decision = self.core.decide(step, x, y, h, [inputs.reading], list(inputs.inbox))
+        if inputs.skipped:
+            # restarted, rejoined or behind: the simulator moved past these steps; what they
+            # did bring is fused with this one (teammates resend the rest: comms.resync)
+            self.skipped_steps += len(inputs.skipped)
+            self.get_logger().warning(
+                f'step {step}: steps {inputs.skipped[0]}..{inputs.skipped[-1]} passed over '
+                f'({self.skipped_steps} so far)',
+                throttle_duration_sec=WARN_PERIOD_S,
+            )
+        own = [*inputs.earlier_readings, inputs.reading]
+        decision = self.core.decide(step, x, y, h, own, [*inputs.earlier_inbox, *inputs.inbox])
         if self.core.silent_teammates and step > self.mission.comms.delay:
             # before step 1 + delay no share can have arrived: planning alone is expected then
             self.get_logger().warning(
@@ -353,7 +369,14 @@ class AgentNode(Node):
             )
         self.pub_belief.publish(
             conv.belief_msg(
-                self.agent_id, step, self.core.maps.version, layers, names, self.res, self.dt
+                self.agent_id,
+                step,
+                self.core.maps.version,
+                layers,
+                names,
+                self.res,
+                self.dt,
+                double=self.mission.record.belief_precision == 'double',
             )
         )
         self.pub_grid.publish(

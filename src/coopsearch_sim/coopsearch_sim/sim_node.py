@@ -174,6 +174,21 @@ class SimNode(MissionServices, Node):
         if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
             n_ready, n = len(self.gate.ready_ids), len(self.gate.ids)
             self.get_logger().info(f'agent {i} ready ({n_ready}/{n})')
+        sim = self.sim
+        if (
+            msg.mode in (AgentState.MODE_READY, AgentState.MODE_SEARCHING)
+            and self.started
+            and not sim.done
+            and sim.state is MissionState.RUNNING
+            and not sim.live[i]
+            and sim.join_step[i] <= sim.step
+        ):
+            # a failed agent's process is back (restarted: READY, or already deciding the
+            # steps its topics' history gave it): it rejoins at the next step
+            k = sim.rejoin_agent(i)
+            self.get_logger().warning(
+                f'agent {i} is back (READY after failing): rejoins at step {k}'
+            )
 
     def _on_action(self, i: int, msg: AgentAction) -> None:
         try:

@@ -142,6 +142,9 @@ class _Team:
     starts: dict
     joins: dict
     step_m: float
+    #: agent -> {(step, x_m, y_m), ...}: where each agent is in the candidate statuses, for
+    #: one that failed and rejoins (its process restarted: it comes back where it left)
+    seen: dict = dataclasses.field(default_factory=dict)
 
     @classmethod
     def of(cls, mission) -> _Team:
@@ -154,6 +157,15 @@ class _Team:
             },
             joins=dict(zip(ids, (int(k) for k in joins))),
             step_m=float(a.speed) * res,
+        )
+
+    def back_where_it_left(self, rec, ids) -> bool:
+        """Whether agents ``ids`` are, in ``rec``, where some earlier status had them (a
+        rejoin, :meth:`MissionSim.rejoin_agent`, comes back at the position it failed at)."""
+        pose = {i: (x, y) for i, x, y in zip(rec.agent_ids, rec.x_m, rec.y_m)}
+        return all(
+            any(s < rec.step and (x, y) == pose[i] for s, x, y in self.seen.get(i, ()))
+            for i in ids
         )
 
     def at_start(self, rec, ids) -> bool:
@@ -179,15 +191,16 @@ def _first_status(rec, team: _Team) -> bool:
 def _follows(prev, rec, team: _Team) -> bool:
     """Whether the simulator can publish ``rec`` right after ``prev`` (not a final one): the
     same step again, ending the mission and otherwise equal; or the next step in a state
-    :data:`_NEXT` allows, with no fewer found, no agent back that had left (one that joins at
-    that step comes in at its start), and every agent at most one step (``team.step_m``) from
-    where it was (the number of targets is the mission's: :func:`status_problem`)."""
+    :data:`_NEXT` allows, with no fewer found, an agent that joins at that step at its start,
+    one back from a failure where an earlier status had it, and every agent at most one step
+    (``team.step_m``) from where it was (the number of targets: :func:`status_problem`)."""
     if rec.step == prev.step:
         return rec.state in _FINAL and dataclasses.replace(rec, state=prev.state) == prev
     if rec.step != prev.step + 1 or rec.state not in _NEXT.get(prev.state, ()):
         return False
     new = set(rec.agent_ids) - set(prev.agent_ids)
-    if any(team.joins[i] != rec.step for i in new) or not team.at_start(rec, new):
+    joining = {i for i in new if team.joins[i] == rec.step}
+    if not team.at_start(rec, joining) or not team.back_where_it_left(rec, new - joining):
         return False
     if rec.found_true < prev.found_true or rec.found_false < prev.found_false:
         return False
@@ -291,7 +304,11 @@ def _search(cands, by_step, mission, by_agent=None, score=None):
     Depth first, earliest candidates first, a step's next step before a status ending it (a
     forged end of a running step wins only when no sequence goes on from it to an end), each
     (status, targets declared) abandoned once it has led nowhere."""
-    team = _Team.of(mission)
+    seen: dict = {}
+    for _, rec in cands:
+        for i, x, y in zip(rec.agent_ids, rec.x_m, rec.y_m):
+            seen.setdefault(i, set()).add((rec.step, x, y))
+    team = dataclasses.replace(_Team.of(mission), seen=seen)
 
     def successors(i, board):
         t_i, rec = cands[i]

@@ -75,3 +75,23 @@ def test_failed_agent_leaves_the_records():
     sim.fail_agent(2)
     sim.advance({1: 0}, {}, [])
     assert sim.record().agent_ids == (1,) and sim.record().live_agents == 1
+
+
+def test_a_failed_agent_rejoins_at_the_next_step_where_it_failed():
+    m = parse_mission({'agents': {'count': 2, 'speed': 1.0}, 'grid': {'width': 24, 'height': 24}})
+    sim = MissionSim(m)
+    sim.advance({}, {}, [])
+    sim.fail_agent(2)
+    where = (sim.x[2], sim.y[2], sim.h[2])
+    with pytest.raises(ValueError, match='agent 1 has not failed'):
+        sim.rejoin_agent(1)
+    sim.advance({}, {}, [])
+    assert sim.live_ids() == (1,) and 2 not in sim.readings
+    assert sim.rejoin_agent(2) == 3
+    assert sim.live_ids() == (1,)  # not before its step
+    sim.advance({}, {}, [])
+    assert sim.live_ids() == (1, 2) and (sim.x[2], sim.y[2], sim.h[2]) == where
+    r = sim.readings[2]
+    assert r.step == 3 and r.seq == 3  # its third reading: steps 0 and 1, then this one
+    with pytest.raises(ValueError, match='agent_id must be one of'):
+        sim.rejoin_agent(5)

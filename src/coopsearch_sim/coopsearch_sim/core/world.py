@@ -167,6 +167,17 @@ class MissionSim:
         """Take an agent out of the mission (it stopped answering)."""
         self.live[agent_id] = False
 
+    def rejoin_agent(self, agent_id: int) -> int:
+        """Bring a failed agent back (its process restarted): it joins at the next step, where
+        it was when it failed, with a first reading there, as a late joiner does.  Returns
+        that step.  Raises ValueError for an agent that is live or not yet due to join."""
+        if agent_id not in self.live:
+            raise ValueError(f'agent_id must be one of {list(self.ids)}, got {agent_id!r}')
+        if self.live[agent_id] or self.join_step[agent_id] > self.step:
+            raise ValueError(f'agent {agent_id} has not failed: it cannot rejoin')
+        self.join_step[agent_id] = self.step + 1
+        return self.step + 1
+
     def advance(self, turns: dict, shares: dict, found: list) -> None:
         """Apply the live agents' turns for the current step and move to the next.
 
