@@ -14,15 +14,14 @@ The simulator is the team's radio (it relays every share), so cutting host B cut
 from everything: for :data:`APART` steps agents 1 and 2 go on searching, while the simulator
 goes on moving agent 3 straight ahead and sensing for it.  When the link comes back, DDS
 repairs the reliable topics (their history holds :data:`coopsearch_agent.qos.STEP_DEPTH` steps),
-agent 3 passes over the steps it missed (the simulator's status says it has moved on:
-``StepAssembler.advance_to``), fusing the readings and inboxes of those steps that DDS
-delivered with its next decision, and from then on the anti-entropy of ``comms.resync``
+agent 3 works through the steps it missed (its shares of those steps come too late for the
+simulator, which drops them), and from then on the anti-entropy of ``comms.resync``
 (``core/search/resync.py``) has to bring its readings of the partition to agents 1 and 2.
 
 What is judged, from the bag alone (the recorder is on host A):
 
-* every process exits 0; agents 1 and 2 acted at every step of the partition, agent 3 shared
-  nothing of those steps (the gap), and it decided to the last step;
+* every process exits 0; agents 1 and 2 acted at every step of the partition, agent 3's shares
+  of those steps reached host A only after the heal (the gap), and it decided to the last step;
 * every reading the simulator gave any agent (``/agent_i/sim/reading``, unique by
   ``(agent, seq)``) of steps up to a horizon (:func:`horizon`) is in each agent's last digest,
   the partition's readings of both sides included, and nothing else is;
@@ -316,14 +315,13 @@ def coverage_gaps(bag: Bag, delay: int, holds) -> dict:
 
 
 def apart_steps(bag: Bag, run: Run) -> list:
-    """The steps agent 3 missed while cut off: those the simulator took before the heal that
-    agent 3 sent no share of (once back, it passed over them, and over the few more the
-    simulator took before DDS had repaired the link, since the status said it had moved
-    on)."""
-    shared = {int(m.step) for _, m in bag.of_agent(3, topics.OUTBOX)}
+    """The steps agent 3 missed: its share of step k reached host A only after the heal, when
+    the simulator had already published step k + 1 (so the simulator could not relay it)."""
     status = bag.status_ns()
     return sorted(
-        k for k in range(STEPS) if k not in shared and status.get(k, run.heal_ns) < run.heal_ns
+        int(m.step)
+        for t, m in bag.of_agent(3, topics.OUTBOX)
+        if t > run.heal_ns and status.get(int(m.step) + 1, run.heal_ns) < run.heal_ns
     )
 
 

@@ -124,7 +124,10 @@ class AgentNode(Node):
         self.dt = self.mission.timing.dt_s
         self.nh = self.mission.agents.n_headings
         self.mode = AgentState.MODE_STARTING
-        self.steps = StepAssembler()
+        # a late joiner's first step is its join step (agents.join_steps): the simulator sends
+        # it nothing before.  (A status is not trusted to move it: any process can publish one.)
+        joins = self.mission.agents.join_steps
+        self.steps = StepAssembler(first_step=int(joins[self.agent_id - 1]) if joins else 0)
         self.skipped_steps = 0  # steps passed over (StepInputs.skipped)
         self.last_state = None
         self.done = Future()
@@ -229,11 +232,6 @@ class AgentNode(Node):
             over = conv.mission_over(msg)
         except conv.ConversionError as exc:
             return self._drop('status', Refused.MALFORMED, str(exc))
-        if msg.state == MissionStatus.STATE_RUNNING and self.mode != AgentState.MODE_DONE:
-            # the simulator is at msg.step: a step before it that this agent has not decided
-            # will never be complete (it was not live then: restarted, joins late, behind)
-            if self.steps.advance_to(int(msg.step)):
-                self._try_step()
         if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self._publish_belief(msg.step)

@@ -180,6 +180,7 @@ class SimNode(MissionServices, Node):
             and self.started
             and not sim.done
             and sim.state is MissionState.RUNNING
+            and i in sim.live  # a chapter 4 service agent is not the search world's
             and not sim.live[i]
             and sim.join_step[i] <= sim.step
         ):
