@@ -140,6 +140,20 @@ class Hosts:
             ip('-n', h.netns, 'addr', 'add', f'{h.address}/{PREFIX_LEN}', 'dev', h.dev)
             ip('-n', h.netns, 'link', 'set', 'lo', 'up')
             ip('-n', h.netns, 'link', 'set', h.dev, 'up')
+        for h in self.hosts.values():  # a node started before its link has carrier binds to lo
+            deadline = time.monotonic() + 10.0
+            while (
+                'LOWER_UP'
+                not in subprocess.run(
+                    ['ip', '-n', h.netns, '-o', 'link', 'show', 'dev', h.dev],
+                    capture_output=True,
+                    text=True,
+                    timeout=IP_TIMEOUT_S,
+                ).stdout
+            ):
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f'{h.dev} in {h.netns} has no carrier after 10 s')
+                time.sleep(0.05)  # polling the kernel's link state, not waiting for an event
         return self
 
     def cut(self, host: str) -> None:

@@ -138,6 +138,8 @@ def run_partitioned(hosts: Hosts, out, **comms) -> Run:
         ROS_DOMAIN_ID=str(next_domain()),
         FASTDDS_BUILTIN_TRANSPORTS='UDPv4',  # no shared memory, even within a host
         ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET',
+        # unicast discovery to every host as well, should a multicast announcement be missed
+        ROS_STATIC_PEERS=';'.join(h.address for h in hosts.hosts.values()),
         PYTHONUNBUFFERED='1',
     )
     env[PARENT_ENV] = str(os.getpid())  # every node dies with this process
