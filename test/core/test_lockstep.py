@@ -25,8 +25,6 @@ from coopsearch_agent.core.lockstep import (
 
 
 def _value(kind, step):
-    if kind == 'inbox':  # an inbox is a tuple of shares
-        return (f'share@{step}', f'other share@{step}')
     return f'{kind}@{step}'  # a payload that says where it came from
 
 
@@ -375,38 +373,3 @@ def test_an_agent_whose_inputs_were_held_back_waits_from_its_own_clock():
         b.start_clock(7, 200.0)
     with pytest.raises(ValueError, match='now_s must be a number'):
         b.start_clock(1, float('nan'))
-
-
-def test_advance_to_passes_over_steps_that_will_never_complete_keeping_what_came():
-    """The simulator is at step 3 (its status says so) and this agent was not live in steps
-    0 to 2 (it restarted): step 3 goes out next, with the reading and inbox of step 0 and the
-    reading of step 2 that had come; a late input of a passed step is stale."""
-    asm = StepAssembler()
-    _fill(asm, 0, ('reading', 'inbox'))
-    _fill(asm, 2, ('reading',))
-    assert asm.advance_to(3) == (0, 1, 2)
-    assert asm.next_step == 3 and asm.pending_steps == ()
-    assert asm.add('state', 1, 'late').why is Why.STALE
-    _fill(asm, 3)
-    _fill(asm, 4)
-    got = asm.pop_complete()
-    assert [g.step for g in got] == [3, 4] and got[1] == _released(4)  # 4 carries nothing
-    assert got[0].skipped == (0, 1, 2)
-    assert got[0].earlier_readings == (_value('reading', 0), _value('reading', 2))
-    assert got[0].earlier_inbox == tuple(_value('inbox', 0))
-    assert (got[0].state, got[0].reading, got[0].inbox) == (
-        _value('state', 3),
-        _value('reading', 3),
-        _value('inbox', 3),
-    )
-
-
-def test_advance_to_a_step_not_ahead_changes_nothing():
-    asm = StepAssembler()
-    _fill(asm, 0, ('state',))
-    assert asm.advance_to(0) == () and asm.pending_steps == (0,)
-    _fill(asm, 0, ('reading', 'inbox'))
-    assert asm.pop_complete() == [_released(0)]
-    assert asm.advance_to(1) == () and asm.advance_to(0) == ()
-    with pytest.raises(ValueError, match='step must be an int >= 0'):
-        asm.advance_to(-1)

@@ -128,7 +128,6 @@ class AgentNode(Node):
         # it nothing before.  (A status is not trusted to move it: any process can publish one.)
         joins = self.mission.agents.join_steps
         self.steps = StepAssembler(first_step=int(joins[self.agent_id - 1]) if joins else 0)
-        self.skipped_steps = 0  # steps passed over (StepInputs.skipped)
         self.last_state = None
         self.done = Future()
         self.drop_count = 0
@@ -304,17 +303,7 @@ class AgentNode(Node):
         step = inputs.step
         self.mode = AgentState.MODE_SEARCHING
         x, y, h = inputs.state
-        if inputs.skipped:
-            # restarted, rejoined or behind: the simulator moved past these steps; what they
-            # did bring is fused with this one (teammates resend the rest: comms.resync)
-            self.skipped_steps += len(inputs.skipped)
-            self.get_logger().warning(
-                f'step {step}: steps {inputs.skipped[0]}..{inputs.skipped[-1]} passed over '
-                f'({self.skipped_steps} so far)',
-                throttle_duration_sec=WARN_PERIOD_S,
-            )
-        own = [*inputs.earlier_readings, inputs.reading]
-        decision = self.core.decide(step, x, y, h, own, [*inputs.earlier_inbox, *inputs.inbox])
+        decision = self.core.decide(step, x, y, h, [inputs.reading], list(inputs.inbox))
         if self.core.silent_teammates and step > self.mission.comms.delay:
             # before step 1 + delay no share can have arrived: planning alone is expected then
             self.get_logger().warning(

@@ -80,11 +80,6 @@ class StepInputs:
     state: object  # the node's (x, y, heading_index) [cells]
     reading: object  # coopsearch_agent.core.types.Reading
     inbox: object  # tuple of coopsearch_agent.core.types.Share
-    #: steps passed over for this one (their inputs never all came: see pop_complete)
-    skipped: tuple = ()
-    #: the readings and the inboxes' shares those steps did receive, oldest step first
-    earlier_readings: tuple = ()
-    earlier_inbox: tuple = ()
 
 
 def _check_step(step) -> int:
@@ -117,10 +112,6 @@ class StepAssembler:
         self._next = first_step
         self._max_ahead = max_ahead
         self._pending: dict[int, dict] = {}
-        # what steps passed over by advance_to leave for the next step released
-        self._skipped: list = []
-        self._carried_readings: list = []
-        self._carried_inbox: list = []
 
     @property
     def next_step(self) -> int:
@@ -149,49 +140,16 @@ class StepAssembler:
         slot[kind] = value
         return None
 
-    def advance_to(self, step: int) -> tuple:
-        """The simulator is at ``step`` (its status says so): the steps before it that are
-        still buffered will never be complete (this agent was not live in them: it failed and
-        restarted, joins late, or fell behind in realtime).  They are passed over: the next
-        step released is ``step`` or later, and it carries the readings and inbox shares those
-        steps did receive (:class:`StepInputs` ``skipped``, ``earlier_readings``,
-        ``earlier_inbox``), so that nothing that arrived is lost.  Returns the steps passed
-        over; nothing happens when ``step`` is not ahead of :attr:`next_step`."""
-        _check_step(step)
-        if step <= self._next:
-            return ()
-        passed = tuple(range(self._next, step))
-        for j in sorted(k for k in self._pending if k < step):
-            slot = self._pending.pop(j)
-            if 'reading' in slot:
-                self._carried_readings.append(slot['reading'])
-            if 'inbox' in slot:
-                self._carried_inbox.extend(slot['inbox'])
-        self._skipped.extend(passed)
-        self._next = step
-        return passed
-
     def pop_complete(self) -> list[StepInputs]:
         """The complete steps from :attr:`next_step` on, in order, removed from the buffer.
 
         Stops at the first step that misses an input, so a step is never released before
-        the ones it follows (:meth:`advance_to` passes over steps that will never complete).
+        the ones it follows.
         """
         out = []
         while len(self._pending.get(self._next, ())) == len(AGENT_INPUTS):
             slot = self._pending.pop(self._next)
-            out.append(
-                StepInputs(
-                    self._next,
-                    slot['state'],
-                    slot['reading'],
-                    slot['inbox'],
-                    skipped=tuple(self._skipped),
-                    earlier_readings=tuple(self._carried_readings),
-                    earlier_inbox=tuple(self._carried_inbox),
-                )
-            )
-            self._skipped, self._carried_readings, self._carried_inbox = [], [], []
+            out.append(StepInputs(self._next, slot['state'], slot['reading'], slot['inbox']))
             self._next += 1
         return out
 
