@@ -340,3 +340,17 @@ def test_the_verb_writes_an_mp4_that_reads_back_frame_for_frame(ch6, tmp_path):
             # the agent's disc, through yuv420p's halved chroma and the codec's rounding
             got = frame[round(row), round(col)].astype(int)
             assert np.abs(got - render.agent_rgb(i)).max() <= 40, (k, i, got)
+
+
+def test_a_step_the_bag_lacks_shows_the_last_cell_under_the_teammates_current_ones():
+    # agent 1's marker of step 1 is missing: its step-0 cell {0, 1, 2} is drawn at step 1, but
+    # agent 0's cell recorded at step 1 ({2, 3}) is drawn over it, whatever the agents' order
+    for flip in (False, True):
+        cells_of = [{0: np.array([3]), 1: np.array([2, 3])}, {0: np.array([0, 1, 2])}]
+        if flip:
+            cells_of = cells_of[::-1]
+        owner = render_vorsearch.drawn_owners(3, 5, cells_of)
+        a0, a1 = (1, 0) if flip else (0, 1)
+        want = np.array([[a1, a1, a1, a0, -1], [a1, a1, a0, a0, -1], [a1, a1, a0, a0, -1]])
+        np.testing.assert_array_equal(owner, want)
+    assert (render_vorsearch.drawn_owners(2, 3, [{1: np.array([0])}])[0] == -1).all()

@@ -137,8 +137,8 @@ def read(bag: pathlib.Path, present: set, map_agent: int = 1) -> VorSearchRecord
             log_phi.append(np.log10(phi).astype(np.float32))
 
     step_of = {t: k for k, t in stamps.items()}
-    owner = np.full((len(scans), grid.n_cells), -1, dtype=np.int64)
-    for a, i in enumerate(ids):
+    cells_of = []  # per agent: {step: flat cells of its V'_i drawn at that step}
+    for i in ids:
         cells_at = {}
         for _, arr in got.get(f'{topics.agent_ns(i)}/{topics.VORSEARCH_MARKERS}', []):
             for mk in arr.markers:
@@ -148,11 +148,8 @@ def read(bag: pathlib.Path, present: set, map_agent: int = 1) -> VorSearchRecord
                     rc = np.floor(pts[:, ::-1] / grid.h_m).astype(np.int64)
                     ok = np.all((rc >= 0) & (rc < (grid.rows, grid.cols)), axis=1)
                     cells_at[step_of[t]] = rc[ok, 0] * grid.cols + rc[ok, 1]
-        known = sorted(cells_at)
-        for k in range(len(scans)):
-            j = np.searchsorted(known, k, side='right') - 1
-            if j >= 0:
-                owner[k, cells_at[known[j]]] = a
+        cells_of.append(cells_at)
+    owner = drawn_owners(len(scans), grid.n_cells, cells_of)
     return VorSearchRecording(
         steps=tuple(s.step for s in scans),
         t_s=tuple(stamps[s.step] / 1e9 for s in scans),
@@ -171,6 +168,27 @@ def read(bag: pathlib.Path, present: set, map_agent: int = 1) -> VorSearchRecord
         r_o_m=float(params.r_o_m),
         outcome=R.outcome(got[topics.STATUS]) if got[topics.STATUS] else 'RUNNING',
     )
+
+
+def drawn_owners(n_steps: int, n_cells: int, cells_of) -> np.ndarray:
+    """``(n_steps, n_cells)`` index into the agents of the cell ``V'_i`` each cell is drawn in
+    (-1: none), from ``cells_of[a]``, agent ``a``'s ``{step: flat cells}`` as the bag holds them.
+
+    A step whose marker the bag lacks (the latched topic keeps one message, so a busy recorder
+    can miss one) shows the agent's last recorded cell; fresher cells are drawn over older
+    ones, so a stale cell never hides a teammate's current one.
+    """
+    owner = np.full((n_steps, n_cells), -1, dtype=np.int64)
+    known = [sorted(c) for c in cells_of]
+    for k in range(n_steps):
+        shown = []  # (the step its cell was recorded at, agent): the freshest drawn last
+        for a in range(len(cells_of)):
+            j = np.searchsorted(known[a], k, side='right') - 1
+            if j >= 0:
+                shown.append((known[a][j], a))
+        for at, a in sorted(shown):
+            owner[k, cells_of[a][at]] = a
+    return owner
 
 
 def title(rec: VorSearchRecording, k: int) -> str:
