@@ -4,11 +4,13 @@ mission`` (test_mission_control.py does the same for chapters 2-3).
 
 Per chapter: a mission paused mid-way holds (no step, no clock, no metrics; its watchdog held
 past the agents' timeout), resumes, and ends with the files of an uninterrupted ``coopsearch
-run`` byte for byte; and a recalled one ends RECALLED with every agent home, judged from what
-this process received (launched with ``--no-record``: the rebuild of a bag's outputs expects a
-mission that ran its course).  Homes are what the mission's first messages showed (the
-starts, the bases); tolerances are the recall's documented ones (a cell, a step)."""
+run`` byte for byte; a recalled one ends RECALLED with every agent home, judged from what this
+process received, and its results rebuilt from the bag hold the flight home; an aborted one
+ends ABORTED where it stopped, its results the first steps of the uninterrupted run's.  Homes
+are what the mission's first messages showed (the starts, the bases); tolerances are the
+recall's documented ones (a cell, a step)."""
 
+import csv
 import json
 import re
 
@@ -20,6 +22,7 @@ from testing_utils import next_domain
 
 from coopsearch_agent.core.mission.schema import parse_mission
 from coopsearch_sim.vorsearch_mission import vorsearch_setup
+from coopsearch_tools.results import read_topic
 
 pytestmark = pytest.mark.system
 
@@ -124,6 +127,12 @@ def test_a_paused_mission_holds_and_resumes_to_the_uninterrupted_run(
     assert set(codes.values()) == {0}
 
 
+def rows(path) -> list:
+    """A CSV file's rows as ``{column: text}``."""
+    with open(path, newline='') as fh:
+        return list(csv.DictReader(fh))
+
+
 def positions(msg) -> np.ndarray:
     """(n, 2) [m] of a metrics message (the service team's in chapter 4)."""
     if hasattr(msg, 'x_m'):
@@ -134,7 +143,7 @@ def positions(msg) -> np.ndarray:
 @pytest.mark.parametrize('chapter', list(CHAPTERS))
 def test_a_recalled_mission_ends_with_every_agent_home(chapter, tmp_path, stop_after):
     raw, _, topic, _ = CHAPTERS[chapter]
-    run = launched(tmp_path, chapter, record=False)
+    run = launched(tmp_path, chapter, record=True)
     stop_after(run)
     held = run.pause_running(min_step=3 if chapter != 'ch6' else 60)
     recalled = run.mission_cli('recall')
@@ -144,10 +153,12 @@ def test_a_recalled_mission_ends_with_every_agent_home(chapter, tmp_path, stop_a
     )
     run.spin_until(lambda: run.status[-1].state == 6, 60, 'RECALLED')  # STATE_RECALLED
     final = run.status[-1].step  # and the last metrics, on their own topic
-    step_of = (lambda m: m.tick) if chapter == 'ch4' else (lambda m: m.step)
-    run.spin_until(lambda: run.got[topic] and step_of(run.got[topic][-1]) >= final, 30, 'metrics')
+    if chapter != 'ch4':  # a chapter 4 status names no tick: its metrics are read from the bag
+        run.spin_until(lambda: run.got[topic] and run.got[topic][-1].step >= final, 30, 'metrics')
     got = run.got[topic]
     assert run.finish() == 0, run.text()
+    if chapter == 'ch4':  # every message the simulator published, as the recorder received it
+        got = [m for _, m in read_topic(run.out / 'bag', topic)]
     codes = json.loads((run.out / 'metrics.json').read_text())['exit_codes']
     assert set(codes.values()) == {0}
     status = run.status
@@ -169,3 +180,73 @@ def test_a_recalled_mission_ends_with_every_agent_home(chapter, tmp_path, stop_a
         starts = [((x * res), (y * res)) for x, y, _ in raw['agents']['start']]
         for k, (sx, sy) in enumerate(starts):
             assert np.hypot(status[-1].x[k] - sx, status[-1].y[k] - sy) <= step_m
+    # the results, rebuilt from the bag: every step up to the recall's end, the flight home
+    assert json.loads((run.out / 'metrics.json').read_text())['outcome'] == 'RECALLED'
+    steps = rows(run.out / 'steps.csv')
+    assert [int(r['step']) for r in steps] == list(range(final + 1))
+    n = raw['agents']['count']
+    if chapter == 'ch4':  # the search's states; the service team's metrics past the duration
+        homeward = ['RETURNING'] * (final - held - 1) + ['RECALLED']
+        assert [r['state'] for r in steps[held + 1 :]] == homeward
+        c = parse_mission(raw).coverage
+        cov = rows(run.out / 'coverage.csv')
+        every = round(c.metrics_period_s / c.dt_s)
+        assert [int(r['tick']) for r in cov[:-1]] == list(range(0, every * (len(cov) - 1), every))
+        assert int(cov[-1]['search_step']) == final
+        assert float(cov[-1]['t_s']) > c.duration_s
+        ids = range(n + 1, n + 1 + c.service_count)
+        assert [
+            (int(r['tick']), *(float(r[f'agent_{j}_{a}_m']) for a in 'xy' for j in ids))
+            for r in cov
+        ] == [(m.tick, *m.x_m, *m.y_m) for m in got]  # every one the simulator published
+        return
+    if chapter == 'ch5':  # the last row is the base cells this process received
+        assert [int(steps[-1][f'agent_{j}_cell']) for j in range(1, n + 1)] == list(last.cells)
+    else:  # the flight home's positions, with no agent's command
+        assert [float(steps[-1][f'agent_{j}_x']) for j in range(1, n + 1)] == list(last.x)
+        assert [float(steps[-1][f'agent_{j}_y']) for j in range(1, n + 1)] == list(last.y)
+        assert all(r['agent_1_mode'] for r in steps[:held])
+        assert not any(r[f'agent_{j}_mode'] for r in steps[held:] for j in range(1, n + 1))
+    agents = rows(run.out / 'agents.csv')  # what the agents decided: nothing on the way home
+    assert [(int(r['step']), int(r['agent_id'])) for r in agents] == [
+        (k, j) for k in range(held) for j in range(1, n + 1)
+    ]
+
+
+@pytest.mark.parametrize('chapter', list(CHAPTERS))
+def test_an_aborted_mission_keeps_the_steps_it_ran(chapter, tmp_path, stop_after):
+    raw, _, _, _ = CHAPTERS[chapter]
+    run = launched(tmp_path, chapter, record=True)
+    stop_after(run)
+    held = run.pause_running(min_step=2 if chapter != 'ch6' else 20)
+    aborted = run.mission_cli('abort')
+    assert aborted.returncode == 0, aborted.stdout + aborted.stderr
+    assert aborted.stdout.startswith(f'abort: aborted at step {held}: the agents stay where')
+    assert run.finish() == 0, run.text()
+    ran = tmp_path / 'run'  # the same seed uninterrupted: the aborted mission is its beginning
+    proc = run_cli(['run', str(mission_file(tmp_path, chapter)), '--out', str(ran)],
+                   next_domain())  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((run.out / 'metrics.json').read_text())['outcome'] == 'ABORTED'
+    got, want = rows(run.out / 'steps.csv'), rows(ran / 'steps.csv')
+    assert [int(r['step']) for r in got] == list(range(held + 1))
+    if chapter == 'ch4':
+        assert got == want[:held] + [{**want[held], 'state': 'ABORTED'}]
+        cov, cov_want = rows(run.out / 'coverage.csv'), rows(ran / 'coverage.csv')
+        assert cov[:-1] == cov_want[: len(cov) - 1]
+        # the metrics of the tick the abort ended (the service team's, and the search's step)
+        end = {int(r['tick']): r for r in cov_want}.get(int(cov[-1]['tick']))
+        assert int(cov[-1]['search_step']) == held
+        assert int(cov[-1]['tick']) > int(cov[-2]['tick'])
+        if end is not None:
+            same = [k for k in end if not k.startswith(('search_step', 'found'))]
+            assert [cov[-1][k] for k in same] == [end[k] for k in same]
+        return
+    n = raw['agents']['count']
+    if chapter == 'ch5':
+        assert got == want[: held + 1]
+    else:  # the last scan's row has no command: the abort ended the step before its commands
+        blank = {f'agent_{j}_{c}': '' for j in range(1, n + 1) for c in ('mode', 'u', 'saturated')}
+        assert got == want[:held] + [{**want[held], **blank}]
+    agents, agents_want = rows(run.out / 'agents.csv'), rows(ran / 'agents.csv')
+    assert agents == [r for r in agents_want if int(r['step']) < held]

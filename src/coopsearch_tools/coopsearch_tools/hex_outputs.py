@@ -10,7 +10,8 @@
 
 The in-process runner writes them from its records; ``coopsearch launch`` rebuilds the same
 records from the bag's ``/metrics/hex`` and ``/agent_<id>/hex/status`` messages, so both write
-the same bytes.
+the same bytes (:func:`hex_sequence`: the simulator's and the agents' own messages, up to the
+mission's end, an abort's or a recall's too).
 """
 
 from __future__ import annotations
@@ -18,9 +19,13 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import pathlib
 
+from coopsearch_agent.core.hex.grid import N_HEADINGS, HexGrid
+from coopsearch_agent.core.hex.types import HexMode
 from coopsearch_sim.core.hex_world import HexMetrics, HexRecord, HexScore
+from coopsearch_sim.core.world import MissionState
 from coopsearch_tools.hex_runner import AgentRecord
 
 STEP_COLUMNS = (
@@ -236,44 +241,181 @@ def run_extra(mission, n_targets: int) -> dict:
     return {'mission': mission.name, 'seed': mission.seed, 'n_targets': n_targets}
 
 
-def hex_outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: dict) -> dict:
-    """``steps.csv``, ``agents.csv`` and ``metrics.json`` of a chapter 5 mission from its bag.
+#: The counters of a /metrics/hex record that never go back (totals so far, and the targets
+#: declared: a declaration is never taken back).
+_TOTALS = (
+    'fuel_outs',
+    'off_grid',
+    'obstacle',
+    'collision',
+    'refused',
+    'refuel_entries',
+    'refuels',
+    'shares_sent',
+    'shares_lost',
+    'shares_refused',
+)
 
-    Raises ``RuntimeError`` when the bag misses a step of ``/metrics/hex`` or of an agent's
-    ``hex/status``.
-    """
+
+def _totals(rec: HexRecord) -> tuple:
+    return tuple(getattr(rec.metrics, name) for name in _TOTALS) + tuple(rec.score)
+
+
+def record_from_metrics(msg) -> HexRecord:
+    """One ``/metrics/hex`` message as a HexRecord; ``ValueError`` when its per-agent arrays
+    differ in length (:func:`records_from_metrics`) or a number is NaN (the simulator
+    publishes neither)."""
+    (rec,) = records_from_metrics([msg])
+    m = rec.metrics
+    if any(math.isnan(v) for v in (m.uncertainty, m.uncertainty_all, m.min_fuel, *m.fuel)):
+        raise ValueError(f'/metrics/hex at step {m.step}: a number is NaN')
+    return rec
+
+
+def agent_record_from_status(msg) -> AgentRecord:
+    """One ``hex/status`` message as an AgentRecord; ``ValueError`` for a mode not in
+    :class:`HexMode` or a NaN (an agent publishes neither; ``plan_value`` may be inf)."""
+    (rec,) = agent_records_from_status([msg])
+    if rec.mode not in {int(m) for m in HexMode}:
+        raise ValueError(f'hex/status mode must be one of {[int(m) for m in HexMode]}')
+    floats = (rec.fuel, rec.plan_value, rec.coverage_cost, rec.total_uncertainty)
+    if any(math.isnan(v) for v in floats):
+        raise ValueError('hex/status: a number is NaN')
+    return rec
+
+
+class HexRules:
+    """What the chapter 5 simulator's own ``/metrics/hex`` and ``/mission/status`` keep to
+    (``hex_sim_node``; the rules :func:`coopsearch_tools.results.team_sequence` takes them
+    by): the mission's team on its grid; at step 0 nothing counted yet and every agent's
+    tank full (``hex.fuel``); from a step to the next, every agent in its cell or the next
+    one and no total going back; a step's status says what its metrics say (positions the
+    cells' centres, headings, the targets found on agent 1's map), TIMED_OUT at
+    ``steps`` and RUNNING before (or the operator's states)."""
+
+    def __init__(self, mission):
+        self.ids = tuple(range(1, mission.agents.count + 1))
+        self.grid = HexGrid(mission.grid.width, mission.grid.height)
+        self.res = float(mission.grid.resolution_m)
+        self.fuel = float(mission.hex.fuel)
+        self.steps = int(mission.steps)
+        self.neighbours = self.grid.neighbours()
+
+    record = staticmethod(record_from_metrics)
+
+    @staticmethod
+    def step(rec: HexRecord) -> int:
+        return rec.metrics.step
+
+    def problem(self, rec: HexRecord, msg) -> str | None:
+        m = rec.metrics
+        ok = (
+            tuple(int(i) for i in msg.agent_ids) == self.ids
+            and all(c < self.grid.n_cells for c in m.cells)
+            and all(h < N_HEADINGS for h in m.headings)
+        )
+        return None if ok else 'not this mission'
+
+    def status_problem(self, status, msg) -> str | None:
+        return None if status.agent_ids == self.ids else 'not this mission'
+
+    def first(self, rec: HexRecord) -> bool:
+        m = rec.metrics
+        return (
+            m.step == 0
+            and not any(_totals(rec))
+            and m.fuel == (self.fuel,) * len(self.ids)
+            and not any(m.refuel_left)
+        )
+
+    def follows(self, prev: HexRecord, rec: HexRecord) -> bool:
+        was, now = prev.metrics.cells, rec.metrics.cells
+        return (
+            rec.metrics.step == prev.metrics.step + 1
+            and all(b >= a for a, b in zip(_totals(prev), _totals(rec)))
+            and all(c == p or c in self.neighbours[p] for p, c in zip(was, now))
+        )
+
+    def agrees(self, rec: HexRecord, status) -> bool:
+        m, s = rec.metrics, rec.score
+        if status.state is MissionState.RUNNING and m.step >= self.steps:
+            return False
+        if status.state is MissionState.TIMED_OUT and m.step != self.steps:
+            return False
+        xy = self.grid.map_xy(list(m.cells), self.res)
+        return (
+            status.step == m.step
+            and (status.found_true, status.found_false) == (s.true_first, s.false_first)
+            and status.heading_index == m.headings
+            and status.x_m == tuple(float(v) for v in xy[:, 0])
+            and status.y_m == tuple(float(v) for v in xy[:, 1])
+        )
+
+
+def hex_sequence(mission, got: dict, where, dropped=None) -> tuple:
+    """``(sequence, agent_records)`` of a chapter 5 mission from its messages ``got``
+    (``{topic: [(t_ns, msg), ...]}`` in bag order, :func:`coopsearch_tools.results.read_topics`'s;
+    ``where`` names them in errors): the simulator's own steps 0 .. K, K the step of its final
+    status (its ``steps``, an abort's or a recall's end), as a
+    :class:`~coopsearch_tools.results.TeamSequence` (:func:`~.results.team_sequence`
+    by :class:`HexRules`), and each agent's ``hex/status`` of the steps whose actions the
+    simulator applied (those before an abort's or a recall's step;
+    :func:`~coopsearch_tools.results.agent_sequence`), agent by agent.  Messages published
+    into the mission by anyone else that keep to neither are left out, counted by topic and
+    reason into ``dropped`` (a dict, if given).  Raises ``RuntimeError`` when a step of either
+    is missing."""
     from coopsearch_agent import topics
-    from coopsearch_tools.results import bag_counts, read_topics
+    from coopsearch_tools.results import agent_sequence, team_sequence
+
+    dropped = {} if dropped is None else dropped
+    seq = team_sequence(
+        got.get(topics.METRICS_HEX, []),
+        got.get(topics.STATUS, []),
+        HexRules(mission),
+        where,
+        topics.METRICS_HEX,
+        dropped,
+    )
+    agent_records = []
+    for i in range(mission.agents.count):
+        name = f'{topics.agent_ns(i + 1)}/{topics.HEX_STATUS}'
+        agent_records += agent_sequence(
+            got.get(name, []),
+            seq.applied,
+            agent_record_from_status,
+            lambda rec, msg, i=i: None if rec.agent == i else 'not this mission',
+            where,
+            name,
+            dropped,
+        )
+    return seq, agent_records
+
+
+def hex_outputs_from_bag(
+    mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: dict, dropped=None
+) -> dict:
+    """``steps.csv``, ``agents.csv`` and ``metrics.json`` of a chapter 5 mission from its bag
+    (:func:`hex_sequence`, which counts the messages left out into ``dropped``, a dict if
+    given, and says when it raises ``RuntimeError``); ``metrics.json`` adds the
+    operator's end (:func:`~coopsearch_tools.results.operator_end`)."""
+    from coopsearch_agent import topics
+    from coopsearch_tools.results import bag_counts, operator_end, read_topics
 
     n = mission.agents.count
     status = [f'{topics.agent_ns(i)}/{topics.HEX_STATUS}' for i in range(1, n + 1)]
-    bag = read_topics(bag_dir, [topics.METRICS_HEX, topics.TARGETS, *status])
-    try:
-        records = records_from_metrics([m for _, m in bag[topics.METRICS_HEX]])
-    except ValueError as exc:
-        raise RuntimeError(str(exc)) from None
-    steps = [r.metrics.step for r in records]
-    if steps != list(range(mission.steps + 1)):
-        raise RuntimeError(
-            f'/metrics/hex in {bag_dir} has steps {steps[:3]}...{steps[-3:]} ({len(steps)} '
-            f'messages), not 0..{mission.steps}'
-        )
-    agent_records = []
-    for name in status:
-        got = agent_records_from_status([m for _, m in bag[name]])
-        if [r.step for r in got] != list(range(mission.steps)):
-            raise RuntimeError(f'{name} in {bag_dir} misses steps ({len(got)} messages)')
-        agent_records.extend(got)
+    bag = read_topics(bag_dir, [topics.METRICS_HEX, topics.STATUS, topics.TARGETS, *status])
+    seq, agent_records = hex_sequence(mission, bag, bag_dir, dropped)
     targets = bag[topics.TARGETS]
     n_targets = len(targets[-1][1].poses) if targets else 0
     return write_hex_outputs(
         out,
-        records,
+        list(seq.records),
         agent_records,
         n,
         {
             **extra,
             **run_extra(mission, n_targets),
+            **operator_end(seq.final),
             'bag_message_counts': bag_counts(bag_dir),
         },
     )
