@@ -2,7 +2,9 @@
 coverage cost H (4-3), the found targets, every service agent's position), ``metrics.json``
 (H at the thesis's report times, found targets over time) and ``coverage.png`` (H(t) and the
 found targets, like Figs 4-4 and 4-7).  The in-process runner writes them from its records;
-``coopsearch launch`` rebuilds the same records from the bag's ``/metrics/coverage``.
+``coopsearch launch`` rebuilds the same records from the bag's ``/metrics/coverage``
+(:func:`coverage_sequence`: the simulator's own messages, up to the mission's end, which an
+abort or a recall's end puts at any tick, a recall's flight home past ``coverage.duration_s``).
 """
 
 from __future__ import annotations
@@ -10,9 +12,12 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import pathlib
+from collections import Counter
 
-from coopsearch_sim.core.coverage_world import CoverageRecord
+from coopsearch_agent.core.control.wmr_sync import dt_ns
+from coopsearch_sim.core.coverage_world import CoverageRecord, ticks
 
 #: The times of Table 4-1 [s] (L1661); each is reported where the mission lasts that long.
 REPORT_TIMES_S = (0.0, 120.0, 160.0, 200.0, 240.0)
@@ -112,3 +117,109 @@ def records_from_metrics(messages) -> list:
             )
         )
     return out
+
+
+def record_from_metrics(msg) -> CoverageRecord:
+    """One ``/metrics/coverage`` message as a CoverageRecord; ``ValueError`` when its arrays
+    differ in length or a value is not finite (the simulator publishes neither)."""
+    (rec,) = records_from_metrics([msg])
+    n = len(msg.agent_ids)
+    if not len(rec.x_m) == len(rec.y_m) == n:
+        raise ValueError(
+            f'/metrics/coverage at tick {rec.tick}: x_m ({len(rec.x_m)}) and y_m '
+            f'({len(rec.y_m)}) must each have an entry per agent_ids ({n})'
+        )
+    if not all(math.isfinite(v) for v in (rec.cost_exact, *rec.x_m, *rec.y_m)):
+        raise ValueError(f'/metrics/coverage at tick {rec.tick}: a value is not finite')
+    return rec
+
+
+class CoverageRules:
+    """What the chapter 4 simulator's own ``/metrics/coverage`` keep to
+    (``coverage_sim_node``): one message at tick 0 and at every ``coverage.metrics_period_s``
+    after it, stamped ``tick * dt``, for the mission's service team, and one at the tick the
+    mission ends (its time up, an abort, a recall's end: a recall's flight home may run past
+    ``coverage.duration_s``); search steps and found targets never go back."""
+
+    def __init__(self, mission):
+        c = mission.coverage
+        first = mission.agents.count + 1
+        self.ids = tuple(range(first, first + c.service_count))
+        self.dt_ns = dt_ns(c.dt_s)
+        self.every = max(1, ticks(c.metrics_period_s, c.dt_s))  # CoverageWorld.metric_ticks
+        self.end_tick = ticks(c.duration_s, c.dt_s)
+
+    def problem(self, rec: CoverageRecord, msg) -> str | None:
+        if tuple(int(j) for j in msg.agent_ids) != self.ids:
+            return 'not this mission'
+        if rec.t_s != round(rec.tick * self.dt_ns / 1e9, 9):
+            return 'malformed'  # the stamp is not the tick's time
+        return None
+
+    def next_ticks(self, prev: CoverageRecord):
+        """The ticks a message may have after ``prev``: up to the next period's (an end may
+        come before it); none after an end between two periods'."""
+        if prev.tick % self.every:
+            return ()
+        return range(prev.tick + 1, prev.tick + self.every + 1)
+
+    @staticmethod
+    def follows(prev: CoverageRecord, rec: CoverageRecord) -> bool:
+        return (
+            rec.search_step >= prev.search_step
+            and rec.found_true >= prev.found_true
+            and rec.found_false >= prev.found_false
+        )
+
+    def ends(self, rec: CoverageRecord, summary: dict) -> bool:
+        """Whether ``rec`` can be the metrics of the mission's end, whose last status
+        ``summary`` (:func:`coopsearch_tools.outputs.mission_summary`) gives: its search step
+        and found targets, at ``coverage.duration_s`` when the mission ran its time."""
+        if summary['outcome'] in ('FINISHED', 'TIMED_OUT') and rec.tick != self.end_tick:
+            return False
+        last = (summary['steps'], summary['found_true'], summary['found_false'])
+        return (rec.search_step, rec.found_true, rec.found_false) == last
+
+
+def coverage_sequence(mission, messages, summary: dict, where, dropped=None) -> list:
+    """The chapter 4 simulator's CoverageRecords from its ``/metrics/coverage`` messages
+    (``[(t_ns, msg), ...]`` in bag order; ``where`` names them in errors), up to the
+    mission's end, whose last status ``summary`` gives (:class:`CoverageRules`): the sequence
+    it published (:func:`coopsearch_tools.results.metrics_chain`; a message published into
+    the mission by anyone else that does not keep to it is left out, counted by reason into
+    ``dropped['/metrics/coverage']``, a dict if given).  Raises ``RuntimeError`` naming
+    ``where`` when there is no such sequence."""
+    from coopsearch_agent import topics
+    from coopsearch_tools.results import metrics_chain, sequence_candidates
+
+    rules = CoverageRules(mission)
+    dropped = {} if dropped is None else dropped
+    d = dropped.setdefault(topics.METRICS_COVERAGE, Counter())
+    cands = sequence_candidates(messages, record_from_metrics, rules.problem, d)
+    path = metrics_chain(
+        cands,
+        step=lambda r: r.tick,
+        first=lambda r: r.tick == 0,
+        follows=rules.follows,
+        next_steps=rules.next_ticks,
+        ends=lambda r: rules.ends(r, summary),
+        dropped=d,
+    )
+    if path is None:
+        raise RuntimeError(
+            f'the bag has no coverage metrics up to the end in {where}: no sequence of '
+            f'{topics.METRICS_COVERAGE} the simulator could have published (ticks 0, '
+            f'{rules.every}, {2 * rules.every}, ... up to the one of the final status, '
+            f'{summary["outcome"]} at search step {summary["steps"]} with its found targets) '
+            f'among {len(cands)} messages'
+        )
+    return [cands[i][1] for i in path]
+
+
+def coverage_from_bag(mission, bag_dir: pathlib.Path, summary: dict, dropped=None) -> list:
+    """:func:`coverage_sequence` of the bag's ``/metrics/coverage``."""
+    from coopsearch_agent import topics
+    from coopsearch_tools.results import read_topic
+
+    messages = read_topic(bag_dir, topics.METRICS_COVERAGE)
+    return coverage_sequence(mission, messages, summary, bag_dir, dropped)

@@ -554,22 +554,283 @@ def outputs_from_bag(
     return summary
 
 
+# ---- chapters 4 to 6: the simulators' own metrics (and statuses, and the agents') ----------
+
+#: Why a chapter 4-6 rebuild left a message out (the keys of each topic's Counter in the
+#: ``dropped`` of :func:`metrics_chain`, :func:`team_sequence` and :func:`agent_sequence`):
+#: a fixed set, the offending values are not kept.
+SEQUENCE_DROPS = (
+    'malformed',  # arrays of the wrong length, a non-finite value, an unknown state or mode
+    'not this mission',  # another team or agent, a cell or a position outside its world
+    'after the end',  # a step past the final one (an agent's: past the last one applied)
+    'out of sequence',  # not in the publisher's sequence: a second one of its step, ...
+)
+
+
+def _first_path(starts, successors, is_end):
+    """The first path ``[node, ...]`` from a node of ``starts`` to one ``is_end`` accepts, or
+    None: depth first in the order ``starts`` and ``successors(node)`` give, a node's
+    successors before ending at it (a sequence goes on while it can reach an end: the last
+    metrics of a recall need not differ from the ones before), each node abandoned for good
+    once it has led nowhere (``successors`` and ``is_end`` depend on the node alone).
+    Iterative: a chapter 4 mission has thousands of metrics steps."""
+    dead = set()
+    for start in starts:
+        if start in dead:
+            continue
+        stack = [(start, iter(successors(start)))]
+        while stack:
+            node, nexts = stack[-1]
+            nxt = next((n for n in nexts if n not in dead), None)
+            if nxt is not None:
+                stack.append((nxt, iter(successors(nxt))))
+            elif is_end(node):
+                return [n for n, _ in stack]
+            else:
+                dead.add(node)
+                stack.pop()
+    return None
+
+
+def sequence_candidates(messages, convert, problem, dropped: Counter) -> list:
+    """``[(t_ns, record), ...]``, bag order, of ``messages`` ``[(t_ns, msg), ...]``: each that
+    ``convert(msg)`` takes (a ValueError: ``'malformed'``) and ``problem(record, msg)`` finds
+    no fault with (else its reason, an entry of :data:`SEQUENCE_DROPS`), counted into
+    ``dropped``; a repeat of a record taken is no news (neither taken again nor counted)."""
+    out, seen = [], set()
+    for t_ns, msg in messages:
+        try:
+            rec = convert(msg)
+        except ValueError:
+            dropped['malformed'] += 1
+            continue
+        why = problem(rec, msg)
+        if why is not None:
+            dropped[why] += 1
+        elif rec not in seen:
+            seen.add(rec)
+            out.append((t_ns, rec))
+    return out
+
+
+def _by_step(cands, step) -> dict:
+    out = {}
+    for i, (_, rec) in enumerate(cands):
+        out.setdefault(step(rec), []).append(i)
+    return out
+
+
+def _count_left_out(cands, taken, step, last, dropped: Counter) -> None:
+    for i, (_, rec) in enumerate(cands):
+        if i not in taken:
+            dropped['after the end' if step(rec) > last else 'out of sequence'] += 1
+
+
+def metrics_chain(cands, *, step, first, follows, next_steps, ends, dropped=None):
+    """One metrics topic's sequence as its publisher sent it: the records of ``cands``
+    (:func:`sequence_candidates`) from one ``first`` accepts to one ``ends`` accepts, each
+    later in the bag than the one before (a publisher's messages arrive in the order it sent
+    them), of a step ``next_steps(prev)`` names and one ``follows(prev, rec)`` accepts
+    (:func:`_first_path`); the indices into ``cands``, or None.  With a path, the candidates
+    left out are counted into ``dropped`` (a Counter, if given): past the last step taken
+    ``'after the end'``, the others ``'out of sequence'``."""
+    by_step = _by_step(cands, step)
+
+    def successors(i):
+        rec = cands[i][1]
+        for k in next_steps(rec):
+            for j in by_step.get(k, ()):
+                if j > i and follows(rec, cands[j][1]):
+                    yield j
+
+    starts = [i for i, (_, rec) in enumerate(cands) if first(rec)]
+    path = _first_path(starts, successors, lambda i: ends(cands[i][1]))
+    if path is not None and dropped is not None:
+        _count_left_out(cands, set(path), step, step(cands[path[-1]][1]), dropped)
+    return path
+
+
+@dataclasses.dataclass(frozen=True)
+class TeamSequence:
+    """A chapter 5 or 6 simulator's own sequence (:func:`team_sequence`).
+
+    ``records``: its metrics records of steps 0 .. K, one per step; ``final``: the status
+    that ended the mission (a final state, at step K); ``applied``: the agents' decisions of
+    steps 0 .. applied - 1 are the ones it applied (the steps after which its world advanced:
+    the next step's status is running, finished or timed out; an abort ends a step whose
+    decisions are not applied, and a recall's flight home asks no agent)."""
+
+    records: tuple
+    final: object  # a coopsearch_sim.core.world.StepRecord
+    applied: int
+
+
+#: The states of a chapter 5 or 6 simulator's second status of a step, the operator's end of it
+#: (the world's own ends, FINISHED and TIMED_OUT, come as the step's first status).
+_OPERATOR_ENDS = (MissionState.ABORTED, MissionState.RECALLED)
+
+
+def team_sequence(metrics, status, rules, bag_dir, topic: str, dropped: dict) -> TeamSequence:
+    """The simulator's own :class:`TeamSequence` of a chapter 5 or 6 mission from its
+    metrics (on ``topic``) and ``/mission/status`` messages (``[(t_ns, msg), ...]``, bag
+    order).
+
+    ``rules`` tells the simulator's messages: ``record(msg)`` (a ValueError: malformed),
+    ``step(record)``, ``problem(record, msg)`` and ``status_problem(status, msg)`` (an entry of
+    :data:`SEQUENCE_DROPS` or None), ``first(record)``, ``follows(prev, record)`` and
+    ``agrees(record, status)`` (the status of a step says what its metrics say).  The
+    sequence: one metrics record and one status per step from step 0, each later in the bag
+    than the one of the step before, each record following the one before, each status in a
+    state :data:`_NEXT` allows after the one before and agreeing with its step's record, up
+    to a status in a final state or a second status of the step that ends it (ABORTED or
+    RECALLED, otherwise equal).  A step's next step goes before an end, and a status going on
+    before one ending the mission (:func:`_first_path`).
+    The messages left out are counted by reason into ``dropped[topic]`` and
+    ``dropped['/mission/status']`` (Counters, created if missing).  Raises ``RuntimeError``
+    naming ``bag_dir`` when there is no such sequence."""
+    d_m = dropped.setdefault(topic, Counter())
+    d_s = dropped.setdefault(topics.STATUS, Counter())
+    mets = sequence_candidates(metrics, rules.record, rules.problem, d_m)
+    stats = sequence_candidates(status, status_from_msg, rules.status_problem, d_s)
+    m_step = _by_step(mets, rules.step)
+    s_step = _by_step(stats, lambda r: r.step)
+    second = {}  # a node -> the status after its own that ends the step
+
+    def successors(node):
+        mi, si = node
+        rec, st = mets[mi][1], stats[si][1]
+        out = [
+            (mj, sj)
+            for mj in m_step.get(st.step + 1, ())
+            if mj > mi and rules.follows(rec, mets[mj][1])
+            for sj in s_step.get(st.step + 1, ())
+            if sj > si
+            and stats[sj][1].state in _NEXT.get(st.state, ())
+            and rules.agrees(mets[mj][1], stats[sj][1])
+        ]
+        # a status that goes on before one that ends the mission (a forged end of a step
+        # wins only when nothing goes on from the step to an end), each group in bag order
+        return sorted(out, key=lambda n: stats[n[1]][1].state in _FINAL)
+
+    def is_end(node):
+        mi, si = node
+        st = stats[si][1]
+        if st.state in _FINAL:
+            return True
+        for sj in s_step[st.step]:
+            end = stats[sj][1]
+            if sj > si and end.state in _OPERATOR_ENDS:
+                if dataclasses.replace(end, state=st.state) == st:
+                    second[node] = sj
+                    return True
+        return False
+
+    starts = [
+        (mi, si)
+        for mi in m_step.get(0, ())
+        if rules.first(mets[mi][1])
+        for si in s_step.get(0, ())
+        if stats[si][1].state in _ADVANCED and rules.agrees(mets[mi][1], stats[si][1])
+    ]
+    path = _first_path(starts, successors, is_end)
+    if path is None:
+        steps = sorted(m_step)
+        raise RuntimeError(
+            f'the bag {bag_dir} misses {topic} steps: no sequence the simulator could have '
+            f'published (steps 0, 1, ... each after the one before, with its {topics.STATUS}, '
+            f'up to a final one) among {len(mets)} messages of steps {steps[:3]}...{steps[-3:]}'
+        )
+    firsts = [stats[si][1] for _, si in path]
+    last = len(path) - 1
+    ended = second.get(path[-1], path[-1][1])
+    _count_left_out(mets, {mi for mi, _ in path}, rules.step, last, d_m)
+    _count_left_out(stats, {si for _, si in path} | {ended}, lambda r: r.step, last, d_s)
+    applied = next((k for k in range(last) if firsts[k + 1].state not in _ADVANCED), last)
+    return TeamSequence(
+        records=tuple(mets[mi][1] for mi, _ in path), final=stats[ended][1], applied=applied
+    )
+
+
+def agent_sequence(messages, steps: int, convert, problem, bag_dir, topic, dropped) -> list:
+    """One agent's records of steps 0 .. ``steps`` - 1 from its status messages on ``topic``
+    (``[(t_ns, msg), ...]``, bag order): the sequence it published, one per step, each later
+    in the bag than the one before (``convert``, ``problem``: :func:`sequence_candidates`'s;
+    ``problem`` names another agent's record).  Its records of step ``steps`` are left out
+    uncounted: the decisions of the step an abort or a recall ended, which the simulator never
+    applied (how many agents had sent theirs is a matter of timing).  The others are counted
+    by reason into ``dropped[topic]`` (a Counter, created if missing).  Raises
+    ``RuntimeError`` naming ``bag_dir`` when a step is missing."""
+    d = dropped.setdefault(topic, Counter())
+    cands = [
+        (t, r) for t, r in sequence_candidates(messages, convert, problem, d) if r.step != steps
+    ]
+    if not steps:
+        _count_left_out(cands, set(), lambda r: r.step, -1, d)
+        return []
+    path = metrics_chain(
+        cands,
+        step=lambda r: r.step,
+        first=lambda r: r.step == 0,
+        follows=lambda prev, r: True,
+        next_steps=lambda r: (r.step + 1,),
+        ends=lambda r: r.step == steps - 1,
+        dropped=d,
+    )
+    if path is None:
+        got = sorted({r.step for _, r in cands})
+        raise RuntimeError(
+            f'{topic} in {bag_dir} misses steps: got {got[:3]}...{got[-3:]} '
+            f'({len(cands)} messages), not 0..{steps - 1}'
+        )
+    return [cands[i][1] for i in path]
+
+
+def operator_end(final) -> dict:
+    """What a chapter 5 or 6 ``metrics.json`` adds when the operator ended the mission (an
+    abort, a recall): ``{'outcome': 'ABORTED'}`` or ``'RECALLED'``, the final status's state;
+    nothing for a mission that ran its course, whose file has the keys of the in-process
+    run's (``coopsearch run`` of the same seed writes the same numbers)."""
+    if final.state in _OPERATOR_ENDS:
+        return {'outcome': final.state.name}
+    return {}
+
+
+def _ended(summary: dict) -> str:
+    return f'{summary["outcome"]} at ' if 'outcome' in summary else ''
+
+
+def _left_out_lines(dropped: dict) -> list:
+    """What the rebuild tells the user of the messages it left out, one line per topic."""
+    lines = []
+    for topic, count in sorted(dropped.items()):
+        if count:
+            why = ', '.join(f'{n} {reason}' for reason, n in sorted(count.items()))
+            lines.append(f'left out {sum(count.values())} {topic} messages ({why})')
+    return lines
+
+
 def mission_outputs(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: dict):
     """Every chapter's outputs of a launched mission from its bag: ``(summary, lines)``, the
     summary written to ``out/metrics.json`` and what to tell the user.
 
     Chapter 6 and chapter 5 missions have their own files (``steps.csv``, ``agents.csv``,
     ``metrics.json``); the search of chapters 2-4 writes ``steps.csv``, ``metrics.json`` and
-    ``summary.png``, and a chapter 4 mission adds ``coverage.csv`` and ``coverage.png``.  Raises
-    ``RuntimeError`` when the bag misses what the outputs need.
+    ``summary.png``, and a chapter 4 mission adds ``coverage.csv`` and ``coverage.png``.  Each
+    holds the steps the mission ran, whether it ran its course or the operator ended it (an
+    abort at its step, a recall with the flight home); the messages left out as not the
+    simulator's are counted in the lines, by topic and reason.  Raises ``RuntimeError`` when
+    the bag misses what the outputs need.
     """
     out = pathlib.Path(out)
     if mission.vorsearch.enabled:
         from coopsearch_tools.vorsearch_outputs import vorsearch_outputs_from_bag
 
-        summary = vorsearch_outputs_from_bag(mission, bag_dir, out, extra)
+        dropped = {}
+        summary = vorsearch_outputs_from_bag(mission, bag_dir, out, extra, dropped)
         return summary, [
-            f'{summary["t_final_s"]:g} s: E = {summary["error_final"]:.6g} '
+            *_left_out_lines(dropped),
+            f'{_ended(summary)}{summary["t_final_s"]:g} s: '
+            f'E = {summary["error_final"]:.6g} '
             f'({summary["error_fraction_final"]:.2%} of E0), smallest distance '
             f'{summary["min_distance"]} m, {summary["clamps"]} wall clamps',
             f'results in {out}/ (steps.csv, agents.csv, metrics.json, bag/)',
@@ -577,9 +838,12 @@ def mission_outputs(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: di
     if mission.hex.enabled:
         from coopsearch_tools.hex_outputs import hex_outputs_from_bag
 
-        summary = hex_outputs_from_bag(mission, bag_dir, out, extra)
+        dropped = {}
+        summary = hex_outputs_from_bag(mission, bag_dir, out, extra, dropped)
         return summary, [
-            f'step {summary["steps"]}: {summary["found_true_final"]}/{summary["n_targets"]} '
+            *_left_out_lines(dropped),
+            f'{_ended(summary)}step {summary["steps"]}: '
+            f'{summary["found_true_final"]}/{summary["n_targets"]} '
             f'targets found on agent 1 map ({summary["found_false_final"]} falsely), '
             f'{summary["fuel_outs"]} fuel-outs',
             f'results in {out}/ (steps.csv, agents.csv, metrics.json, bag/)',
@@ -591,13 +855,11 @@ def mission_outputs(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra: di
         why = ', '.join(f'{n} {reason}' for reason, n in sorted(dropped.items()))
         lines.append(f'left out {sum(dropped.values())} /mission/status messages ({why})')
     if mission.coverage.service_count:
-        from coopsearch_tools.coverage_outputs import records_from_metrics, write_coverage_outputs
+        from coopsearch_tools.coverage_outputs import coverage_from_bag, write_coverage_outputs
 
-        records = records_from_metrics(
-            [m for _, m in read_topic(bag_dir, topics.METRICS_COVERAGE)]
-        )
-        if not records or abs(records[-1].t_s - mission.coverage.duration_s) > 1e-6:
-            raise RuntimeError(f'the bag has no coverage metrics up to the end in {bag_dir}')
+        left_out = {}
+        records = coverage_from_bag(mission, bag_dir, summary, left_out)
+        lines += _left_out_lines(left_out)
         first = mission.agents.count + 1
         ids = range(first, first + mission.coverage.service_count)
         write_coverage_outputs(out, records, list(ids), {**summary, **extra})

@@ -12,7 +12,9 @@
 
 The in-process runner writes them from its records; ``coopsearch launch`` rebuilds the same
 records from the bag's ``/metrics/vorsearch`` and ``/agent_<id>/vorsearch/status`` messages
-(every value float64 on the wire), so both write the same bytes.
+(every value float64 on the wire), so both write the same bytes (:func:`vorsearch_sequence`:
+the simulator's and the agents' own messages, up to the mission's end, an abort's or a
+recall's too).
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ import math
 import pathlib
 
 from coopsearch_agent.core.vorsearch.control import Mode
-from coopsearch_sim.vorsearch_mission import ScanRecord
+from coopsearch_sim.core.world import MissionState
+from coopsearch_sim.vorsearch_mission import ScanRecord, vorsearch_setup
 from coopsearch_tools.vorsearch_runner import AgentStepRecord
 
 STEP_COLUMNS = (
@@ -296,39 +299,168 @@ def agent_records_from_status(messages) -> list:
     ]
 
 
-def vorsearch_outputs_from_bag(mission, bag_dir: pathlib.Path, out: pathlib.Path, extra) -> dict:
-    """``steps.csv``, ``agents.csv`` and ``metrics.json`` of a chapter 6 mission from its bag.
+def record_from_metrics(msg) -> ScanRecord:
+    """One ``/metrics/vorsearch`` message as a ScanRecord; ``ValueError`` when its per-agent
+    arrays differ in length (:func:`records_from_metrics`) or a number is NaN or, but the
+    smallest distance (inf for one agent), infinite (the simulator publishes neither)."""
+    (rec,) = records_from_metrics([msg])
+    values = (rec.error, rec.error0, rec.phi_min, *rec.x, *rec.y, *rec.vx, *rec.vy)
+    if not all(math.isfinite(v) for v in values) or math.isnan(rec.min_distance):
+        raise ValueError(f'/metrics/vorsearch at step {rec.step}: a number is not finite')
+    return rec
 
-    Raises ``RuntimeError`` when the bag misses a scan of ``/metrics/vorsearch`` (they must run
-    0, 1, ... up to the one marked done) or a step of an agent's ``vorsearch/status``.
-    """
+
+def agent_record_from_status(msg) -> AgentStepRecord:
+    """One ``vorsearch/status`` message as an AgentStepRecord; ``ValueError`` for a mode not
+    in :class:`Mode` (``steps.csv`` names it) or a NaN (an agent publishes neither;
+    ``min_distance`` is inf when it knows no teammate)."""
+    (rec,) = agent_records_from_status([msg])
+    if rec.mode not in {int(m) for m in Mode}:
+        raise ValueError(f'vorsearch/status mode must be one of {[int(m) for m in Mode]}')
+    floats = (
+        *(rec.q_star or ()),
+        rec.mass,
+        *rec.centroid,
+        rec.error_inner,
+        rec.error_total,
+        rec.ux,
+        rec.uy,
+        rec.min_distance,
+    )
+    if any(math.isnan(v) for v in floats):
+        raise ValueError('vorsearch/status: a number is NaN')
+    return rec
+
+
+class VorSearchRules:
+    """What the chapter 6 simulator's own ``/metrics/vorsearch`` and ``/mission/status``
+    keep to (``vorsearch_sim_node``; the rules :func:`coopsearch_tools.results.team_sequence`
+    takes them by): the mission's team inside its walls; at step 0 every agent at its start
+    (:func:`~coopsearch_sim.vorsearch_mission.vorsearch_setup`) and no clamp yet; from a step
+    to the next, the same E0, the clamps adding up, and none after a scan marked done; a
+    step's status has its metrics' positions, RUNNING while no scan is marked done, then
+    FINISHED (E = 0) or TIMED_OUT (or the operator's states: RETURNING on the way home, the
+    flight's last scan done and RECALLED)."""
+
+    def __init__(self, mission):
+        setup = vorsearch_setup(mission)
+        self.ids = setup.ids
+        self.starts = (
+            tuple(float(v) for v in setup.positions[:, 0]),
+            tuple(float(v) for v in setup.positions[:, 1]),
+        )
+        self.box = (setup.params.width_m, setup.params.height_m)
+
+    record = staticmethod(record_from_metrics)
+
+    @staticmethod
+    def step(rec: ScanRecord) -> int:
+        return rec.step
+
+    def problem(self, rec: ScanRecord, msg) -> str | None:
+        w, h = self.box
+        ok = (
+            tuple(int(i) for i in msg.agent_ids) == self.ids
+            and all(0.0 <= x <= w for x in rec.x)
+            and all(0.0 <= y <= h for y in rec.y)
+        )
+        return None if ok else 'not this mission'
+
+    def status_problem(self, status, msg) -> str | None:
+        ok = status.agent_ids == self.ids and (status.n_targets, status.found_true) == (0, 0)
+        return None if ok else 'not this mission'
+
+    def first(self, rec: ScanRecord) -> bool:
+        return rec.step == 0 and (rec.x, rec.y) == self.starts and rec.clamps_total == 0
+
+    @staticmethod
+    def follows(prev: ScanRecord, rec: ScanRecord) -> bool:
+        return (
+            rec.step == prev.step + 1
+            and not prev.done
+            and rec.error0 == prev.error0
+            and rec.clamps_total == prev.clamps_total + rec.clamps
+        )
+
+    @staticmethod
+    def agrees(rec: ScanRecord, status) -> bool:
+        want = {
+            MissionState.RUNNING: not rec.done,
+            MissionState.FINISHED: rec.done and rec.error == 0.0,
+            MissionState.TIMED_OUT: rec.done and rec.error != 0.0,
+            MissionState.RETURNING: not rec.done,
+            MissionState.RECALLED: rec.done,
+        }
+        return (
+            want.get(status.state, False)
+            and status.step == rec.step
+            and (status.x_m, status.y_m) == (rec.x, rec.y)
+        )
+
+
+def vorsearch_sequence(mission, got: dict, where, dropped=None) -> tuple:
+    """``(sequence, agent_records)`` of a chapter 6 mission from its messages ``got``
+    (``{topic: [(t_ns, msg), ...]}`` in bag order, :func:`coopsearch_tools.results.read_topics`'s;
+    ``where`` names them in errors): the simulator's own scans 0 .. K, K the step of its
+    final status (the scan marked done, an abort's step, a recall's end), as a
+    :class:`~coopsearch_tools.results.TeamSequence` (:func:`~.results.team_sequence`
+    by :class:`VorSearchRules`), and each agent's ``vorsearch/status`` of the steps whose
+    commands the simulator applied (those before the last scan, an abort's or a recall's
+    step; :func:`~coopsearch_tools.results.agent_sequence`), agent by agent.  Messages
+    published into the mission by anyone else that keep to neither are left out, counted by
+    topic and reason into ``dropped`` (a dict, if given).  Raises ``RuntimeError`` when a
+    step of either is missing."""
     from coopsearch_agent import topics
-    from coopsearch_tools.results import bag_counts, read_topics
+    from coopsearch_tools.results import agent_sequence, team_sequence
+
+    dropped = {} if dropped is None else dropped
+    seq = team_sequence(
+        got.get(topics.METRICS_VORSEARCH, []),
+        got.get(topics.STATUS, []),
+        VorSearchRules(mission),
+        where,
+        topics.METRICS_VORSEARCH,
+        dropped,
+    )
+    agent_records = []
+    for i in range(1, mission.agents.count + 1):
+        name = f'{topics.agent_ns(i)}/{topics.VORSEARCH_STATUS}'
+        agent_records += agent_sequence(
+            got.get(name, []),
+            seq.applied,
+            agent_record_from_status,
+            lambda rec, msg, i=i: None if rec.agent_id == i else 'not this mission',
+            where,
+            name,
+            dropped,
+        )
+    return seq, agent_records
+
+
+def vorsearch_outputs_from_bag(
+    mission, bag_dir: pathlib.Path, out: pathlib.Path, extra, dropped=None
+) -> dict:
+    """``steps.csv``, ``agents.csv`` and ``metrics.json`` of a chapter 6 mission from its bag
+    (:func:`vorsearch_sequence`, which counts the messages left out into ``dropped``, a dict
+    if given, and says when it raises ``RuntimeError``); ``metrics.json`` adds the
+    operator's end (:func:`~coopsearch_tools.results.operator_end`)."""
+    from coopsearch_agent import topics
+    from coopsearch_tools.results import bag_counts, operator_end, read_topics
 
     n = mission.agents.count
     status = [f'{topics.agent_ns(i)}/{topics.VORSEARCH_STATUS}' for i in range(1, n + 1)]
-    bag = read_topics(bag_dir, [topics.METRICS_VORSEARCH, *status])
-    try:
-        records = records_from_metrics([m for _, m in bag[topics.METRICS_VORSEARCH]])
-    except ValueError as exc:
-        raise RuntimeError(str(exc)) from None
-    steps = [r.step for r in records]
-    if not records or steps != list(range(len(records))) or not records[-1].done:
-        raise RuntimeError(
-            f'{topics.METRICS_VORSEARCH} in {bag_dir} has steps {steps[:3]}...{steps[-3:]} '
-            f'({len(steps)} messages), not 0..K up to the last scan'
-        )
-    agent_records = []
-    for name in status:
-        got = agent_records_from_status([m for _, m in bag[name]])
-        if [r.step for r in got] != list(range(len(records) - 1)):
-            raise RuntimeError(f'{name} in {bag_dir} misses steps ({len(got)} messages)')
-        agent_records.extend(got)
+    bag = read_topics(bag_dir, [topics.METRICS_VORSEARCH, topics.STATUS, *status])
+    seq, agent_records = vorsearch_sequence(mission, bag, bag_dir, dropped)
     return write_vorsearch_outputs(
         out,
-        records,
+        list(seq.records),
         agent_records,
         n,
         mission.vorsearch.dt_s,
-        {**extra, **run_extra(mission), 'bag_message_counts': bag_counts(bag_dir)},
+        {
+            **extra,
+            **run_extra(mission),
+            **operator_end(seq.final),
+            'bag_message_counts': bag_counts(bag_dir),
+        },
     )
