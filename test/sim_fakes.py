@@ -50,6 +50,29 @@ class FakeAgent:
     def ready(self):
         self.state.publish(AgentState(agent_id=self.i, mode=AgentState.MODE_READY))
 
+    def offer_liveliness(self, ros, lease_s):
+        """A writer of ``alive``, as the agent node has, in a DDS participant of its own (the
+        middleware tracks no liveliness within one participant): its life is this fake's."""
+        import rclpy
+        from std_msgs.msg import Empty
+
+        self.life = rclpy.Context()
+        rclpy.init(context=self.life, domain_id=ros.domain)
+        self.life_node = node = rclpy.create_node(
+            f'fake_life_{self.i}', namespace=f'/agent_{self.i}', context=self.life
+        )
+        self.life_pub = node.create_publisher(
+            Empty, 'alive', qos.with_liveliness(qos.CLOCK, lease_s)
+        )
+
+    def die(self):
+        """The process is gone, as far as the simulator can tell: its participant leaves."""
+        import rclpy
+
+        if self.life.ok():
+            self.life_node.destroy_node()
+            rclpy.try_shutdown(context=self.life)
+
     def act(self, step, turn=0):
         self.outbox.publish(TeamShare(agent_id=self.i, step=step))
         self.action.publish(AgentAction(agent_id=self.i, step=step, turn=turn, plan=[turn]))

@@ -45,6 +45,7 @@ class Ros:
         from rclpy.executors import SingleThreadedExecutor
 
         self._rclpy = rclpy
+        self.domain = domain
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.executor = SingleThreadedExecutor(context=self.context)

@@ -13,6 +13,7 @@ from coopsearch_agent.core.lockstep import (
     AGENT_INPUTS,
     MAX_STEPS_AHEAD,
     Drop,
+    Liveliness,
     Start,
     StartGate,
     StepAssembler,
@@ -373,3 +374,53 @@ def test_an_agent_whose_inputs_were_held_back_waits_from_its_own_clock():
         b.start_clock(7, 200.0)
     with pytest.raises(ValueError, match='now_s must be a number'):
         b.start_clock(1, float('nan'))
+
+
+# ---- Liveliness: failed when the process is gone, never for being slow ----------------------
+
+
+def test_an_agent_is_gone_only_after_its_writers_stayed_dead_past_the_grace():
+    live = Liveliness(grace_s=2.0)
+    live.update(1, 1, now_s=0.0)
+    live.update(2, 1, now_s=0.0)
+    assert live.gone((1, 2), now_s=1000.0) == ()  # alive, however long it takes to answer
+    live.update(2, 0, now_s=10.0)
+    assert live.gone((1, 2), now_s=12.0) == ()  # within the grace
+    assert live.gone((1, 2), now_s=12.5) == (2,)
+    assert live.gone((1,), now_s=12.5) == ()  # only among the ids asked for
+    assert live.seen == {1, 2}
+
+
+def test_a_restarted_process_within_the_grace_keeps_the_agent():
+    live = Liveliness(grace_s=2.0)
+    live.update(3, 1, now_s=0.0)
+    live.update(3, 0, now_s=5.0)
+    live.update(3, 1, now_s=6.5)  # the new process's writer is discovered
+    assert live.gone((3,), now_s=100.0) == ()
+    live.update(3, 0, now_s=100.0)  # a second loss counts from its own start
+    assert live.gone((3,), now_s=101.0) == () and live.gone((3,), now_s=102.5) == (3,)
+
+
+def test_an_agent_never_seen_alive_is_never_gone():
+    live = Liveliness(grace_s=1.0)
+    live.update(4, 0, now_s=0.0)  # a node that offers no liveliness: the silence rule's
+    assert live.gone((4,), now_s=1e9) == () and live.seen == frozenset()
+
+
+@pytest.mark.parametrize(
+    'args,match',
+    [((0.0,), 'grace_s must be finite and > 0'), ((math.inf,), 'grace_s must be finite')],
+)
+def test_a_bad_grace_is_refused(args, match):
+    with pytest.raises(ValueError, match=match):
+        Liveliness(*args)
+
+
+@pytest.mark.parametrize(
+    'count,now,match',
+    [(-1, 0.0, 'alive_count must be an int >= 0'), (True, 0.0, 'alive_count must be an int'),
+     (1, math.nan, 'now_s must be a number')],
+)  # fmt: skip
+def test_a_bad_liveliness_report_is_refused(count, now, match):
+    with pytest.raises(ValueError, match=match):
+        Liveliness(1.0).update(1, count, now)

@@ -242,3 +242,33 @@ def test_the_sequential_order_holds_each_inbox_until_its_predecessors_decided(
     assert sim.sim.live_ids() == (2,)
     (late,) = [i for i in agents[1].inboxes if i.step == 1]
     assert [(m.agent_id, m.step) for m in late.messages] == [(1, 0)]  # the regular share only
+
+
+def test_a_slow_agent_whose_process_lives_is_never_declared_failed(
+    ros, small_mission, tmp_path, request
+):
+    """timing.failure liveliness (the default): agent 2 answers nothing for far longer than
+    agent_timeout_s and stays in the team while its process lives; gone, it is declared failed
+    once the lease has passed on the mission clock."""
+    path = with_timing(tmp_path, small_mission, agent_timeout_s=5.0, liveliness_lease_s=0.5)
+    clock = FakeClock(t=100.0)
+    sim, agents = make_sim(ros, path, clock)
+    for a in agents:
+        a.offer_liveliness(ros, 0.5)
+        request.addfinalizer(a.die)
+    wait_for(lambda: sim.liveliness.seen == {1, 2}, 10, ros.spin, 'both agents alive')
+    for a in agents:
+        a.ready()
+    wait_for(lambda: all(a.readings for a in agents), 10, ros.spin, 'step 0')
+    agents[0].act(0, 0)
+    wait_for(lambda: sim.barrier.silent(1e9) == (2,), 10, ros.spin, "agent 1's answer")
+    clock.t = 100.0 + 3600.0  # an hour on one decision: silent, but alive
+    clock.ticks(ros)
+    assert sim.sim.step == 0 and sim.sim.live_ids() == (1, 2)
+    agents[1].die()
+    wait_for(lambda: sim.liveliness._lost_at.get(2) is not None, 10, ros.spin, 'the loss')
+    clock.ticks(ros)
+    assert sim.sim.live_ids() == (1, 2)  # within the lease of the mission clock
+    clock.t += 0.501
+    wait_for(lambda: sim.sim.step == 1, 10, ros.spin, 'step 1 without agent 2')
+    assert sim.sim.live_ids() == (1,)

@@ -11,19 +11,24 @@ this node only converts, checks and publishes.
 
 from __future__ import annotations
 
-from collections import Counter
+import threading
+import time
+from collections import Counter, deque
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid, Path
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
+from std_msgs.msg import Empty
 from visualization_msgs.msg import MarkerArray
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import markers, node_main, qos, topics
-from coopsearch_agent.core.lockstep import StepAssembler, StepInputs
+from coopsearch_agent.core.lockstep import StepAssembler
 from coopsearch_agent.core.mission.schema import Mission, parse_mission, to_dict
 from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.core.realtime import newest
 from coopsearch_agent.core.search.agent import AgentCore, Rejected
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_agent.readers import Refused, drop_summary
@@ -60,6 +65,11 @@ def with_planner_overrides(mission: Mission, overrides: dict) -> Mission:
 
 
 class AgentNode(Node):
+    #: Two threads: one serves the subscriptions and the heartbeat, one decides (the planner
+    #: runs in a callback group of its own, woken by a guard condition), so a long decision
+    #: never holds up the inputs; its numba kernel releases the GIL.
+    EXECUTOR_THREADS = 2
+
     def __init__(self, **kwargs):
         super().__init__('agent', **kwargs)
         node_main.declare_int(
@@ -101,7 +111,19 @@ class AgentNode(Node):
             '',
             "override planner.delay_compensation: none, known, estimated ('' = the mission's)",
         )
+        node_main.declare_value(
+            self,
+            'min_decision_s',
+            0.0,
+            'make every decision last at least this long [s] (0 = as long as it takes): '
+            'stands in for a slower on-board computer',
+        )
         agent_id = self.get_parameter('agent_id').value
+        self.min_decision_s = float(self.get_parameter('min_decision_s').value)
+        if not 0.0 <= self.min_decision_s <= 3600.0:
+            raise ValueError(
+                f'parameter min_decision_s must be in [0, 3600] s, got {self.min_decision_s!r}'
+            )
         mission_file = self.get_parameter('mission_file').value
         if not mission_file:
             raise ValueError(
@@ -136,31 +158,84 @@ class AgentNode(Node):
         self.dropped: Counter = Counter()
         #: (input, reason) -> what the last such input was (same keys: bounded too).
         self.last_drop: dict = {}
+        self.realtime = self.mission.timing.mode == 'realtime'
+        #: realtime: steps passed over because a newer one was complete when a decision began
+        self.skipped = 0
+        # Inputs are queued by the subscriptions' thread and handled, in arrival order, by the
+        # decision thread: the core is only ever touched there.
+        self._inputs: deque = deque()
+        self._inputs_lock = threading.Lock()
+        io = MutuallyExclusiveCallbackGroup()
+        self._wake = self.create_guard_condition(
+            self._work, callback_group=MutuallyExclusiveCallbackGroup()
+        )
 
         self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
         self.pub_share = self.create_publisher(TeamShare, topics.OUTBOX, qos.STEP)
         self.pub_action = self.create_publisher(AgentAction, topics.ACTION, qos.STEP)
+        # never published: its liveliness tells the simulator this process lives, however long
+        # a decision takes (timing.failure: liveliness)
+        self.pub_alive = self.create_publisher(
+            Empty,
+            topics.ALIVE,
+            qos.with_liveliness(qos.CLOCK, self.mission.timing.liveliness_lease_s),
+        )
         self.pub_belief = self.create_publisher(BeliefMap, topics.BELIEF, qos.LATCHED)
         self.pub_grid = self.create_publisher(OccupancyGrid, topics.BELIEF_GRID, qos.LATCHED)
         self.pub_plan = self.create_publisher(Path, topics.PLAN, qos.STEP)
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, qos.LATCHED)
         self.sub_state = self.create_subscription(
-            AgentState, topics.SIM_STATE, self._on_state, qos.STEP
+            AgentState, topics.SIM_STATE, self._queue(self._on_state), qos.STEP, callback_group=io
         )
         self.sub_reading = self.create_subscription(
-            SensorReading, topics.SIM_READING, self._on_reading, qos.STEP
+            SensorReading,
+            topics.SIM_READING,
+            self._queue(self._on_reading),
+            qos.STEP,
+            callback_group=io,
         )
         self.sub_inbox = self.create_subscription(
-            TeamInbox, topics.INBOX, self._on_inbox, qos.STEP
+            TeamInbox, topics.INBOX, self._queue(self._on_inbox), qos.STEP, callback_group=io
         )
         self.sub_status = self.create_subscription(
-            MissionStatus, topics.STATUS, self._on_status, qos.STEP
+            MissionStatus,
+            topics.STATUS,
+            self._queue(self._on_status),
+            qos.STEP,
+            callback_group=io,
         )
-        self.heartbeat = self.create_timer(0.1, self._on_heartbeat)
+        self.heartbeat = self.create_timer(0.1, self._on_heartbeat, callback_group=io)
         self.get_logger().info(
             f'agent {agent_id} up: mission "{self.mission.name}", {self.core.maps.n_maps} maps, '
             f'planner {self.mission.planner.kind} T={self.mission.planner.T}'
         )
+
+    # ---- the decision thread ---------------------------------------------------------------
+    def _queue(self, handler):
+        """A subscription callback that queues its message for ``handler`` on the decision
+        thread."""
+
+        def callback(msg) -> None:
+            with self._inputs_lock:
+                self._inputs.append((handler, msg))
+            self._wake.trigger()
+
+        return callback
+
+    def _work(self) -> None:
+        """Handle every queued input in arrival order, deciding the steps they complete: the
+        steps complete before a status are decided before it is handled (a status that ends
+        the mission comes after its last step's inputs), the others once the queue is empty,
+        so that in realtime the newest complete step is the one decided."""
+        while True:
+            with self._inputs_lock:
+                if not self._inputs:
+                    break
+                handler, msg = self._inputs.popleft()
+            if handler == self._on_status:
+                self._try_step()
+            handler(msg)
+        self._try_step()
 
     # ---- defensive input handling --------------------------------------------------------
     def _drop(self, kind: str, why, detail: str) -> None:
@@ -177,7 +252,6 @@ class AgentNode(Node):
         drop = self.steps.add(kind, step, value)
         if drop is not None:
             return self._drop(kind, drop.why, str(drop))
-        self._try_step()
 
     def _on_state(self, msg: AgentState) -> None:
         try:
@@ -253,6 +327,7 @@ class AgentNode(Node):
             self.get_logger().info(
                 f'mission over at step {msg.step}: {msg.found_true} found, '
                 f'{msg.found_false} falsely found; {self.drop_count} inputs dropped'
+                f'{f"; {self.skipped} steps skipped (realtime)" if self.realtime else ""}'
                 f'{drop_summary(self.dropped, self.last_drop)}'
             )
             if self.get_parameter('exit_on_done').value:
@@ -296,14 +371,30 @@ class AgentNode(Node):
     def _try_step(self) -> None:
         if self.mode == AgentState.MODE_DONE:
             return
-        for inputs in self.steps.pop_complete():
-            self._step(inputs)
+        ready = self.steps.pop_complete()
+        if self.realtime and len(ready) > 1:
+            # decide the newest step only, with everything the older ones brought
+            backlog = newest(ready)
+            if self.skipped == 0 or backlog.skipped > 1:
+                self.get_logger().warning(
+                    f'step {backlog.step}: {backlog.skipped} older step(s) complete too: '
+                    f'deciding the newest ({self.skipped + backlog.skipped} skipped so far)',
+                    throttle_duration_sec=WARN_PERIOD_S,
+                )
+            self.skipped += backlog.skipped
+            self._step(backlog.step, backlog.state, list(backlog.readings), list(backlog.inbox))
+            return
+        for inputs in ready:
+            self._step(inputs.step, inputs.state, [inputs.reading], list(inputs.inbox))
 
-    def _step(self, inputs: StepInputs) -> None:
-        step = inputs.step
+    def _step(self, step: int, state: tuple, readings: list, inbox: list) -> None:
+        t0 = time.monotonic()
         self.mode = AgentState.MODE_SEARCHING
-        x, y, h = inputs.state
-        decision = self.core.decide(step, x, y, h, [inputs.reading], list(inputs.inbox))
+        x, y, h = state
+        decision = self.core.decide(step, x, y, h, readings, inbox)
+        rest = self.min_decision_s - (time.monotonic() - t0)
+        if rest > 0:
+            time.sleep(rest)  # on the decision thread: the inputs keep coming in
         if self.core.silent_teammates and step > self.mission.comms.delay:
             # before step 1 + delay no share can have arrived: planning alone is expected then
             self.get_logger().warning(

@@ -12,7 +12,11 @@ import signal
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import (
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
 
 #: Set by ``coopsearch launch`` in its children's environment: the launcher's pid.
 PARENT_ENV = 'COOPSEARCH_LAUNCHER_PID'
@@ -42,19 +46,28 @@ def die_with_launcher() -> None:
 def run(node_class, args=None) -> int:
     die_with_launcher()
     rclpy.init(args=args)
-    node = None
+    node = executor = None
     ok = True
     try:
         node = node_class()
         done = getattr(node, 'done', None)
+        # a node that works off its callbacks (a callback group of its own for the planner)
+        # names how many threads its executor needs
+        threads = getattr(node, 'EXECUTOR_THREADS', 1)
+        executor = (
+            MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
+        )
+        executor.add_node(node)
         if done is None:
-            rclpy.spin(node)
+            executor.spin()
         else:
-            rclpy.spin_until_future_complete(node, done)
+            executor.spin_until_future_complete(done)
             ok = done.result() is not False if done.done() else True
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -66,3 +66,25 @@ PROFILES = {
     'odom': ODOM,
     'command': COMMAND,
 }
+
+
+def with_liveliness(profile: QoSProfile, lease_s: float) -> QoSProfile:
+    """``profile`` with AUTOMATIC liveliness and a lease of ``lease_s`` [s] (> 0): for the
+    agents' ``action`` topic, whose liveliness tells the simulator that an agent's process is
+    alive (``timing.failure: liveliness``).  The middleware asserts it from its own threads, so
+    a planner busy for minutes stays alive; a killed or stopped process loses it within the
+    lease.  A writer must offer a lease no longer than the reader asks for, or they do not
+    match: every publisher of ``action`` uses the mission's ``timing.liveliness_lease_s``."""
+    from rclpy.duration import Duration
+    from rclpy.qos import LivelinessPolicy
+
+    if not lease_s > 0:
+        raise ValueError(f'lease_s must be > 0, got {lease_s!r}')
+    return QoSProfile(
+        history=profile.history,
+        depth=profile.depth,
+        reliability=profile.reliability,
+        durability=profile.durability,
+        liveliness=LivelinessPolicy.AUTOMATIC,
+        liveliness_lease_duration=Duration(seconds=float(lease_s)),
+    )

@@ -9,6 +9,9 @@ INBOX = 'comms/inbox'  # coopsearch_msgs/TeamInbox      sim (channel) -> agent
 OUTBOX = 'comms/outbox'  # coopsearch_msgs/TeamShare      agent -> sim (channel)
 STATE = 'state'  # coopsearch_msgs/AgentState     agent -> team, tools
 ACTION = 'action'  # coopsearch_msgs/AgentAction    agent -> sim
+# std_msgs/Empty agent -> sim, never published: the DDS liveliness of its writer says that the
+# agent's process lives (timing.failure: liveliness; qos.with_liveliness); not recorded
+ALIVE = 'alive'
 BELIEF = 'belief'  # coopsearch_msgs/BeliefMap      agent -> tools (latched)
 BELIEF_GRID = 'belief_grid'  # nav_msgs/OccupancyGrid         agent -> RViz / Foxglove (latched)
 PLAN = 'plan'  # nav_msgs/Path                  agent -> tools (the chosen plan)

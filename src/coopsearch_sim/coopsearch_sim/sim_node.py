@@ -22,13 +22,16 @@ import time
 from collections import Counter
 
 from geometry_msgs.msg import PoseArray
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Empty
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import node_main, qos, topics
-from coopsearch_agent.core.lockstep import Start, StartGate, StepBarrier
+from coopsearch_agent.core.lockstep import Liveliness, Start, StartGate, StepBarrier, Why
+from coopsearch_agent.core.realtime import HeldActions
 from coopsearch_agent.core.search.agent import share_problem
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_agent.readers import Refused, drop_summary
@@ -96,6 +99,13 @@ class SimNode(MissionServices, Node):
         self.monotonic = monotonic
         self.gate = StartGate(self.sim.ids, m.timing.start_timeout_s, now_s=monotonic())
         self.barrier = StepBarrier(m.timing.agent_timeout_s)
+        #: lockstep, timing.failure liveliness: an agent fails when its process is gone
+        self.liveliness = Liveliness(m.timing.liveliness_lease_s)
+        self.by_liveliness = m.timing.failure == 'liveliness'
+        self._alive_counts: dict[int, list] = {}  # agent -> [alive writers, matched writers]
+        #: realtime: each agent's newest action that came after its step (flown on its plan)
+        self.held = HeldActions()
+        self.late_shares: dict[int, TeamShare] = {}  # realtime: the newest late share of each
         self.drop_count = 0
         #: (input, reason) -> how many were refused: inputs 'state', 'action' and 'share'
         #: (of any agent), reasons from Refused, lockstep.Why and search.agent.Rejected, a
@@ -125,6 +135,16 @@ class SimNode(MissionServices, Node):
                 f'{ns}/{topics.ACTION}',
                 lambda msg, i=i: self._on_action(i, msg),
                 qos.STEP,
+            )
+            self.create_subscription(
+                Empty,
+                f'{ns}/{topics.ALIVE}',
+                lambda _msg: None,  # nothing is sent: its writers' liveliness is the news
+                qos.with_liveliness(qos.CLOCK, m.timing.liveliness_lease_s),
+                event_callbacks=SubscriptionEventCallbacks(
+                    liveliness=lambda info, i=i: self._on_liveliness(i, alive=info.alive_count),
+                    matched=lambda info, i=i: self._on_liveliness(i, matched=info.current_count),
+                ),
             )
             self.create_subscription(
                 TeamShare,
@@ -200,7 +220,22 @@ class SimNode(MissionServices, Node):
             return self._drop(
                 'action', Refused.WRONG_AGENT, f'action on /agent_{i} claims agent {agent_id}'
             )
-        self._add('action', i, step, (turn, found))
+        plan = tuple(int(t) for t in msg.plan)
+        if not plan or plan[0] != turn or any(t not in (-1, 0, 1) for t in plan):
+            plan = (turn,)  # the turn is what counts; a plan that does not fit it is not used
+        self._add('action', i, step, (turn, found, plan))
+
+    def _on_liveliness(self, i: int, alive: int | None = None, matched: int | None = None):
+        """Agent ``i``'s ``alive`` writers changed: how many are alive (DDS liveliness: a
+        killed or stopped process loses it within the lease) or matched (a process that exits
+        cleanly takes its writer away at once).  None is alive when none is matched."""
+        counts = self._alive_counts.setdefault(i, [0, 0])
+        if alive is not None:
+            counts[0] = int(alive)
+        if matched is not None:
+            counts[1] = int(matched)
+        now = self.control.mission_time(self.monotonic())
+        self.liveliness.update(i, counts[0] if counts[1] > 0 else 0, now)
 
     def _on_share(self, i: int, msg: TeamShare) -> None:
         if msg.agent_id != i:
@@ -221,11 +256,28 @@ class SimNode(MissionServices, Node):
 
     def _add(self, kind: str, i: int, step: int, value) -> None:
         drop = self.barrier.add(kind, i, step, value)
+        if drop is not None and drop.why is Why.STALE and not self.lockstep:
+            return self._hold_late(kind, i, step, value)
         if drop is not None:
             return self._drop(kind, drop.why, str(drop))
+        if kind == 'action' and not self.lockstep:
+            self.held.on_time(i, step)
         if kind == 'share' and self.sim.sequential and step == self.sim.step:
             self._relay_decision(i, value)
         self._try_advance()
+
+    def _hold_late(self, kind: str, i: int, step: int, value) -> None:
+        """Realtime: an action or share of agent ``i`` for a step already past is kept for
+        the next step (core/realtime.py): the action flown on its plan, the share sent then."""
+        if kind == 'action':
+            turn, found, plan = value
+            if not self.held.hold(i, step, plan, found):
+                self._drop(kind, Why.STALE, f'action from agent {i} for step {step}: older')
+        else:
+            prev = self.late_shares.get(i)
+            if prev is not None and prev.step >= step:
+                return self._drop(kind, Why.STALE, f'share from agent {i} for step {step}')
+            self.late_shares[i] = value
 
     # ---- decision order: sequential --------------------------------------------------------
     def _relay_decision(self, i: int, msg: TeamShare) -> None:
@@ -321,11 +373,19 @@ class SimNode(MissionServices, Node):
         if not self.lockstep:
             self._advance()
             return
-        for i in self.barrier.silent(self.control.mission_time(now)):
-            self.get_logger().error(
-                f'agent {i} silent for {m.timing.agent_timeout_s} s at step '
-                f'{self.sim.step}: declared failed'
+        t = self.control.mission_time(now)
+        # liveliness: an agent whose node offers it fails when its process is gone; one that
+        # never offered it (a node of the user's own) by silence
+        gone = self.liveliness.gone(self.barrier.live_ids, t) if self.by_liveliness else ()
+        offered = self.liveliness.seen if self.by_liveliness else ()
+        silent = tuple(i for i in self.barrier.silent(t) if i not in offered)
+        for i in sorted(set(gone) | set(silent)):
+            why = (
+                f'without a live process for {m.timing.liveliness_lease_s} s'
+                if i in gone
+                else f'silent for {m.timing.agent_timeout_s} s'
             )
+            self.get_logger().error(f'agent {i} {why} at step {self.sim.step}: declared failed')
             self.sim.fail_agent(i)
             self.barrier.retire(i)
             if self.sim.sequential:
@@ -338,10 +398,27 @@ class SimNode(MissionServices, Node):
 
     def _advance(self) -> None:
         actions, shares = self.barrier.take()
-        turns = {i: turn for i, (turn, _) in actions.items()}
-        found = [f for _, fs in actions.values() for f in fs]  # ascending agent id
+        if not self.lockstep:
+            actions, shares = self._with_late(actions, shares)
+        turns = {i: turn for i, (turn, _, _) in actions.items()}
+        found = [f for _, fs, _ in actions.values() for f in fs]  # ascending agent id
         self.sim.advance(turns, shares, found)
         self._publish_step()
+
+    def _with_late(self, actions: dict, shares: dict) -> tuple:
+        """Realtime: ``(actions, shares)`` of this step, where a live agent without an action
+        flies its newest late action's plan and one without a share has its newest late share
+        sent now; ascending by id, as :meth:`MissionSim.advance` takes them."""
+        sim = self.sim
+        actions, shares = dict(actions), dict(shares)
+        for i in sim.live_ids():
+            if i not in actions:
+                turn, found = self.held.take(i, sim.step)
+                if turn is not None or found:
+                    actions[i] = (0 if turn is None else turn, found, ())
+            if i not in shares and i in self.late_shares:
+                shares[i] = self.late_shares.pop(i)
+        return dict(sorted(actions.items())), dict(sorted(shares.items()))
 
     def _publish_step(self, clock: bool = True) -> None:
         """The step's clock (``clock``: False for a status that ends the step already
@@ -366,13 +443,22 @@ class SimNode(MissionServices, Node):
                 f'mission {rec.state.name} at step {rec.step}: {rec.found_true} found, '
                 f'{rec.found_false} falsely found; channel sent {sim.channel.sent}, '
                 f'dropped {sim.channel.dropped}{drop_summary(self.dropped, self.last_drop)}'
-                f'{away_text if away else ""}'
+                f'{away_text if away else ""}{self._late_text()}'
             )
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
             return
         if searching:
             self._publish_search_inputs()
+
+    def _late_text(self) -> str:
+        """Realtime: how many steps each agent flew on a plan it sent late."""
+        late = self.held.applied
+        if not late:
+            return ''
+        return '; steps flown on a late plan: ' + ', '.join(
+            f'agent {i} {late[i]}' for i in sorted(late)
+        )
 
     def _publish_search_inputs(self) -> None:
         """Every live agent's state, reading and inbox of the current step."""

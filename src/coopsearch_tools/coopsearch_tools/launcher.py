@@ -167,12 +167,41 @@ def mission_steps(mission: Mission) -> int:
     return mission.steps
 
 
+def parse_node_params(items) -> dict:
+    """``{node: {parameter: value}}`` of ``NODE.PARAMETER=VALUE`` texts (``coopsearch launch
+    --param``): ``agent_2.min_decision_s=0.5``,
+    ``agent_1.qos_overrides./agent_1/sim/reading.subscription.reliability=best_effort``."""
+    out: dict = {}
+    for item in items or ():
+        node, dot, rest = str(item).partition('.')
+        name, eq, value = rest.partition('=')
+        if not (node and dot and name and eq):
+            raise ValueError(f'--param: expected NODE.PARAMETER=VALUE, got {item!r}')
+        out.setdefault(node, {})[name] = value
+    return out
+
+
 def process_specs(
-    mission: Mission, config_path: pathlib.Path, bag_dir: pathlib.Path | None
+    mission: Mission,
+    config_path: pathlib.Path,
+    bag_dir: pathlib.Path | None,
+    node_params: dict | None = None,
 ) -> list:
     """``[(name, argv), ...]`` of :func:`mission_nodes` with their installed executables; the
-    simulator also waits for the launcher's status subscriber."""
-    return [(n.name, n.argv()) for n in mission_nodes(mission, config_path, bag_dir, 1)]
+    simulator also waits for the launcher's status subscriber.  ``node_params``: ``{node name:
+    {parameter: value}}`` added to (or replacing) those nodes' parameters."""
+    nodes = mission_nodes(mission, config_path, bag_dir, 1)
+    extra = dict(node_params or {})
+    unknown = sorted(set(extra) - {n.name for n in nodes})
+    if unknown:
+        raise ValueError(
+            f'--param: no node {unknown[0]!r} in this mission; its nodes are '
+            f'{[n.name for n in nodes]}'
+        )
+    return [
+        (n.name, dataclasses.replace(n, params={**n.params, **extra.get(n.name, {})}).argv())
+        for n in nodes
+    ]
 
 
 class ProcessGroup:
@@ -440,6 +469,7 @@ def launch(
     record: bool = True,
     timeout_s: float | None = None,
     stream=None,
+    node_params: dict | None = None,
 ) -> int:
     """Run a mission as separate processes; returns the exit status.
 
@@ -473,7 +503,9 @@ def launch(
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env = ros_env(domain_id)
-    specs = process_specs(mission, config_path, bag_dir.resolve() if bag_dir else None)
+    specs = process_specs(
+        mission, config_path, bag_dir.resolve() if bag_dir else None, node_params
+    )
     group = ProcessGroup(env, logs)
     progress = Progress(mission_steps(mission), stream)
     t0 = time.perf_counter()

@@ -151,6 +151,18 @@ BAD_VALUES = [
     ('timing', 'rate_hz', 1001, 'timing.rate_hz: must be in (0, 1000], got 1001.0'),
     ('timing', 'dt_s', 0, 'timing.dt_s: must be in (0, inf), got 0.0'),
     ('timing', 'agent_timeout_s', 0, 'timing.agent_timeout_s: must be in (0, inf), got 0.0'),
+    (
+        'timing',
+        'failure',
+        'never',
+        "timing.failure: must be one of ['liveliness', 'silence'], got 'never'",
+    ),
+    (
+        'timing',
+        'liveliness_lease_s',
+        0,
+        'timing.liveliness_lease_s: must be in (0, 3600], got 0.0',
+    ),
     ('timing', 'start_timeout_s', -1, 'timing.start_timeout_s: must be in (0, inf), got -1.0'),
 ]
 
@@ -353,7 +365,8 @@ ALLOWED = {
     "'delay_compensation', 'kernel_file', 'kernel_samples', 'kind', 'lambda']",
     'comms': "['delay', 'drop', 'outages', 'range_m', 'resync', 'resync_batch', 'resync_window']",
     'record': "['belief_every', 'belief_precision']",
-    'timing': "['agent_timeout_s', 'dt_s', 'mode', 'rate_hz', 'start_timeout_s']",
+    'timing': "['agent_timeout_s', 'dt_s', 'failure', 'liveliness_lease_s', 'mode', 'rate_hz', "
+    "'start_timeout_s']",
 }
 
 

@@ -480,3 +480,54 @@ class PhaseSequencer:
             out.append((step, self.phases[k], self._pending.pop(self._next)))
             self._next = (step, k + 1) if k + 1 < len(self.phases) else (step + 1, 0)
         return out
+
+
+class Liveliness:
+    """Simulator side, ``timing.failure: liveliness``: which agents have lost their process.
+
+    The caller reports, per agent, how many writers of its ``action`` topic are alive (DDS
+    liveliness: :meth:`update`).  An agent is :meth:`gone` once none has been alive for longer
+    than ``grace_s`` of the caller's clock (the mission time: a pause stops it), so a restarted
+    process that is discovered within the grace takes its place unnoticed.  An agent never seen
+    alive is never gone (it was READY, so its process exists); one that comes back is alive
+    again.  No decision, however slow, makes an agent gone.
+
+    Parameters
+    ----------
+    grace_s : float
+        How long [s] an agent may have no live writer before it is gone, > 0.
+    """
+
+    def __init__(self, grace_s: float):
+        if not grace_s > 0 or not math.isfinite(grace_s):
+            raise ValueError(f'grace_s must be finite and > 0, got {grace_s!r}')
+        self.grace_s = float(grace_s)
+        self._seen: set[int] = set()
+        self._lost_at: dict[int, float | None] = {}  # agent -> since when none alive (None: alive)
+
+    def update(self, agent_id: int, alive_count: int, now_s: float) -> None:
+        """Agent ``agent_id`` has ``alive_count`` live writers at ``now_s`` [s]."""
+        if isinstance(alive_count, bool) or not isinstance(alive_count, int) or alive_count < 0:
+            raise ValueError(f'alive_count must be an int >= 0, got {alive_count!r}')
+        if math.isnan(now_s):
+            raise ValueError(f'now_s must be a number, got {now_s!r}')
+        if alive_count > 0:
+            self._seen.add(agent_id)
+            self._lost_at[agent_id] = None
+        elif agent_id in self._seen and self._lost_at.get(agent_id) is None:
+            self._lost_at[agent_id] = float(now_s)
+
+    @property
+    def seen(self) -> frozenset:
+        """The agents seen alive at least once: their nodes offer liveliness."""
+        return frozenset(self._seen)
+
+    def gone(self, ids, now_s: float) -> tuple:
+        """The agents of ``ids`` with no live writer for longer than ``grace_s`` at ``now_s``,
+        ascending."""
+        out = []
+        for i in sorted(ids):
+            t = self._lost_at.get(i)
+            if t is not None and now_s - t > self.grace_s:
+                out.append(i)
+        return tuple(out)

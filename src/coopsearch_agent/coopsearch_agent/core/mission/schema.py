@@ -362,7 +362,14 @@ class TimingConfig(Section):
     mode: _choice('lockstep', 'realtime') = 'lockstep'  # 'lockstep' is deterministic
     rate_hz: Float = Field(5.0, gt=0, le=1000)  # step rate in realtime mode
     dt_s: Float = Field(1.0, gt=0)  # simulated seconds per step (/clock)
-    agent_timeout_s: Float = Field(30.0, gt=0)  # an agent silent this long in lockstep fails
+    # lockstep: when the simulator declares an agent failed. 'liveliness': when no process has
+    # been alive behind its action topic (DDS liveliness, asserted by the middleware's own
+    # threads whatever the planner does) for liveliness_lease_s: a slow agent never fails, so
+    # the results do not depend on the machine's speed. 'silence': when it has not answered a
+    # step for agent_timeout_s (a slow decision fails it)
+    failure: _choice('liveliness', 'silence') = 'liveliness'
+    liveliness_lease_s: Float = Field(2.0, gt=0, le=3600)
+    agent_timeout_s: Float = Field(30.0, gt=0)  # 'silence': an agent silent this long fails
     start_timeout_s: Float = Field(120.0, gt=0)  # give up if the team has not come up by then
 
 
