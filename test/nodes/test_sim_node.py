@@ -272,3 +272,25 @@ def test_a_slow_agent_whose_process_lives_is_never_declared_failed(
     clock.t += 0.501
     wait_for(lambda: sim.sim.step == 1, 10, ros.spin, 'step 1 without agent 2')
     assert sim.sim.live_ids() == (1,)
+
+
+def test_realtime_flies_a_late_action_along_its_plan(ros, small_mission, tmp_path):
+    """timing.mode realtime: agent 2's action of step 0 comes when the world is at step 1; the
+    simulator flies agent 2 along that plan (turns +1, -1 at steps 1, 2), then straight; agent 1,
+    which sends nothing, flies straight."""
+    path = with_timing(tmp_path, small_mission, mode='realtime', rate_hz=2.0)
+    sim, agents, _ = start(ros, path)
+    wait_for(lambda: any(s.step == 1 for s in agents[1].states), 10, ros.spin, 'step 1')
+    agents[1].action.publish(AgentAction(agent_id=2, step=0, turn=0, plan=[0, 1, -1]))
+    wait_for(
+        lambda: all(any(s.step == 4 for s in a.states) for a in agents), 10, ros.spin, 'step 4'
+    )
+    nh = sim.sim.mission.agents.n_headings
+
+    def turns(agent):
+        h = {s.step: s.heading_index for s in agent.states if s.step <= 4}
+        return [((h[k + 1] - h[k] + nh // 2) % nh) - nh // 2 for k in range(4)]
+
+    assert turns(agents[1]) == [0, 1, -1, 0]
+    assert turns(agents[0]) == [0, 0, 0, 0]
+    assert sim.held.applied == {2: 2}

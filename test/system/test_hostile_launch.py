@@ -47,8 +47,10 @@ def _mission(tmp_path):
     return path
 
 
-def _publish_hostile(node, step, truth_cell, qos):
-    """The messages of the module docstring, aimed at ``step`` and the steps after it."""
+def _publish_hostile(node, step, truth_cell, qos, send=True):
+    """The messages of the module docstring, aimed at ``step`` and the steps after it (``send``
+    False: only the publishers, made once per topic, so that they are matched before the
+    mission outruns the aim); returns the publishers."""
     from geometry_msgs.msg import Point
 
     from coopsearch_msgs.msg import (
@@ -60,8 +62,13 @@ def _publish_hostile(node, step, truth_cell, qos):
         TeamShare,
     )
 
+    pubs = node.__dict__.setdefault('hostile_publishers', {})
+
     def pub(cls, topic, msg):
-        node.create_publisher(cls, topic, qos).publish(msg)
+        if topic not in pubs:
+            pubs[topic] = node.create_publisher(cls, topic, qos)
+        if send:
+            pubs[topic].publish(msg)
 
     status = '/mission/status'
     pub(MissionStatus, status, MissionStatus(step=step, state=9))
@@ -104,6 +111,7 @@ def _publish_hostile(node, step, truth_cell, qos):
     off = TeamShare(agent_id=2, step=step + 3)
     off.state.agent_id, off.state.pose.x = 2, 500.0
     pub(TeamShare, '/agent_2/comms/outbox', off)
+    return list(pubs.values())
 
 
 def test_hostile_messages_leave_a_live_mission_as_it_would_have_run(tmp_path):
@@ -134,6 +142,10 @@ def test_hostile_messages_leave_a_live_mission_as_it_would_have_run(tmp_path):
             MissionStatus, '/mission/status', lambda m: steps.append(m.step), qos.STEP
         )
         node.create_subscription(PoseArray, '/mission/targets', truth.append, qos.LATCHED)
+        pubs = _publish_hostile(node, 0, 0, qos.STEP, send=False)
+        wait_for(
+            lambda: all(p.get_subscription_count() >= 1 for p in pubs), 120, ros.spin, 'matching'
+        )
 
         def running():
             assert launch.poll() is None, 'the launch ended before the mission ran'

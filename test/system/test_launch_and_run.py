@@ -4,6 +4,7 @@ The launch runs once per module; the tests read its outputs and its bag with
 rosbags, a reader independent of our writer and of rclpy.
 """
 
+import csv
 import json
 import re
 import signal
@@ -337,3 +338,49 @@ def test_realtime_mode_steps_at_its_rate_and_finishes(tmp_path):
     with Reader(tmp_path / 'rt' / 'bag') as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert all(counts[f'/agent_{i}/action'] >= 1 for i in range(1, N_AGENTS + 1))
+
+
+def _log(out, name) -> str:
+    return (out / 'logs' / f'{name}.log').read_text()
+
+
+#: the slow agent's decisions last this long, three steps at RT_RATE_HZ
+SLOW_DECISION_S = 0.3
+
+
+def test_a_slow_agent_in_realtime_acts_on_its_newest_step_and_its_plans_are_flown(tmp_path):
+    """Agent 2 takes SLOW_DECISION_S per decision, about three steps: it decides the newest
+    complete step, skipping the others, and the simulator flies its late plans (the node
+    test of sim_node shows the turns they give).  Every turn agent 2 made (from steps.csv's
+    headings) is one its own plans had for that step, or straight (before its first plan, when
+    a plan ran out)."""
+    from coopsearch_tools.results import read_topic
+
+    mission = write_mission(
+        tmp_path / 'slow.yaml',
+        steps=RT_STEPS,
+        timing={'mode': 'realtime', 'rate_hz': RT_RATE_HZ},
+        belief={'threshold': 0.999999},
+        planner={'T': 4},
+    )
+    out = tmp_path / 'slow'
+    proc = run_cli(
+        ['launch', str(mission), '--out', str(out), '--param',
+         f'agent_2.min_decision_s={SLOW_DECISION_S}'],
+        next_domain(),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    actions = [m for _, m in read_topic(out / 'bag', '/agent_2/action')]
+    decided = [int(a.step) for a in actions]
+    assert len(decided) < RT_STEPS / 2 and decided == sorted(set(decided)), decided
+    skipped = int(re.search(r'(\d+) steps skipped \(realtime\)', _log(out, 'agent_2')).group(1))
+    assert skipped >= len(decided) and skipped + len(decided) <= RT_STEPS + 1, decided
+    flown = re.search(r'steps flown on a late plan: ([^\n]*)', _log(out, 'sim')).group(1)
+    assert int(re.search(r'agent 2 (\d+)', flown).group(1)) >= len(decided) // 2, flown
+    assert 'agent 1' not in flown and 'agent 3' not in flown  # they keep up
+    with open(out / 'steps.csv', newline='') as fh:
+        h = [int(r['agent_2_heading']) for r in csv.DictReader(fh)]
+    made = [((h[s + 1] - h[s] + 4) % 8) - 4 for s in range(len(h) - 1)]  # 8 headings, 45 deg
+    for s, turn in enumerate(made):
+        could = {int(a.plan[s - a.step]) for a in actions if 0 <= s - a.step < len(a.plan)}
+        assert turn in could | {0}, (s, turn, could)

@@ -64,6 +64,14 @@ def with_planner_overrides(mission: Mission, overrides: dict) -> Mission:
     return parse_mission(raw)
 
 
+def _ends_mission(msg: MissionStatus) -> bool:
+    """Whether a status ends the mission (a malformed one does not: it is dropped)."""
+    try:
+        return conv.mission_over(msg)
+    except conv.ConversionError:
+        return False
+
+
 class AgentNode(Node):
     #: Two threads: one serves the subscriptions and the heartbeat, one decides (the planner
     #: runs in a callback group of its own, woken by a guard condition), so a long decision
@@ -223,16 +231,16 @@ class AgentNode(Node):
         return callback
 
     def _work(self) -> None:
-        """Handle every queued input in arrival order, deciding the steps they complete: the
-        steps complete before a status are decided before it is handled (a status that ends
-        the mission comes after its last step's inputs), the others once the queue is empty,
-        so that in realtime the newest complete step is the one decided."""
+        """Handle every queued input in arrival order, deciding the steps they complete once
+        the queue is empty, so that in realtime the newest complete step is the one decided;
+        the steps complete before a status that ends the mission are decided before it is
+        handled (it comes after its last step's inputs)."""
         while True:
             with self._inputs_lock:
                 if not self._inputs:
                     break
                 handler, msg = self._inputs.popleft()
-            if handler == self._on_status:
+            if handler == self._on_status and _ends_mission(msg):
                 self._try_step()
             handler(msg)
         self._try_step()

@@ -241,8 +241,8 @@ class CoverageSimNode(CommandInput, SimNode):
         if self.phase != 'search':
             return
         actions, shares = self.barrier.take()
-        turns = {i: turn for i, (turn, _) in actions.items()}
-        found = [f for _, fs in actions.values() for f in fs]
+        turns = {i: turn for i, (turn, _, _) in actions.items()}
+        found = [f for _, fs, _ in actions.values() for f in fs]
         self.sim.advance(turns, shares, found)
         self.pub_status.publish(status_msg(self.world.status_record(), self.dt))
         self._service_phase()
