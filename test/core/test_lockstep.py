@@ -147,11 +147,50 @@ def test_add_validates_kind_and_step_and_leaves_the_assembler_unchanged(kwargs, 
         pytest.param(dict(first_step=-2), 'step must be an int >= 0, got -2', id='first-step'),
         pytest.param(dict(max_ahead=0), 'max_ahead must be an int >= 1, got 0', id='max-ahead-0'),
         pytest.param(dict(max_ahead=2.5), 'max_ahead must be an int >= 1, got 2.5', id='float'),
+        pytest.param(dict(floating=1), 'floating must be a bool, got 1', id='floating'),
     ],
 )
 def test_assembler_arguments_are_validated(kwargs, match):
     with pytest.raises(ValueError, match=match):
         StepAssembler(**kwargs)
+
+
+def test_a_floating_assembler_starts_at_the_step_it_hears_far_beyond_max_ahead():
+    """A restarted agent first hears the step the simulator re-sends it (here 5000, far
+    beyond ``max_ahead`` of step 0); from then on the assembly is in order as usual."""
+    asm = StepAssembler(max_ahead=10, floating=True)
+    _fill(asm, 5000, ('state', 'reading'))
+    assert asm.pop_complete() == [] and asm.floating
+    _fill(asm, 5000, ('inbox',))
+    assert asm.pop_complete() == [_released(5000)]
+    assert not asm.floating and asm.next_step == 5001 and asm.pending_steps == ()
+    assert asm.add('state', 5000, 'again').why is Why.STALE
+    assert asm.add('state', 5012, 'far').why is Why.AHEAD  # max_ahead is back
+    _fill(asm, 5002)
+    assert asm.pop_complete() == []  # 5001 first
+    _fill(asm, 5001)
+    assert asm.pop_complete() == [_released(5001), _released(5002)]
+
+
+def test_a_floating_assembler_waits_for_the_earliest_step_and_keeps_its_floor():
+    """A later step complete first does not start the assembly while an earlier one is
+    buffered (a publisher may send out of order across steps); the join step is a floor."""
+    asm = StepAssembler(first_step=3, floating=True)
+    assert asm.add('state', 2, 'before the join step').why is Why.STALE
+    _fill(asm, 4)
+    _fill(asm, 3, ('reading',))
+    assert asm.pop_complete() == [] and asm.floating
+    _fill(asm, 3, ('state', 'inbox'))
+    assert asm.pop_complete() == [_released(3), _released(4)]
+
+
+def test_a_floating_assembler_buffers_at_most_max_ahead_steps():
+    asm = StepAssembler(max_ahead=2, floating=True)
+    _fill(asm, 7, ('state',))
+    _fill(asm, 9, ('state',))
+    assert asm.add('state', 8, 'a third step').why is Why.AHEAD
+    assert asm.add('reading', 9, _value('reading', 9)) is None  # a step it holds: taken
+    assert asm.pending_steps == (7, 9)
 
 
 # ----------------------------------------------------------------------------- StartGate

@@ -171,7 +171,9 @@ def _in_order_decisions(mission, seen, order=(0, 1, 2)):
 
 
 # Each order sends the nine inputs so that a later step's input precedes an earlier one's on
-# the same topic, and step 0 completes last.
+# the same topic, and step 0 completes last.  An input of step 0 comes first: the agent's
+# assembly starts at the earliest step it hears (a restarted agent first hears the step the
+# simulator re-sends it), and the simulator sends step 0 before any other.
 OUT_OF_ORDER = [
     pytest.param(
         [(1, 'reading'), (0, 'state'), (1, 'state'), (0, 'inbox'), (1, 'inbox'), (0, 'reading')]
@@ -179,9 +181,9 @@ OUT_OF_ORDER = [
         id='reading-k+1-before-state-k',
     ),
     pytest.param(
-        [(2, 'reading'), (1, 'inbox'), (2, 'state'), (1, 'reading'), (2, 'inbox'), (1, 'state')]
-        + [(0, 'inbox'), (0, 'reading'), (0, 'state')],
-        id='all-of-1-and-2-before-0',
+        [(0, 'inbox'), (2, 'reading'), (1, 'inbox'), (2, 'state'), (1, 'reading')]
+        + [(2, 'inbox'), (1, 'state'), (0, 'reading'), (0, 'state')],
+        id='all-of-1-and-2-before-0-completes',
     ),
 ]
 

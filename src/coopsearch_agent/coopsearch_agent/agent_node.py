@@ -126,8 +126,13 @@ class AgentNode(Node):
         self.mode = AgentState.MODE_STARTING
         # a late joiner's first step is its join step (agents.join_steps): the simulator sends
         # it nothing before.  (A status is not trusted to move it: any process can publish one.)
+        # Its subscriptions keep no history, so a restarted process first hears the step the
+        # simulator re-sends it (the current one): floating, the assembly starts at the first
+        # complete step at or after the join step.
         joins = self.mission.agents.join_steps
-        self.steps = StepAssembler(first_step=int(joins[self.agent_id - 1]) if joins else 0)
+        self.steps = StepAssembler(
+            first_step=int(joins[self.agent_id - 1]) if joins else 0, floating=True
+        )
         self.last_state = None
         self.done = Future()
         self.drop_count = 0
@@ -137,24 +142,28 @@ class AgentNode(Node):
         #: (input, reason) -> what the last such input was (same keys: bounded too).
         self.last_drop: dict = {}
 
-        self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
-        self.pub_share = self.create_publisher(TeamShare, topics.OUTBOX, qos.STEP)
-        self.pub_action = self.create_publisher(AgentAction, topics.ACTION, qos.STEP)
-        self.pub_belief = self.create_publisher(BeliefMap, topics.BELIEF, qos.LATCHED)
-        self.pub_grid = self.create_publisher(OccupancyGrid, topics.BELIEF_GRID, qos.LATCHED)
-        self.pub_plan = self.create_publisher(Path, topics.PLAN, qos.STEP)
-        self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, qos.LATCHED)
-        self.sub_state = self.create_subscription(
-            AgentState, topics.SIM_STATE, self._on_state, qos.STEP
+        # every endpoint can be overridden from parameters (qos.OVERRIDES); the sensor inputs
+        # (sim/state, sim/reading: on a robot its localisation and sensor drivers) are
+        # volatile, and best effort in realtime, so that a driver's publisher always matches
+        sensor = qos.sensor(self.mission.timing.mode)
+        self.pub_state = qos.publisher(self, AgentState, topics.STATE, qos.STEP)
+        self.pub_share = qos.publisher(self, TeamShare, topics.OUTBOX, qos.STEP)
+        self.pub_action = qos.publisher(self, AgentAction, topics.ACTION, qos.STEP)
+        self.pub_belief = qos.publisher(self, BeliefMap, topics.BELIEF, qos.LATCHED)
+        self.pub_grid = qos.publisher(self, OccupancyGrid, topics.BELIEF_GRID, qos.LATCHED)
+        self.pub_plan = qos.publisher(self, Path, topics.PLAN, qos.STEP)
+        self.pub_markers = qos.publisher(self, MarkerArray, topics.MARKERS, qos.LATCHED)
+        self.sub_state = qos.subscription(
+            self, AgentState, topics.SIM_STATE, self._on_state, sensor
         )
-        self.sub_reading = self.create_subscription(
-            SensorReading, topics.SIM_READING, self._on_reading, qos.STEP
+        self.sub_reading = qos.subscription(
+            self, SensorReading, topics.SIM_READING, self._on_reading, sensor
         )
-        self.sub_inbox = self.create_subscription(
-            TeamInbox, topics.INBOX, self._on_inbox, qos.STEP
+        self.sub_inbox = qos.subscription(
+            self, TeamInbox, topics.INBOX, self._on_inbox, qos.STEP_IN
         )
-        self.sub_status = self.create_subscription(
-            MissionStatus, topics.STATUS, self._on_status, qos.STEP
+        self.sub_status = qos.subscription(
+            self, MissionStatus, topics.STATUS, self._on_status, qos.STEP_IN
         )
         self.heartbeat = self.create_timer(0.1, self._on_heartbeat)
         self.get_logger().info(

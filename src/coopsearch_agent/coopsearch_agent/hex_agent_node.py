@@ -89,19 +89,23 @@ class HexAgentNode(Node):
         self.done = Future()
         self.drop_count = 0
 
-        self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
-        self.pub_share = self.create_publisher(HexShare, topics.HEX_SHARE, qos.STEP)
-        self.pub_action = self.create_publisher(HexAction, topics.HEX_ACTION, qos.STEP)
-        self.pub_status = self.create_publisher(HexStatus, topics.HEX_STATUS, qos.STEP)
-        self.pub_regions = self.create_publisher(MarkerArray, topics.HEX_REGIONS, qos.LATCHED)
-        self.sub_obs = self.create_subscription(
-            HexObservation, topics.HEX_OBSERVATION, self._on_observation, qos.STEP
+        self.pub_state = qos.publisher(self, AgentState, topics.STATE, qos.STEP)
+        self.pub_share = qos.publisher(self, HexShare, topics.HEX_SHARE, qos.STEP)
+        self.pub_action = qos.publisher(self, HexAction, topics.HEX_ACTION, qos.STEP)
+        self.pub_status = qos.publisher(self, HexStatus, topics.HEX_STATUS, qos.STEP)
+        self.pub_regions = qos.publisher(self, MarkerArray, topics.HEX_REGIONS, qos.LATCHED)
+        self.sub_obs = qos.subscription(
+            self,
+            HexObservation,
+            topics.HEX_OBSERVATION,
+            self._on_observation,
+            qos.sensor(self.mission.timing.mode),
         )
-        self.sub_inbox = self.create_subscription(
-            HexInbox, topics.HEX_INBOX, self._on_inbox, qos.STEP
+        self.sub_inbox = qos.subscription(
+            self, HexInbox, topics.HEX_INBOX, self._on_inbox, qos.STEP_IN
         )
-        self.sub_status = self.create_subscription(
-            MissionStatus, topics.STATUS, self._on_status, qos.STEP
+        self.sub_status = qos.subscription(
+            self, MissionStatus, topics.STATUS, self._on_status, qos.STEP_IN
         )
         self.heartbeat = self.create_timer(0.1, self._on_heartbeat)
         self.get_logger().info(

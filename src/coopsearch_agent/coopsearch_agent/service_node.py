@@ -19,7 +19,6 @@ from collections import Counter
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from visualization_msgs.msg import MarkerArray
 
@@ -80,7 +79,8 @@ class ServiceNode(AccelAgent, Node):
             'odom_reliability',
             'reliable',
             "'reliable' (the simulator: a lost odometry stalls the step) or 'best_effort' (a "
-            'robot base that publishes best effort)',
+            'robot base that publishes best effort); '
+            'qos_overrides.<namespace>/odom.subscription.reliability, if given, wins',
         )
         self.markers_every = node_main.declare_int(
             self,
@@ -119,24 +119,19 @@ class ServiceNode(AccelAgent, Node):
         self.dropped: Counter = Counter()
         self.done = Future()
 
-        odom_qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=qos.STEP_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE
-            if reliability == 'reliable'
-            else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.VOLATILE,
-        )
-        self.pub_accel = self.create_publisher(AccelStamped, topics.ACCEL_CMD, qos.STEP)
-        self.pub_status = self.create_publisher(CoverageStatus, topics.COVERAGE_STATUS, qos.STEP)
-        self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
-        self.pub_markers = self.create_publisher(MarkerArray, topics.COVERAGE_MARKERS, qos.LATCHED)
-        self.sub_odom = self.create_subscription(Odometry, topics.ODOM, self._on_odom, odom_qos)
-        self.sub_tick = self.create_subscription(
-            CoverageTick, topics.COVERAGE_TICK, self._on_tick, qos.STEP
+        # a shortcut: the parameter qos_overrides.<ns>/odom.subscription.reliability wins
+        odom_qos = qos.sensor(m.timing.mode, reliability)
+        self.pub_accel = qos.publisher(self, AccelStamped, topics.ACCEL_CMD, qos.STEP)
+        self.pub_status = qos.publisher(self, CoverageStatus, topics.COVERAGE_STATUS, qos.STEP)
+        self.pub_state = qos.publisher(self, AgentState, topics.STATE, qos.STEP)
+        self.pub_markers = qos.publisher(self, MarkerArray, topics.COVERAGE_MARKERS, qos.LATCHED)
+        self.sub_odom = qos.subscription(self, Odometry, topics.ODOM, self._on_odom, odom_qos)
+        self.sub_tick = qos.subscription(
+            self, CoverageTick, topics.COVERAGE_TICK, self._on_tick, qos.STEP_IN
         )
         self.sub_beliefs = [
-            self.create_subscription(
+            qos.subscription(
+                self,
                 BeliefMap,
                 f'{topics.agent_ns(i)}/{topics.BELIEF}',
                 self._on_belief,
@@ -144,8 +139,8 @@ class ServiceNode(AccelAgent, Node):
             )
             for i in range(1, m.agents.count + 1)
         ]
-        self.sub_status = self.create_subscription(
-            MissionStatus, topics.STATUS, self._on_status, qos.STEP
+        self.sub_status = qos.subscription(
+            self, MissionStatus, topics.STATUS, self._on_status, qos.STEP_IN
         )
         self.heartbeat = self.create_timer(0.1, self._on_heartbeat)
         self.get_logger().info(

@@ -95,6 +95,50 @@ GLOBAL_TOPICS = {
 }
 
 
+#: The subscription profile (a key of ``qos.SUBSCRIPTION_PROFILES``) every node of ours asks
+#: with on each topic (relative names for per-agent topics); ``'sensor'`` is
+#: ``sensor_lockstep`` or ``sensor_realtime`` by the mission's ``timing.mode``
+#: (:func:`subscribed_with`).  A topic not here has no subscriber among our nodes (only tools,
+#: which ask for what its publisher offers).  The ``wmr_node`` reads ``odom`` with its own
+#: ``odom_reliability`` and ``odom_depth`` (``qos.ODOM``).
+SUBSCRIBED_WITH = {
+    SIM_STATE: 'sensor',
+    SIM_READING: 'sensor',
+    INBOX: 'step_in',
+    OUTBOX: 'step_in',
+    STATE: 'step_in',
+    ACTION: 'step_in',
+    BELIEF: 'latched',
+    ODOM: 'sensor',
+    COVERAGE_TICK: 'step_in',
+    ACCEL_CMD: 'command',
+    CMD_VEL: 'command',
+    HEX_OBSERVATION: 'sensor',
+    HEX_SHARE: 'step_in',
+    HEX_INBOX: 'step_in',
+    HEX_ACTION: 'step_in',
+    VORSEARCH_TICK: 'step_in',
+    VORSEARCH_PRIOR: 'latched',
+    STATUS: 'step_in',
+    PAUSED: 'latched',
+}
+
+
+def relative_name(name: str) -> str:
+    """``name`` without its ``/agent_<id>/`` namespace (a global name unchanged)."""
+    parts = name.split('/')
+    if len(parts) > 2 and parts[0] == '' and parts[1].startswith('agent_'):
+        return '/'.join(parts[2:])
+    return name
+
+
+def subscribed_with(name: str, mode: str = 'lockstep') -> str | None:
+    """The ``qos.SUBSCRIPTION_PROFILES`` key our nodes subscribe topic ``name`` (absolute or
+    relative) with in ``timing.mode`` ``mode``; None when no node of ours subscribes it."""
+    key = SUBSCRIBED_WITH.get(relative_name(name))
+    return f'sensor_{mode}' if key == 'sensor' else key
+
+
 def agent_ns(agent_id: int) -> str:
     return f'/agent_{agent_id}'
 

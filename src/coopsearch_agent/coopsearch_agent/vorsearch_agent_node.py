@@ -23,7 +23,6 @@ import numpy as np
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from visualization_msgs.msg import MarkerArray
 
@@ -72,7 +71,8 @@ class VorSearchAgentNode(AccelAgent, Node):
             'odom_reliability',
             'reliable',
             "'reliable' (the simulator: a lost odometry stalls the step) or 'best_effort' (a "
-            'robot base that publishes best effort)',
+            'robot base that publishes best effort); '
+            'qos_overrides.<namespace>/odom.subscription.reliability, if given, wins',
         )
         node_main.declare_value(
             self, 'exit_on_done', True, 'shut down when the mission ends', read_only=False
@@ -106,29 +106,21 @@ class VorSearchAgentNode(AccelAgent, Node):
         self.dropped: Counter = Counter()
         self.done = Future()
 
-        odom_qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=qos.STEP_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE
-            if reliability == 'reliable'
-            else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.VOLATILE,
+        # a shortcut: the parameter qos_overrides.<ns>/odom.subscription.reliability wins
+        odom_qos = qos.sensor(m.timing.mode, reliability)
+        self.pub_accel = qos.publisher(self, AccelStamped, topics.ACCEL_CMD, qos.STEP)
+        self.pub_status = qos.publisher(self, VorSearchStatus, topics.VORSEARCH_STATUS, qos.STEP)
+        self.pub_markers = qos.publisher(self, MarkerArray, topics.VORSEARCH_MARKERS, qos.LATCHED)
+        self.pub_state = qos.publisher(self, AgentState, topics.STATE, qos.STEP)
+        self.sub_odom = qos.subscription(self, Odometry, topics.ODOM, self._on_odom, odom_qos)
+        self.sub_tick = qos.subscription(
+            self, CoverageTick, topics.VORSEARCH_TICK, self._on_tick, qos.STEP_IN
         )
-        self.pub_accel = self.create_publisher(AccelStamped, topics.ACCEL_CMD, qos.STEP)
-        self.pub_status = self.create_publisher(VorSearchStatus, topics.VORSEARCH_STATUS, qos.STEP)
-        self.pub_markers = self.create_publisher(
-            MarkerArray, topics.VORSEARCH_MARKERS, qos.LATCHED
+        self.sub_prior = qos.subscription(
+            self, VorSearchPrior, topics.VORSEARCH_PRIOR, self._on_prior, qos.LATCHED
         )
-        self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
-        self.sub_odom = self.create_subscription(Odometry, topics.ODOM, self._on_odom, odom_qos)
-        self.sub_tick = self.create_subscription(
-            CoverageTick, topics.VORSEARCH_TICK, self._on_tick, qos.STEP
-        )
-        self.sub_prior = self.create_subscription(
-            VorSearchPrior, topics.VORSEARCH_PRIOR, self._on_prior, qos.LATCHED
-        )
-        self.sub_status = self.create_subscription(
-            MissionStatus, topics.STATUS, self._on_status, qos.STEP
+        self.sub_status = qos.subscription(
+            self, MissionStatus, topics.STATUS, self._on_status, qos.STEP_IN
         )
         self.heartbeat = self.create_timer(0.1, self._on_heartbeat)
         x = m.vorsearch

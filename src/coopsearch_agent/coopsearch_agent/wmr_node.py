@@ -316,11 +316,11 @@ class WmrNode(Node):
             durability=qos.ODOM.durability,
         )
         msg_type = TwistStamped if cfg.twist_stamped else Twist
-        self.pub_cmd = self.create_publisher(msg_type, CMD_VEL, qos.COMMAND)
-        self.sub_accel = self.create_subscription(
-            AccelStamped, ACCEL_CMD, self._on_accel, qos.COMMAND
+        self.pub_cmd = qos.publisher(self, msg_type, CMD_VEL, qos.COMMAND)
+        self.sub_accel = qos.subscription(
+            self, AccelStamped, ACCEL_CMD, self._on_accel, qos.COMMAND
         )
-        self.sub_odom = self.create_subscription(Odometry, ODOM, self._on_odom, odom_qos)
+        self.sub_odom = qos.subscription(self, Odometry, ODOM, self._on_odom, odom_qos)
         self.timer = (
             self.create_timer(cfg.dt_s / cfg.substeps, self._on_tick) if realtime else None
         )

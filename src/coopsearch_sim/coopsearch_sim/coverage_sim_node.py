@@ -72,33 +72,34 @@ class CoverageSimNode(CommandInput, SimNode):
         self.pub_odom, self.pub_tick = {}, {}
         for j, kind in zip(self.world.ids, self.world.kinds):
             ns = topics.agent_ns(j)
-            self.pub_odom[j] = self.create_publisher(Odometry, f'{ns}/{topics.ODOM}', qos.STEP)
-            self.pub_tick[j] = self.create_publisher(
-                CoverageTick, f'{ns}/{topics.COVERAGE_TICK}', qos.STEP
+            self.pub_odom[j] = qos.publisher(self, Odometry, f'{ns}/{topics.ODOM}', qos.STEP)
+            self.pub_tick[j] = qos.publisher(
+                self, CoverageTick, f'{ns}/{topics.COVERAGE_TICK}', qos.STEP
             )
-            self.create_subscription(
+            qos.subscription(
+                self,
                 AgentState,
                 f'{ns}/{topics.STATE}',
                 lambda msg, j=j: self._on_agent_state(j, msg),
-                qos.STEP,
+                qos.STEP_IN,
             )
             if kind == UNICYCLE:
-                self.create_subscription(
+                qos.subscription(
+                    self,
                     TwistStamped,
                     f'{ns}/{topics.CMD_VEL}',
                     lambda msg, j=j: self._on_cmd_vel(j, msg),
                     qos.COMMAND,
                 )
             else:
-                self.create_subscription(
+                qos.subscription(
+                    self,
                     AccelStamped,
                     f'{ns}/{topics.ACCEL_CMD}',
                     lambda msg, j=j: self._on_accel(j, msg),
-                    qos.STEP,
+                    qos.COMMAND,
                 )
-        self.pub_metrics = self.create_publisher(
-            CoverageMetrics, topics.METRICS_COVERAGE, qos.STEP
-        )
+        self.pub_metrics = qos.publisher(self, CoverageMetrics, topics.METRICS_COVERAGE, qos.STEP)
         self.get_logger().info(
             f'coverage sim up: {len(self.world.ids)} service agents '
             f'({sum(k == UNICYCLE for k in self.world.kinds)} wheeled), '

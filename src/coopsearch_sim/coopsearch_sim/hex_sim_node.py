@@ -86,35 +86,38 @@ class HexSimNode(MissionServices, GatedSim, Node):
         self.drop_count = 0
         self.dropped: Counter = Counter()
 
-        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
-        self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
-        self.pub_metrics = self.create_publisher(HexMetrics, topics.METRICS_HEX, qos.STEP)
-        self.pub_targets = self.create_publisher(PoseArray, topics.TARGETS, qos.LATCHED)
-        self.pub_obstacles = self.create_publisher(MarkerArray, topics.HEX_OBSTACLES, qos.LATCHED)
+        self.pub_clock = qos.publisher(self, Clock, topics.CLOCK, qos.CLOCK)
+        self.pub_status = qos.publisher(self, MissionStatus, topics.STATUS, qos.STEP)
+        self.pub_metrics = qos.publisher(self, HexMetrics, topics.METRICS_HEX, qos.STEP)
+        self.pub_targets = qos.publisher(self, PoseArray, topics.TARGETS, qos.LATCHED)
+        self.pub_obstacles = qos.publisher(self, MarkerArray, topics.HEX_OBSTACLES, qos.LATCHED)
         self.pub = {}
         for i in self.ids:
             ns = topics.agent_ns(i)
             self.pub[i] = (
-                self.create_publisher(HexObservation, f'{ns}/{topics.HEX_OBSERVATION}', qos.STEP),
-                self.create_publisher(HexInbox, f'{ns}/{topics.HEX_INBOX}', qos.STEP),
+                qos.publisher(self, HexObservation, f'{ns}/{topics.HEX_OBSERVATION}', qos.STEP),
+                qos.publisher(self, HexInbox, f'{ns}/{topics.HEX_INBOX}', qos.STEP),
             )
-            self.create_subscription(
+            qos.subscription(
+                self,
                 HexShare,
                 f'{ns}/{topics.HEX_SHARE}',
                 lambda msg, i=i: self._on_share(i, msg),
-                qos.STEP,
+                qos.STEP_IN,
             )
-            self.create_subscription(
+            qos.subscription(
+                self,
                 HexAction,
                 f'{ns}/{topics.HEX_ACTION}',
                 lambda msg, i=i: self._on_action(i, msg),
-                qos.STEP,
+                qos.STEP_IN,
             )
-            self.create_subscription(
+            qos.subscription(
+                self,
                 AgentState,
                 f'{ns}/{topics.STATE}',
                 lambda msg, i=i: self._on_agent_state(i, msg),
-                qos.STEP,
+                qos.STEP_IN,
             )
         self.pub_targets.publish(sconv.hex_targets_msg(self.grid, list(w.targets), self.res))
         self.pub_obstacles.publish(

@@ -52,14 +52,14 @@ class MissionServices:
             )
             for r, name in SERVICES.items()
         ]
-        self.pub_paused = self.create_publisher(Bool, topics.PAUSED, qos.LATCHED)
+        self.pub_paused = qos.publisher(self, Bool, topics.PAUSED, qos.LATCHED)
         self.pub_paused.publish(Bool(data=False))
 
     def _publish_mission(self, mission) -> None:
         """The mission this simulator runs, as the YAML of ``config.yaml``, on the latched
         ``/mission/config`` (``std_msgs/String``): a bag then describes its own mission, and
         tools (``coopsearch render``) need nothing beside it."""
-        self.pub_mission = self.create_publisher(String, topics.MISSION_CONFIG, qos.LATCHED)
+        self.pub_mission = qos.publisher(self, String, topics.MISSION_CONFIG, qos.LATCHED)
         self.pub_mission.publish(String(data=dump_mission(mission)))
 
     def _on_request(self, request: Request, response):

@@ -108,35 +108,43 @@ class SimNode(MissionServices, Node):
         self._told: dict[int, list] = {}
         self._shared: set = set()
         self._inbox_out: set = set()
+        #: agent -> [step, state, reading, inbox (None until out)] it was last sent, which
+        #: :meth:`_resend_on_ready` sends again to a restarted process
+        self._sent: dict[int, list] = {}
+        #: the agents that have decided a step (said SEARCHING): a READY from one is a restart
+        self._searching: set = set()
 
-        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
-        self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
-        self.pub_targets = self.create_publisher(PoseArray, topics.TARGETS, qos.LATCHED)
+        self.pub_clock = qos.publisher(self, Clock, topics.CLOCK, qos.CLOCK)
+        self.pub_status = qos.publisher(self, MissionStatus, topics.STATUS, qos.STEP)
+        self.pub_targets = qos.publisher(self, PoseArray, topics.TARGETS, qos.LATCHED)
         self.pub = {}
         for i in self.sim.ids:
             ns = topics.agent_ns(i)
             self.pub[i] = (
-                self.create_publisher(AgentState, f'{ns}/{topics.SIM_STATE}', qos.STEP),
-                self.create_publisher(SensorReading, f'{ns}/{topics.SIM_READING}', qos.STEP),
-                self.create_publisher(TeamInbox, f'{ns}/{topics.INBOX}', qos.STEP),
+                qos.publisher(self, AgentState, f'{ns}/{topics.SIM_STATE}', qos.STEP),
+                qos.publisher(self, SensorReading, f'{ns}/{topics.SIM_READING}', qos.STEP),
+                qos.publisher(self, TeamInbox, f'{ns}/{topics.INBOX}', qos.STEP),
             )
-            self.create_subscription(
+            qos.subscription(
+                self,
                 AgentAction,
                 f'{ns}/{topics.ACTION}',
                 lambda msg, i=i: self._on_action(i, msg),
-                qos.STEP,
+                qos.STEP_IN,
             )
-            self.create_subscription(
+            qos.subscription(
+                self,
                 TeamShare,
                 f'{ns}/{topics.OUTBOX}',
                 lambda msg, i=i: self._on_share(i, msg),
-                qos.STEP,
+                qos.STEP_IN,
             )
-            self.create_subscription(
+            qos.subscription(
+                self,
                 AgentState,
                 f'{ns}/{topics.STATE}',
                 lambda msg, i=i: self._on_agent_state(i, msg),
-                qos.STEP,
+                qos.STEP_IN,
             )
         self.pub_targets.publish(targets_msg(self.sim.truth, m.grid.width, self.res))
         self._offer_mission_control()
@@ -190,6 +198,29 @@ class SimNode(MissionServices, Node):
             self.get_logger().warning(
                 f'agent {i} is back (READY after failing): rejoins at step {k}'
             )
+        self._resend_on_ready(i, msg.mode)
+
+    def _resend_on_ready(self, i: int, mode: int) -> None:
+        """A live agent that said SEARCHING before and READY now was restarted: its
+        subscriptions keep no history (volatile), so it is sent the current step's inputs
+        again, on each READY until it decides (a copy that crosses its decision is dropped
+        by its assembler as stale).  Its first complete step starts its assembly."""
+        if mode == AgentState.MODE_SEARCHING:
+            self._searching.add(i)
+            return
+        sim, sent = self.sim, self._sent.get(i)
+        if (
+            mode != AgentState.MODE_READY
+            or i not in self._searching
+            or sent is None
+            or sent[0] != sim.step
+            or sim.state is not MissionState.RUNNING
+            or not sim.live.get(i)
+        ):
+            return
+        for pub, msg in zip(self.pub[i], sent[1:]):
+            if msg is not None:
+                pub.publish(msg)
 
     def _on_action(self, i: int, msg: AgentAction) -> None:
         try:
@@ -258,7 +289,10 @@ class SimNode(MissionServices, Node):
             # its wait starts now: a slow predecessor does not make it look silent
             self.barrier.start_clock(i, self.control.mission_time(self.monotonic()))
             shares = sim.inbox.get(i, []) + self._told.pop(i, [])
-            self.pub[i][2].publish(conv.inbox_msg(i, sim.step, shares, self.dt))
+            inbox = conv.inbox_msg(i, sim.step, shares, self.dt)
+            self.pub[i][2].publish(inbox)
+            if i in self._sent:
+                self._sent[i][3] = inbox
 
     # ---- start gate and clock ------------------------------------------------------------
     def _matched(self) -> bool:
@@ -379,23 +413,26 @@ class SimNode(MissionServices, Node):
         sim, m = self.sim, self.sim.mission
         for i in sim.live_ids():
             pub_state, pub_reading, pub_inbox = self.pub[i]
-            pub_state.publish(
-                conv.state_msg(
-                    i,
-                    sim.step,
-                    sim.x[i],
-                    sim.y[i],
-                    sim.h[i],
-                    self.nh,
-                    m.agents.speed,
-                    AgentState.MODE_SEARCHING,
-                    self.res,
-                    self.dt,
-                )
+            state = conv.state_msg(
+                i,
+                sim.step,
+                sim.x[i],
+                sim.y[i],
+                sim.h[i],
+                self.nh,
+                m.agents.speed,
+                AgentState.MODE_SEARCHING,
+                self.res,
+                self.dt,
             )
-            pub_reading.publish(conv.reading_msg(sim.readings[i], self.res, self.dt, self.nh))
+            reading = conv.reading_msg(sim.readings[i], self.res, self.dt, self.nh)
+            pub_state.publish(state)
+            pub_reading.publish(reading)
+            self._sent[i] = [sim.step, state, reading, None]
             if not sim.sequential:
-                pub_inbox.publish(conv.inbox_msg(i, sim.step, sim.inbox.get(i, []), self.dt))
+                inbox = conv.inbox_msg(i, sim.step, sim.inbox.get(i, []), self.dt)
+                pub_inbox.publish(inbox)
+                self._sent[i][3] = inbox
         if sim.sequential:  # in id order, each after its predecessors' decisions
             self._told, self._shared, self._inbox_out = {}, set(), set()
             for i in sim.live_ids():

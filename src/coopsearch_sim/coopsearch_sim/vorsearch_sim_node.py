@@ -104,38 +104,41 @@ class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
         self.drop_count = 0
         self.dropped: Counter = Counter()
 
-        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
-        self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
-        self.pub_metrics = self.create_publisher(
-            VorSearchMetrics, topics.METRICS_VORSEARCH, qos.STEP
+        self.pub_clock = qos.publisher(self, Clock, topics.CLOCK, qos.CLOCK)
+        self.pub_status = qos.publisher(self, MissionStatus, topics.STATUS, qos.STEP)
+        self.pub_metrics = qos.publisher(
+            self, VorSearchMetrics, topics.METRICS_VORSEARCH, qos.STEP
         )
-        self.pub_prior = self.create_publisher(VorSearchPrior, topics.VORSEARCH_PRIOR, qos.LATCHED)
+        self.pub_prior = qos.publisher(self, VorSearchPrior, topics.VORSEARCH_PRIOR, qos.LATCHED)
         self.pub_odom, self.pub_tick = {}, {}
         for i in self.ids:
             ns = topics.agent_ns(i)
-            self.pub_odom[i] = self.create_publisher(Odometry, f'{ns}/{topics.ODOM}', qos.STEP)
-            self.pub_tick[i] = self.create_publisher(
-                CoverageTick, f'{ns}/{topics.VORSEARCH_TICK}', qos.STEP
+            self.pub_odom[i] = qos.publisher(self, Odometry, f'{ns}/{topics.ODOM}', qos.STEP)
+            self.pub_tick[i] = qos.publisher(
+                self, CoverageTick, f'{ns}/{topics.VORSEARCH_TICK}', qos.STEP
             )
-            self.create_subscription(
+            qos.subscription(
+                self,
                 AgentState,
                 f'{ns}/{topics.STATE}',
                 lambda msg, i=i: self._on_agent_state(i, msg),
-                qos.STEP,
+                qos.STEP_IN,
             )
             if i in self.wheeled:
-                self.create_subscription(
+                qos.subscription(
+                    self,
                     TwistStamped,
                     f'{ns}/{topics.CMD_VEL}',
                     lambda msg, i=i: self._on_cmd_vel(i, msg),
                     qos.COMMAND,
                 )
             else:
-                self.create_subscription(
+                qos.subscription(
+                    self,
                     AccelStamped,
                     f'{ns}/{topics.ACCEL_CMD}',
                     lambda msg, i=i: self._on_accel(i, msg),
-                    qos.STEP,
+                    qos.COMMAND,
                 )
         p = s.params
         self.pub_prior.publish(vconv.prior_msg(s.phi0, p.grid, p.phi_star, s.scenario, s.centres))

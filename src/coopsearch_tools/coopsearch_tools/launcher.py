@@ -356,12 +356,10 @@ class StatusMonitor:
         #: The simulator's pauses as it announces them (the same bookkeeping as its own).
         self.control = MissionControl(self.monotonic())
         self._paused_at_ns = 0  # the source timestamp of the pause held
-        self.sub = node.create_subscription(
-            MissionStatus, topics.STATUS, self._on_status, qos.STEP
-        )
-        self.sub_paused = node.create_subscription(
-            Bool, topics.PAUSED, self._on_paused, qos.LATCHED
-        )
+        # transient-local, unlike the nodes' STEP_IN: a status latched by an earlier mission
+        # on the domain is then heard, and left out by its timestamp (_before)
+        self.sub = qos.subscription(node, MissionStatus, topics.STATUS, self._on_status, qos.STEP)
+        self.sub_paused = qos.subscription(node, Bool, topics.PAUSED, self._on_paused, qos.LATCHED)
 
     def mission_time(self) -> float:
         """The monotonic time [s] without the simulator's pauses: it stands still while the

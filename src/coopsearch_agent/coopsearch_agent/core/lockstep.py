@@ -103,15 +103,32 @@ class StepAssembler:
         The first step to assemble (0 for a mission from the start).
     max_ahead : int
         Inputs more than this many steps beyond the step being assembled are refused.
+    floating : bool
+        Start at the earliest step heard (at or after ``first_step``) rather than at
+        ``first_step``: a process that subscribes without history (volatile) and starts in a
+        running mission first hears the step it is sent then, whichever it is.  Until the
+        earliest step buffered is complete, input of any step from ``first_step`` on is
+        taken, of at most ``max_ahead`` different steps; then the assembly goes on in order
+        from that step (:attr:`next_step` stays ``first_step`` until then).
     """
 
-    def __init__(self, first_step: int = 0, max_ahead: int = MAX_STEPS_AHEAD):
+    def __init__(
+        self, first_step: int = 0, max_ahead: int = MAX_STEPS_AHEAD, *, floating: bool = False
+    ):
         _check_step(first_step)
         if isinstance(max_ahead, bool) or not isinstance(max_ahead, int) or max_ahead < 1:
             raise ValueError(f'max_ahead must be an int >= 1, got {max_ahead!r}')
+        if not isinstance(floating, bool):
+            raise ValueError(f'floating must be a bool, got {floating!r}')
         self._next = first_step
         self._max_ahead = max_ahead
+        self._floating = floating
         self._pending: dict[int, dict] = {}
+
+    @property
+    def floating(self) -> bool:
+        """True until the first step of a floating assembler completes."""
+        return self._floating
 
     @property
     def next_step(self) -> int:
@@ -132,7 +149,10 @@ class StepAssembler:
         _check_step(step)
         if step < self._next:
             return Drop(kind, step, Why.STALE, self._next)
-        if step > self._next + self._max_ahead:
+        if self._floating:
+            if step not in self._pending and len(self._pending) >= self._max_ahead:
+                return Drop(kind, step, Why.AHEAD, self._next)
+        elif step > self._next + self._max_ahead:
             return Drop(kind, step, Why.AHEAD, self._next)
         slot = self._pending.setdefault(step, {})
         if kind in slot:
@@ -146,6 +166,11 @@ class StepAssembler:
         Stops at the first step that misses an input, so a step is never released before
         the ones it follows.
         """
+        if self._floating:
+            earliest = min(self._pending, default=None)
+            if earliest is None or len(self._pending[earliest]) < len(AGENT_INPUTS):
+                return []
+            self._next, self._floating = earliest, False
         out = []
         while len(self._pending.get(self._next, ())) == len(AGENT_INPUTS):
             slot = self._pending.pop(self._next)
