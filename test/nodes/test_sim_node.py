@@ -85,6 +85,8 @@ def test_lockstep_steps_match_the_core(ros, small_mission):
     assert [m.agent_id for m in agents[0].inboxes[1].messages] == [2]
     assert agents[0].inboxes[0].messages == []
     assert sim.drop_count == 0
+    # the node keeps no trajectory (it may run as long as the robots fly)
+    assert all(list(t) == [(sim.sim.x[i], sim.sim.y[i])] for i, t in sim.sim.trajectories.items())
 
 
 def test_the_mission_starts_only_when_every_agent_is_ready(ros, small_mission):

@@ -91,7 +91,8 @@ class SimNode(MissionServices, Node):
             )
         self.extra = self.get_parameter('extra_subscribers').value
         self.status_extra = self.get_parameter('status_subscribers').value
-        self.sim = MissionSim(load_mission(mission_file))
+        # a node may run for as long as the robots fly: no trajectory kept (flat memory)
+        self.sim = MissionSim(load_mission(mission_file), trajectory_window=1)
         m = self.sim.mission
         self.res, self.dt, self.nh = m.grid.resolution_m, m.timing.dt_s, m.agents.n_headings
         self.lockstep = m.timing.mode == 'lockstep'

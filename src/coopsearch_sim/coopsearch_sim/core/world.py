@@ -11,6 +11,7 @@ draws a random number, so the steps before them are those of an uninterrupted ru
 
 from __future__ import annotations
 
+import collections
 import enum
 from dataclasses import dataclass
 
@@ -76,9 +77,22 @@ class StepRecord:
 
 
 class MissionSim:
-    """The whole simulated world of one mission, advanced one step at a time."""
+    """The whole simulated world of one mission, advanced one step at a time.
 
-    def __init__(self, mission: Mission):
+    ``trajectory_window``: how many of each agent's last positions :attr:`trajectories` keeps
+    (None: the whole mission, for the in-process runner's outputs; the simulator node, which
+    may run for as long as the robots fly, keeps the last one only: its memory stays flat).
+    """
+
+    def __init__(self, mission: Mission, trajectory_window: int | None = None):
+        if trajectory_window is not None and (
+            isinstance(trajectory_window, bool)
+            or not isinstance(trajectory_window, int)
+            or trajectory_window < 1
+        ):
+            raise ValueError(
+                f'trajectory_window must be None or an int >= 1, got {trajectory_window!r}'
+            )
         self.mission = m = resolve(mission)
         self.motion = motion_model(m)
         self.ids = tuple(range(1, m.agents.count + 1))
@@ -111,7 +125,10 @@ class MissionSim:
         self.state = MissionState.RUNNING
         self.score = Scoreboard(self.truth, self.known_number)
         self.time_to_find_all: int | None = None
-        self.trajectories = {i: [(self.x[i], self.y[i])] for i in self.ids}
+        self.trajectories = {
+            i: collections.deque([(self.x[i], self.y[i])], maxlen=trajectory_window)
+            for i in self.ids
+        }
         self.readings = {
             i: self._sense(i, self.motion.footprint_cells(self.x[i], self.y[i]))
             for i in self.ids
