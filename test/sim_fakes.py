@@ -15,6 +15,29 @@ from coopsearch_msgs.msg import (
 )
 
 
+class Lifeline:
+    """One process's ``alive`` writer in namespace ``ns``, as an agent's node holds it
+    (``node_main.offer_liveliness``), in a DDS participant of its own: the middleware tracks no
+    liveliness within one participant.  :meth:`die` takes it away as a process that exits."""
+
+    def __init__(self, ros, ns, lease_s):
+        import rclpy
+
+        from coopsearch_agent import node_main
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=ros.domain)
+        self.node = rclpy.create_node('fake_life', namespace=ns, context=self.context)
+        self.writer = node_main.offer_liveliness(self.node, lease_s)
+
+    def die(self):
+        import rclpy
+
+        if self.context.ok():
+            self.node.destroy_node()
+            rclpy.try_shutdown(context=self.context)
+
+
 class FakeClock:
     """Monotonic seconds that move only when a test says so; counts the node's reads."""
 
@@ -51,27 +74,11 @@ class FakeAgent:
         self.state.publish(AgentState(agent_id=self.i, mode=AgentState.MODE_READY))
 
     def offer_liveliness(self, ros, lease_s):
-        """A writer of ``alive``, as the agent node has, in a DDS participant of its own (the
-        middleware tracks no liveliness within one participant): its life is this fake's."""
-        import rclpy
-        from std_msgs.msg import Empty
-
-        self.life = rclpy.Context()
-        rclpy.init(context=self.life, domain_id=ros.domain)
-        self.life_node = node = rclpy.create_node(
-            f'fake_life_{self.i}', namespace=f'/agent_{self.i}', context=self.life
-        )
-        self.life_pub = node.create_publisher(
-            Empty, 'alive', qos.with_liveliness(qos.CLOCK, lease_s)
-        )
+        """A writer of ``alive``, as the agent node has (:class:`Lifeline`)."""
+        self.life = Lifeline(ros, f'/agent_{self.i}', lease_s)
 
     def die(self):
-        """The process is gone, as far as the simulator can tell: its participant leaves."""
-        import rclpy
-
-        if self.life.ok():
-            self.life_node.destroy_node()
-            rclpy.try_shutdown(context=self.life)
+        self.life.die()
 
     def act(self, step, turn=0):
         self.outbox.publish(TeamShare(agent_id=self.i, step=step))

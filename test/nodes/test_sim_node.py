@@ -258,7 +258,7 @@ def test_a_slow_agent_whose_process_lives_is_never_declared_failed(
     for a in agents:
         a.offer_liveliness(ros, 0.5)
         request.addfinalizer(a.die)
-    wait_for(lambda: sim.liveliness.seen == {1, 2}, 10, ros.spin, 'both agents alive')
+    wait_for(lambda: sim.liveliness.core.seen == {1, 2}, 10, ros.spin, 'both agents alive')
     for a in agents:
         a.ready()
     wait_for(lambda: all(a.readings for a in agents), 10, ros.spin, 'step 0')
@@ -268,7 +268,7 @@ def test_a_slow_agent_whose_process_lives_is_never_declared_failed(
     clock.ticks(ros)
     assert sim.sim.step == 0 and sim.sim.live_ids() == (1, 2)
     agents[1].die()
-    wait_for(lambda: sim.liveliness._lost_at.get(2) is not None, 10, ros.spin, 'the loss')
+    wait_for(lambda: sim.liveliness.core._lost_at.get(2) is not None, 10, ros.spin, 'the loss')
     clock.ticks(ros)
     assert sim.sim.live_ids() == (1, 2)  # within the lease of the mission clock
     clock.t += 0.501

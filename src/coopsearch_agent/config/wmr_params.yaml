@@ -20,3 +20,4 @@
     odom_depth: 10
     map_frame: map          # the frame of accel_cmd (and of the odometry yaw)
     base_frame: base_link   # frame_id of the published TwistStamped
+    liveliness_lease_s: 2.0 # [s] the mission's timing.liveliness_lease_s (lockstep failure rule)

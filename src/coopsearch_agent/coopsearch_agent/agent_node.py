@@ -20,7 +20,6 @@ from nav_msgs.msg import OccupancyGrid, Path
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
-from std_msgs.msg import Empty
 from visualization_msgs.msg import MarkerArray
 
 from coopsearch_agent import conversions as conv
@@ -192,12 +191,7 @@ class AgentNode(Node):
         self.pub_action = qos.publisher(self, AgentAction, topics.ACTION, qos.STEP)
         # never published: its liveliness tells the simulator this process lives, however long
         # a decision takes (timing.failure: liveliness)
-        self.pub_alive = qos.publisher(
-            self,
-            Empty,
-            topics.ALIVE,
-            qos.with_liveliness(qos.CLOCK, self.mission.timing.liveliness_lease_s),
-        )
+        self.pub_alive = node_main.offer_liveliness(self, self.mission.timing.liveliness_lease_s)
         self.pub_belief = qos.publisher(self, BeliefMap, topics.BELIEF, qos.LATCHED)
         self.pub_grid = qos.publisher(self, OccupancyGrid, topics.BELIEF_GRID, qos.LATCHED)
         self.pub_plan = qos.publisher(self, Path, topics.PLAN, qos.STEP)

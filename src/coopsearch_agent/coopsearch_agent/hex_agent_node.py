@@ -90,6 +90,8 @@ class HexAgentNode(Node):
         self.drop_count = 0
 
         self.pub_state = qos.publisher(self, AgentState, topics.STATE, qos.STEP)
+        # never published: tells the simulator this process lives (timing.failure)
+        self.pub_alive = node_main.offer_liveliness(self, self.mission.timing.liveliness_lease_s)
         self.pub_share = qos.publisher(self, HexShare, topics.HEX_SHARE, qos.STEP)
         self.pub_action = qos.publisher(self, HexAction, topics.HEX_ACTION, qos.STEP)
         self.pub_status = qos.publisher(self, HexStatus, topics.HEX_STATUS, qos.STEP)

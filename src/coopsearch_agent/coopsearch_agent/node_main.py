@@ -43,6 +43,18 @@ def die_with_launcher() -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
+def offer_liveliness(node, lease_s: float):
+    """The ``alive`` writer of an agent's node (in its namespace), with the mission's
+    ``timing.liveliness_lease_s``: never published, its DDS liveliness tells a lockstep
+    simulator that the process lives (``timing.failure: liveliness``;
+    ``coopsearch_sim.liveliness_watch``)."""
+    from std_msgs.msg import Empty
+
+    from coopsearch_agent import qos, topics
+
+    return qos.publisher(node, Empty, topics.ALIVE, qos.with_liveliness(qos.CLOCK, lease_s))
+
+
 def run(node_class, args=None) -> int:
     die_with_launcher()
     rclpy.init(args=args)

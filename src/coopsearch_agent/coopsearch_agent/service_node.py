@@ -124,6 +124,8 @@ class ServiceNode(AccelAgent, Node):
         self.pub_accel = qos.publisher(self, AccelStamped, topics.ACCEL_CMD, qos.STEP)
         self.pub_status = qos.publisher(self, CoverageStatus, topics.COVERAGE_STATUS, qos.STEP)
         self.pub_state = qos.publisher(self, AgentState, topics.STATE, qos.STEP)
+        # never published: tells the simulator this process lives (timing.failure)
+        self.pub_alive = node_main.offer_liveliness(self, self.mission.timing.liveliness_lease_s)
         self.pub_markers = qos.publisher(self, MarkerArray, topics.COVERAGE_MARKERS, qos.LATCHED)
         self.sub_odom = qos.subscription(self, Odometry, topics.ODOM, self._on_odom, odom_qos)
         self.sub_tick = qos.subscription(

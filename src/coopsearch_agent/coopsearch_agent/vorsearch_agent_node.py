@@ -112,6 +112,8 @@ class VorSearchAgentNode(AccelAgent, Node):
         self.pub_status = qos.publisher(self, VorSearchStatus, topics.VORSEARCH_STATUS, qos.STEP)
         self.pub_markers = qos.publisher(self, MarkerArray, topics.VORSEARCH_MARKERS, qos.LATCHED)
         self.pub_state = qos.publisher(self, AgentState, topics.STATE, qos.STEP)
+        # never published: tells the simulator this process lives (timing.failure)
+        self.pub_alive = node_main.offer_liveliness(self, self.mission.timing.liveliness_lease_s)
         self.sub_odom = qos.subscription(self, Odometry, topics.ODOM, self._on_odom, odom_qos)
         self.sub_tick = qos.subscription(
             self, CoverageTick, topics.VORSEARCH_TICK, self._on_tick, qos.STEP_IN

@@ -96,6 +96,7 @@ class WmrConfig:
     odom_depth: int
     map_frame: str
     base_frame: str
+    liveliness_lease_s: float
 
 
 def _real(lo: float, hi: float, description: str) -> ParameterDescriptor:
@@ -242,6 +243,16 @@ PARAMETERS = {
         BASE_FRAME,
         _plain('frame_id of the published TwistStamped (the robot base)'),
     ),
+    'liveliness_lease_s': (
+        2.0,
+        _real(
+            1e-3,
+            3600.0,
+            "the lease of this process's liveliness on alive [s]: the mission's "
+            'timing.liveliness_lease_s, by which a lockstep simulator tells a dead robot from '
+            'a slow one',
+        ),
+    ),
 }
 
 
@@ -317,6 +328,8 @@ class WmrNode(Node):
         )
         msg_type = TwistStamped if cfg.twist_stamped else Twist
         self.pub_cmd = qos.publisher(self, msg_type, CMD_VEL, qos.COMMAND)
+        # never published: tells a lockstep simulator this process lives (timing.failure)
+        self.pub_alive = node_main.offer_liveliness(self, cfg.liveliness_lease_s)
         self.sub_accel = qos.subscription(
             self, AccelStamped, ACCEL_CMD, self._on_accel, qos.COMMAND
         )

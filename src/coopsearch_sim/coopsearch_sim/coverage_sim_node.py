@@ -42,6 +42,7 @@ from coopsearch_sim.core.control import Request
 from coopsearch_sim.core.coverage_world import UNICYCLE, CoverageWorld
 from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import CommandInput
+from coopsearch_sim.liveliness_watch import AgentLiveliness
 from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL
 from coopsearch_sim.sim_node import LINGER_S, SimNode
 
@@ -99,6 +100,13 @@ class CoverageSimNode(CommandInput, SimNode):
                     lambda msg, j=j: self._on_accel(j, msg),
                     qos.COMMAND,
                 )
+        #: the service team's processes (a wheeled robot: its service node and its wmr_node)
+        self.service_liveliness = AgentLiveliness(
+            self,
+            {j: 2 if kind == UNICYCLE else 1 for j, kind in zip(self.world.ids, self.world.kinds)},
+            m.timing,
+            self._mission_clock,
+        )
         self.pub_metrics = qos.publisher(self, CoverageMetrics, topics.METRICS_COVERAGE, qos.STEP)
         self.get_logger().info(
             f'coverage sim up: {len(self.world.ids)} service agents '
@@ -157,16 +165,16 @@ class CoverageSimNode(CommandInput, SimNode):
             return
         now = self.control.mission_time(now)
         if self.phase == 'search':
-            for i in self.barrier.silent(now):
-                self.get_logger().error(f'search agent {i} silent: declared failed')
+            for i, why in self.liveliness.failed(self.barrier.live_ids, self.barrier.silent(now)):
+                self.get_logger().error(f'search agent {i} {why}: declared failed')
                 self.sim.fail_agent(i)
                 self.barrier.retire(i)
             self._try_advance()
         elif self.phase == 'service':
-            for j in self.commands.silent(now):
+            live = [j for j in self.world.ids if j not in self.service_failed]
+            for j, why in self.service_liveliness.failed(live, self.commands.silent(now)):
                 self.get_logger().error(
-                    f'service agent {j} silent for {m.timing.agent_timeout_s} s at step '
-                    f'{self.world.tick}: declared failed'
+                    f'service agent {j} {why} at step {self.world.tick}: declared failed'
                 )
                 self.service_failed.add(j)
                 self.commands.retire(j)

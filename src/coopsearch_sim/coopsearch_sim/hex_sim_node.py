@@ -49,6 +49,7 @@ from coopsearch_sim.core.control import SERVICES, Request
 from coopsearch_sim.core.hex_world import HexRecord, HexWorld
 from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import GatedSim
+from coopsearch_sim.liveliness_watch import AgentLiveliness
 from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL, MissionServices
 
 #: Seconds between throttled warnings about dropped input.
@@ -123,6 +124,10 @@ class HexSimNode(MissionServices, GatedSim, Node):
         self.pub_obstacles.publish(
             sconv.obstacle_markers(self.grid, w.blocked.nonzero()[0], list(w.bases), self.res)
         )
+        #: lockstep: whose process is gone (timing.failure; liveliness_watch.py)
+        self.liveliness = AgentLiveliness(
+            self, dict.fromkeys(self.ids, 1), m.timing, self._mission_clock
+        )
         self._offer_mission_control()
         self._publish_mission(m)
         self.timer = self.create_timer(0.05, self._on_timer)
@@ -191,10 +196,11 @@ class HexSimNode(MissionServices, GatedSim, Node):
                 self.done.set_result(False)
             return
         barrier = self.shares if self.phase == 'share' else self.actions
-        silent = barrier.silent(self.control.mission_time(now))
-        if silent:
+        t = self.control.mission_time(now)
+        failed = self.liveliness.failed(barrier.live_ids, barrier.silent(t))
+        if failed:
             self.get_logger().error(
-                f'agent(s) {list(silent)} silent for {m.timing.agent_timeout_s} s at step '
+                f'{"; ".join(f"agent {i} {why}" for i, why in failed)} at step '
                 f'{self.world.step} ({self.phase}): the mission fails'
             )
             self.shares.end()

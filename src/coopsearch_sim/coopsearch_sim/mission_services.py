@@ -55,6 +55,10 @@ class MissionServices:
         self.pub_paused = qos.publisher(self, Bool, topics.PAUSED, qos.LATCHED)
         self.pub_paused.publish(Bool(data=False))
 
+    def _mission_clock(self) -> float:
+        """The mission's clock [s]: monotonic, the paused time left out (the watchdogs')."""
+        return self.control.mission_time(self.monotonic())
+
     def _publish_mission(self, mission) -> None:
         """The mission this simulator runs, as the YAML of ``config.yaml``, on the latched
         ``/mission/config`` (``std_msgs/String``): a bag then describes its own mission, and

@@ -22,15 +22,13 @@ import time
 from collections import Counter
 
 from geometry_msgs.msg import PoseArray
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Empty
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import node_main, qos, topics
-from coopsearch_agent.core.lockstep import Liveliness, Start, StartGate, StepBarrier, Why
+from coopsearch_agent.core.lockstep import Start, StartGate, StepBarrier, Why
 from coopsearch_agent.core.realtime import HeldActions
 from coopsearch_agent.core.search.agent import share_problem
 from coopsearch_agent.mission_io import load_mission
@@ -46,6 +44,7 @@ from coopsearch_msgs.msg import (
 from coopsearch_sim.conversions import status_msg, targets_msg
 from coopsearch_sim.core.control import SERVICES, Request
 from coopsearch_sim.core.world import MissionSim, MissionState
+from coopsearch_sim.liveliness_watch import AgentLiveliness
 from coopsearch_sim.mission_services import MissionServices
 
 #: Seconds between throttled warnings about dropped input.
@@ -100,10 +99,6 @@ class SimNode(MissionServices, Node):
         self.monotonic = monotonic
         self.gate = StartGate(self.sim.ids, m.timing.start_timeout_s, now_s=monotonic())
         self.barrier = StepBarrier(m.timing.agent_timeout_s)
-        #: lockstep, timing.failure liveliness: an agent fails when its process is gone
-        self.liveliness = Liveliness(m.timing.liveliness_lease_s)
-        self.by_liveliness = m.timing.failure == 'liveliness'
-        self._alive_counts: dict[int, list] = {}  # agent -> [alive writers, matched writers]
         #: realtime: each agent's newest action that came after its step (flown on its plan)
         self.held = HeldActions()
         self.late_shares: dict[int, TeamShare] = {}  # realtime: the newest late share of each
@@ -145,17 +140,6 @@ class SimNode(MissionServices, Node):
             )
             qos.subscription(
                 self,
-                Empty,
-                f'{ns}/{topics.ALIVE}',
-                lambda _msg: None,  # nothing is sent: its writers' liveliness is the news
-                qos.with_liveliness(qos.CLOCK, m.timing.liveliness_lease_s),
-                event_callbacks=SubscriptionEventCallbacks(
-                    liveliness=lambda info, i=i: self._on_liveliness(i, alive=info.alive_count),
-                    matched=lambda info, i=i: self._on_liveliness(i, matched=info.current_count),
-                ),
-            )
-            qos.subscription(
-                self,
                 TeamShare,
                 f'{ns}/{topics.OUTBOX}',
                 lambda msg, i=i: self._on_share(i, msg),
@@ -168,6 +152,10 @@ class SimNode(MissionServices, Node):
                 lambda msg, i=i: self._on_agent_state(i, msg),
                 qos.STEP_IN,
             )
+        #: lockstep: which agents to declare failed (timing.failure; liveliness_watch.py)
+        self.liveliness = AgentLiveliness(
+            self, dict.fromkeys(self.sim.ids, 1), m.timing, self._mission_clock
+        )
         self.pub_targets.publish(targets_msg(self.sim.truth, m.grid.width, self.res))
         self._offer_mission_control()
         self._publish_mission(m)
@@ -257,18 +245,6 @@ class SimNode(MissionServices, Node):
         if not plan or plan[0] != turn or any(t not in (-1, 0, 1) for t in plan):
             plan = (turn,)  # the turn is what counts; a plan that does not fit it is not used
         self._add('action', i, step, (turn, found, plan))
-
-    def _on_liveliness(self, i: int, alive: int | None = None, matched: int | None = None):
-        """Agent ``i``'s ``alive`` writers changed: how many are alive (DDS liveliness: a
-        killed or stopped process loses it within the lease) or matched (a process that exits
-        cleanly takes its writer away at once).  None is alive when none is matched."""
-        counts = self._alive_counts.setdefault(i, [0, 0])
-        if alive is not None:
-            counts[0] = int(alive)
-        if matched is not None:
-            counts[1] = int(matched)
-        now = self.control.mission_time(self.monotonic())
-        self.liveliness.update(i, counts[0] if counts[1] > 0 else 0, now)
 
     def _on_share(self, i: int, msg: TeamShare) -> None:
         if msg.agent_id != i:
@@ -410,17 +386,7 @@ class SimNode(MissionServices, Node):
             self._advance()
             return
         t = self.control.mission_time(now)
-        # liveliness: an agent whose node offers it fails when its process is gone; one that
-        # never offered it (a node of the user's own) by silence
-        gone = self.liveliness.gone(self.barrier.live_ids, t) if self.by_liveliness else ()
-        offered = self.liveliness.seen if self.by_liveliness else ()
-        silent = tuple(i for i in self.barrier.silent(t) if i not in offered)
-        for i in sorted(set(gone) | set(silent)):
-            why = (
-                f'without a live process for {m.timing.liveliness_lease_s} s'
-                if i in gone
-                else f'silent for {m.timing.agent_timeout_s} s'
-            )
+        for i, why in self.liveliness.failed(self.barrier.live_ids, self.barrier.silent(t)):
             self.get_logger().error(f'agent {i} {why} at step {self.sim.step}: declared failed')
             self.sim.fail_agent(i)
             self.barrier.retire(i)

@@ -59,6 +59,7 @@ from coopsearch_sim.core.control import SERVICES, Request
 from coopsearch_sim.core.vorsearch_recall import WHEELED_REFUSAL, VorSearchRecall
 from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import CommandInput, GatedSim
+from coopsearch_sim.liveliness_watch import AgentLiveliness
 from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL, MissionServices
 from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
 
@@ -142,6 +143,14 @@ class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
                 )
         p = s.params
         self.pub_prior.publish(vconv.prior_msg(s.phi0, p.grid, p.phi_star, s.scenario, s.centres))
+        #: lockstep: whose process is gone (timing.failure; liveliness_watch.py); a wheeled
+        #: robot is two processes, its agent and its wmr_node
+        self.liveliness = AgentLiveliness(
+            self,
+            {i: 2 if i in self.wheeled else 1 for i in self.ids},
+            m.timing,
+            self._mission_clock,
+        )
         self._offer_mission_control(WHEELED_REFUSAL if self.wheeled else None)
         self._publish_mission(m)
         self.timer = self.create_timer(0.05, self._on_timer)
@@ -205,10 +214,11 @@ class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
                 )
                 self.done.set_result(False)
             return
-        silent = self.commands.silent(self.control.mission_time(now))
-        if silent:
+        t = self.control.mission_time(now)
+        failed = self.liveliness.failed(self.ids, self.commands.silent(t))
+        if failed:
             self.get_logger().error(
-                f'agent(s) {list(silent)} silent for {m.timing.agent_timeout_s} s at step '
+                f'{"; ".join(f"agent {i} {why}" for i, why in failed)} at step '
                 f'{self.world.step}: the mission fails'
             )
             self.phase = 'over'

@@ -101,6 +101,7 @@ def mission_nodes(mission: Mission, config_path, bag_dir=None, status_subscriber
             'dt_s': dt_s,
             'mode': 'lockstep',
             'odom_reliability': 'reliable',
+            'liveliness_lease_s': mission.timing.liveliness_lease_s,
         }
         return NodeSpec(f'wmr_{j}', 'coopsearch_agent', 'wmr_node', f'agent_{j}', params)
 
