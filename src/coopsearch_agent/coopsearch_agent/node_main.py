@@ -20,6 +20,25 @@ from rclpy.executors import (
 
 #: Set by ``coopsearch launch`` in its children's environment: the launcher's pid.
 PARENT_ENV = 'COOPSEARCH_LAUNCHER_PID'
+#: How long [s] a node that finished waits, at most, for its subscribers to acknowledge what
+#: it published last (a subscriber that died cannot: the wait ends then).
+ACK_TIMEOUT_S = 5.0
+
+
+def wait_for_acks(node, timeout_s: float = ACK_TIMEOUT_S) -> list:
+    """Wait until every reliable publisher of ``node`` has its messages acknowledged by every
+    matched subscriber, ``timeout_s`` [s] at most in all; the topics still waiting then."""
+    import time
+
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout_s
+    late = []
+    for pub in list(node.publishers):
+        left = max(0.0, deadline - time.monotonic())
+        if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+            late.append(pub.topic_name)
+    return late
 
 
 def die_with_launcher() -> None:
@@ -75,6 +94,13 @@ def run(node_class, args=None) -> int:
         else:
             executor.spin_until_future_complete(done)
             ok = done.result() is not False if done.done() else True
+            if done.done():  # the mission is over: its last messages reach their readers
+                late = wait_for_acks(node)
+                if late:
+                    node.get_logger().warning(
+                        f'left before every subscriber acknowledged {late} '
+                        f'({ACK_TIMEOUT_S} s): a subscriber may have died'
+                    )
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
