@@ -442,12 +442,75 @@ def test_drop_counters_are_keyed_by_reason_not_by_the_values_that_came(ros, smal
     }
 
 
+def _status(step, state=MissionStatus.STATE_FINISHED, **kw):
+    """A final status of the small mission, but for ``kw``."""
+    msg = MissionStatus(step=step, state=state, n_targets=1, live_agents=2)
+    msg.agent_ids, msg.x, msg.y, msg.heading_index = [1, 2], [3.0, 12.0], [0.5, 0.5], [2, 2]
+    for k, v in kw.items():
+        setattr(msg, k, v)
+    return msg
+
+
+@pytest.mark.parametrize(
+    'status,key',
+    [
+        pytest.param(_status(0), Refused.STALE_STATUS, id='a-step-before-the-last-decided'),
+        pytest.param(_status(10**6), Refused.NOT_THIS_MISSION, id='beyond-any-step-it-reaches'),
+        pytest.param(_status(2**32 - 1), Refused.NOT_THIS_MISSION, id='the-last-uint32-step'),
+        pytest.param(_status(2, n_targets=3), Refused.NOT_THIS_MISSION, id='three-targets'),
+        pytest.param(_status(2, agent_ids=[1, 99]), Refused.NOT_THIS_MISSION, id='agent-99'),
+        pytest.param(_status(2, x=[3.0, 99.0]), Refused.NOT_THIS_MISSION, id='off-the-grid'),
+        pytest.param(_status(2, heading_index=[2, 8]), Refused.NOT_THIS_MISSION, id='heading-8'),
+        pytest.param(_status(2, x=[3.0]), Refused.MALFORMED, id='arrays-of-two-lengths'),
+        pytest.param(_status(2, y=[0.5, math.nan]), Refused.MALFORMED, id='a-nan-position'),
+    ],
+)
+def test_a_final_status_the_simulator_cannot_have_sent_does_not_end_the_agent(
+    ros, small_mission, status, key
+):
+    """Any process can publish a status: one that says the mission is over but cannot be this
+    mission's simulator's (the agent has decided steps 0 and 1: the simulator is at step 2 at
+    least) is refused, and the agent goes on; a plausible one ends it.  (A far-future step
+    once made the final belief's stamp overflow, and the agent died.)"""
+    sim, agent = ready_pair(ros, small_mission)
+    for k in (0, 1):
+        _send_all(sim, k)
+    wait_for(lambda: len(sim.actions) == 2, 10, ros.spin, 'steps 0 and 1')
+    sim.status.publish(status)
+    wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
+    assert dict(agent.dropped) == {('status', key): 1}
+    assert agent.mode == AgentState.MODE_SEARCHING and not agent.done.done()
+    sim.status.publish(_status(1, MissionStatus.STATE_ABORTED))  # the last decided: plausible
+    wait_for(lambda: agent.mode == AgentState.MODE_DONE, 10, ros.spin, 'the end')
+    assert agent.drop_count == 1
+
+
+def test_a_reading_whose_cells_are_not_ascending_is_refused(ros, small_mission):
+    """The message defines cells as sorted and distinct: a reading with a repeated cell is not
+    the simulator's, and refused it does not take the genuine reading's place."""
+    sim, agent = ready_pair(ros, small_mission)
+    s = STEPS[0]
+    bad = conv.reading_msg(
+        _reading(0, 1, *s['pose'], [3, 3, 4, 19], [1, 1, 1, 1]), sim.res, sim.dt, sim.nh
+    )
+    sim.reading.publish(bad)
+    wait_for(lambda: agent.drop_count >= 1, 10, ros.spin, 'the drop')
+    assert dict(agent.dropped) == {('reading', Refused.MALFORMED): 1}
+    assert agent.last_drop[('reading', Refused.MALFORMED)] == (
+        'cells must be sorted ascending without duplicates'
+    )
+    seen = _send_all(sim, 0)
+    wait_for(lambda: sim.actions, 10, ros.spin, 'step 0')
+    want = AgentCore(agent.mission, 1).decide(0, *seen['state'], [seen['reading']], seen['inbox'])
+    assert _key(sim.actions[0]) == _decision_key(want)
+
+
 def test_mission_over_publishes_final_belief_and_exits(ros, small_mission):
     sim, agent = ready_pair(ros, small_mission)
     beliefs, grids = [], []
     sim.node.create_subscription(BeliefMap, 'belief', beliefs.append, qos.LATCHED)
     sim.node.create_subscription(OccupancyGrid, 'belief_grid', grids.append, qos.LATCHED)
-    sim.status.publish(MissionStatus(step=4, state=MissionStatus.STATE_FINISHED))
+    sim.status.publish(MissionStatus(step=4, state=MissionStatus.STATE_FINISHED, n_targets=1))
     wait_for(lambda: agent.done.done(), 10, ros.spin, 'the node to finish')
     assert agent.mode == AgentState.MODE_DONE
     wait_for(lambda: beliefs and grids, 10, ros.spin, 'the final belief')

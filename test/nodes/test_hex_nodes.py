@@ -20,6 +20,7 @@ from coopsearch_agent.core.hex.types import HexShare
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.hex_agent_node import HexAgentNode
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused
 from coopsearch_msgs.msg import (
     AgentState,
     HexAction,
@@ -216,16 +217,20 @@ def test_malformed_and_out_of_turn_inputs_are_dropped_and_change_nothing(ros, he
         for i, msg in enumerate(bad, 1):
             sim.obs.publish(msg)
             wait_for(lambda: node.drop_count == drops + i, 10, ros.spin, f'junk observation {i}')
-        # the step's inbox before its observation, with one share that cannot be read (it is
-        # dropped, the others are kept), then a second inbox for the step and one for agent 2
+        # the step's inbox before its observation, with one share that cannot be read: refused
+        # whole (the simulator relays no such share, so it cannot take the genuine inbox's
+        # place); then the genuine inbox, a second inbox for the step and one for agent 2
         good = list(inbox.messages)
         broken = hconv.share_msg(HexShare(1, 3, 0, 0, 1.0, 0, ((0, 1),), ()), DT)
         broken.cell = 999
         first = HexInbox(agent_id=1, step=3, messages=[*good, broken])
         first.header = inbox.header
         sim.inbox.publish(first)
-        wait_for(lambda: (3, 'inbox') in arrived, 10, ros.spin, 'the early inbox')
-        assert node.drop_count == drops + 4
+        wait_for(lambda: node.drop_count == drops + 4, 10, ros.spin, 'the inbox refused')
+        assert (3, 'inbox') not in arrived
+        assert node.dropped[('inbox', Refused.MALFORMED)] == 1
+        sim.inbox.publish(inbox)
+        wait_for(lambda: (3, 'inbox') in arrived, 10, ros.spin, 'the genuine inbox')
         second = hconv.inbox_msg(0, 3, [], DT)
         sim.inbox.publish(second)
         wait_for(lambda: node.drop_count == drops + 5, 10, ros.spin, 'the duplicate inbox')

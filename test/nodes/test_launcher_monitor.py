@@ -38,3 +38,29 @@ def test_statuses_not_of_the_mission_are_counted_and_the_monitor_carries_on(ros,
     wait_for(lambda: sum(monitor.dropped.values()) == 3, 10, ros.spin, 'two more drops')
     assert dict(monitor.dropped) == {'malformed': 2, 'not this mission': 1}
     assert monitor.latest == genuine
+
+
+def test_a_second_status_of_the_step_counts_only_as_its_end(ros, small_mission):
+    """The simulator's second status of a step ends it and is otherwise the first (an abort):
+    a forged 'ABORTED' of the newest step with other positions would end the progress bar
+    there, and every genuine status after it would be left out."""
+    mission = resolve(load_mission(small_mission))
+    monitor = StatusMonitor(ros.node('launcher'), mission)
+    sim = MissionSim(mission)
+    genuine = sim.record()
+    pub = ros.node('sim').create_publisher(MissionStatus, '/mission/status', qos.STEP)
+    wait_for(lambda: pub.get_subscription_count(), 10, ros.spin, 'the monitor')
+    pub.publish(status_msg(genuine, mission.timing.dt_s))
+    wait_for(lambda: monitor.latest is not None, 10, ros.spin, 'the genuine status')
+    forged = status_msg(genuine, mission.timing.dt_s)
+    forged.state, forged.x = MissionStatus.STATE_ABORTED, [5.5, 6.5]
+    again = status_msg(genuine, mission.timing.dt_s)  # the same step running again
+    for msg in (forged, again):
+        pub.publish(msg)
+    wait_for(lambda: sum(monitor.dropped.values()) == 2, 10, ros.spin, 'the two drops')
+    assert dict(monitor.dropped) == {'out of order': 2} and monitor.latest == genuine
+    sim.abort()
+    ended = sim.record()  # the simulator's own abort: the same step, ABORTED
+    pub.publish(status_msg(ended, mission.timing.dt_s))
+    wait_for(lambda: monitor.latest == ended, 10, ros.spin, 'the end of the step')
+    assert ended.state.name == 'ABORTED' and ended.step == genuine.step

@@ -1,5 +1,7 @@
 """The service agent node against a fake simulator and a fake search agent (real rclpy)."""
 
+import enum
+
 import numpy as np
 import pytest
 import yaml
@@ -154,7 +156,8 @@ def test_bad_input_is_dropped_by_name_and_no_command_goes_out(ros, coverage_miss
     sim.odom.publish(odom)
     sim.tick.publish(tick)
     wait_for(lambda: node.dropped, 10, ros.spin, 'the drop')
-    assert [k for k in node.dropped if why in k], dict(node.dropped)
+    assert [d for d in node.last_drop.values() if why in d], node.last_drop
+    assert all(isinstance(w, enum.Enum) for _, w in node.dropped)  # a fixed set of keys
     for _ in range(20):
         ros.spin()
     assert sim.accels == [] and node.next_tick == 0

@@ -20,6 +20,7 @@ from coopsearch_agent.readers import Refused
 from coopsearch_msgs.msg import (
     AgentAction,
     FoundTarget,
+    SensorReading,
     TeamShare,
 )
 from coopsearch_sim.core.world import MissionSim
@@ -156,6 +157,28 @@ def test_bad_actions_are_dropped_by_name_and_the_step_waits(ros, small_mission):
             lambda m: setattr(m, 'intent', [Point(x=1e9, y=-1e9)]),
             Rejected.BAD_PLAN,
             id='a-plan-1e9-cells-away',
+        ),
+        pytest.param(
+            lambda m: setattr(m.state, 'speed', float('inf')), Refused.MALFORMED, id='inf-speed'
+        ),
+        pytest.param(
+            lambda m: m.readings.append(
+                SensorReading(agent_id=1, step=0, seq=1, cells=[999], outcomes=[0])
+            ),
+            Rejected.BAD_READING,
+            id='a-reading-off-the-grid',
+        ),
+        pytest.param(
+            lambda m: m.readings.append(
+                SensorReading(agent_id=1, step=0, seq=2**63, cells=[0], outcomes=[0])
+            ),
+            Rejected.IMPLAUSIBLE_SEQ,
+            id='a-reading-with-seq-2-to-the-63',
+        ),
+        pytest.param(
+            lambda m: m.found.append(FoundTarget(target_id=0, cell=0, probability=0.9)),
+            Rejected.BAD_FOUND,
+            id='target-0-of-a-known-number',
         ),
     ],
 )

@@ -6,6 +6,7 @@ compares: a node must do exactly what its core does, bit for bit, and drop (and 
 core must never see.  The simulator's timeouts run on a fake monotonic clock, so a loaded machine
 cannot make an agent look silent."""
 
+import enum
 import math
 
 import numpy as np
@@ -24,9 +25,11 @@ from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core import frames
 from coopsearch_agent.core.control.dfl import DflController
 from coopsearch_agent.core.coverage.voronoi import GridSpec
+from coopsearch_agent.core.lockstep import Why
 from coopsearch_agent.core.mission.schema import WMR_LOCKSTEP_MAX_SUBSTEPS
 from coopsearch_agent.core.vorsearch.agent import VorSearchAgentCore
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused
 from coopsearch_agent.vorsearch_agent_node import VorSearchAgentNode
 from coopsearch_agent.wmr_node import MAX_SUBSTEPS as WMR_MAX_SUBSTEPS
 from coopsearch_agent.wmr_node import PARAMETERS as WMR_PARAMETERS
@@ -249,7 +252,9 @@ def test_malformed_input_is_dropped_counted_and_never_reaches_the_core(ros, ch6_
     bad = vconv.prior_msg(np.ones((4, 4)), GridSpec(4, 4, 0.5), 0.1, 'uniform')
     sim.prior.publish(bad)
     wait_for(lambda: node.dropped, 10, ros.spin, 'the bad prior dropped')
-    assert [k for k in node.dropped if k.startswith('/vorsearch/prior: prior: grid 4 x 4')]
+    assert node.last_drop[('prior', Refused.MALFORMED)].startswith(
+        '/vorsearch/prior: prior: grid 4 x 4'
+    )
     assert node.core is None
     _ready(ros, sim, node, team)
     team.world.sense()
@@ -259,7 +264,8 @@ def test_malformed_input_is_dropped_counted_and_never_reaches_the_core(ros, ch6_
     sim.odom.publish(bad_odom)
     sim.tick.publish(bad_tick)
     wait_for(lambda: sum(node.dropped.values()) == 2, 10, ros.spin, 'the drop')
-    assert [k for k in node.dropped if why in k], dict(node.dropped)
+    assert [d for d in node.last_drop.values() if why in d], node.last_drop
+    assert all(isinstance(w, enum.Enum) for _, w in node.dropped)  # a fixed set of keys
     _spin(ros)
     assert sim.accels == [] and node.next_tick == 0
     # the good input of the same step is still taken, as the core takes it
@@ -272,7 +278,7 @@ def test_malformed_input_is_dropped_counted_and_never_reaches_the_core(ros, ch6_
     # an input of a step already done is stale
     sim.odom.publish(odom)
     wait_for(lambda: sum(node.dropped.values()) == 3, 10, ros.spin, 'the stale odometry')
-    assert [k for k in node.dropped if 'is not a pending step' in k]
+    assert 'is not a pending step' in node.last_drop[('odom', Why.STALE)]
 
 
 def test_behind_an_unchanged_wmr_node_the_agent_drives_a_wheeled_robot(ros, ch6_mission):
@@ -440,9 +446,14 @@ def test_the_sim_drops_bad_commands_and_waits_for_every_agent(ros, ch6_mission):
     team.world.advance(np.stack([o.command for o in outs]))
     assert (metrics[1].x[0], metrics[1].vy[2]) == (team.world.positions[0, 0],
                                                    team.world.velocities[2, 1])  # fmt: skip
-    why = dict(sim.dropped)
-    assert [k for k in why if 'not finite' in k] and [k for k in why if 'wrong frame' in k]
-    assert [k for k in why if 'too far ahead' in k] and [k for k in why if 'duplicate' in k]
+    # counted by a fixed set of reasons; what was wrong is in the log (and the last detail)
+    assert dict(sim.dropped) == {
+        ('accel_cmd', Refused.MALFORMED): 2,
+        ('command', Why.AHEAD): 1,
+        ('command', Why.DUPLICATE): 1,
+    }
+    assert 'wrong frame' in sim.last_drop[('accel_cmd', Refused.MALFORMED)]
+    assert 'too far ahead' in sim.last_drop[('command', Why.AHEAD)]
 
 
 def test_a_silent_agent_fails_the_mission(ros, ch6_mission):
@@ -518,7 +529,9 @@ def test_the_sim_node_steps_wheeled_robots_as_the_in_process_run(ros, ch6_wheele
     wait_for(lambda: len(metrics) == n_steps + 1, 10, ros.spin, 'the last metrics')
     assert records_from_metrics(metrics) == want.records
     assert want.records[-1].clamps_total > 0  # the wall rule was exercised
-    assert [k for k in sim.dropped if k.startswith('cmd_vel on /agent_1:') and 'not finite' in k]
+    assert dict(sim.dropped) == {('cmd_vel', Refused.MALFORMED): 1}
+    detail = sim.last_drop[('cmd_vel', Refused.MALFORMED)]
+    assert detail.startswith('cmd_vel on /agent_1:') and 'not finite' in detail
     assert sim.drop_count == 1 and sim.phase == 'over'
 
 

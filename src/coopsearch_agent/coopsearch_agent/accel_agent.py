@@ -3,8 +3,10 @@
 
 :class:`AccelAgent` is a mixin of an rclpy ``Node`` holding ``agent_id``, ``mode`` (an
 ``AgentState`` mode), ``dt_ns``, ``next_tick``, ``odoms`` (stamp -> odometry view),
-``dropped`` (a ``Counter``), ``extra`` (subscribers besides the simulator to wait for),
-``sub_odom``, ``sub_tick``, ``pub_accel``, ``pub_state``, ``heartbeat`` and ``_try_tick()``.
+``dropped`` (a ``Counter`` of ``(input, reason)``), ``last_drop`` (a dict,
+:func:`~coopsearch_agent.readers.count_drop`), ``extra`` (subscribers besides the simulator to
+wait for), ``sub_odom``, ``sub_tick``, ``pub_accel``, ``pub_state``, ``heartbeat`` and
+``_try_tick()``.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ from __future__ import annotations
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import coverage_conversions as cconv
 from coopsearch_agent import topics
+from coopsearch_agent.core.lockstep import Why
+from coopsearch_agent.readers import Refused, count_drop
 from coopsearch_msgs.msg import AgentState
 
 #: Drop warnings are throttled to one per this many seconds.
@@ -24,20 +28,19 @@ class AccelAgent:
     #: What the READY log line says the agent waited for.
     READY_NOTE = 'matched with the simulator: READY'
 
-    def _drop(self, why: str) -> None:
-        self.dropped[why] += 1
-        self.get_logger().warning(
-            f'dropped input: {why} ({sum(self.dropped.values())} dropped so far)',
-            throttle_duration_sec=WARN_PERIOD_S,
-        )
+    def _drop(self, kind: str, why, detail: str) -> None:
+        count_drop(self, kind, why, detail, WARN_PERIOD_S)
 
     def _on_odom(self, msg) -> None:
         try:
             view = cconv.odom_view(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'{topics.ODOM}: {exc}')
+            return self._drop('odom', Refused.MALFORMED, f'{topics.ODOM}: {exc}')
         if view.stamp_ns % self.dt_ns or view.stamp_ns < self.next_tick * self.dt_ns:
-            return self._drop(f'{topics.ODOM}: stamp {view.stamp_ns} ns is not a pending step')
+            why = Refused.INCONSISTENT if view.stamp_ns % self.dt_ns else Why.STALE
+            return self._drop(
+                'odom', why, f'{topics.ODOM}: stamp {view.stamp_ns} ns is not a pending step'
+            )
         self.odoms[view.stamp_ns] = view
         self._try_tick()
 

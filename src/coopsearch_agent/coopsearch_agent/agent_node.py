@@ -25,6 +25,7 @@ from coopsearch_agent.core.lockstep import StepAssembler, StepInputs
 from coopsearch_agent.core.mission.schema import Mission, parse_mission, to_dict
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.core.search.agent import AgentCore, Rejected
+from coopsearch_agent.core.search.motion import recall_step_limit
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_agent.readers import Refused, drop_summary
 from coopsearch_msgs.msg import (
@@ -226,11 +227,38 @@ class AgentNode(Node):
                 )
         self._add('inbox', msg.step, shares)
 
+    def _status_problem(self, msg: MissionStatus) -> Refused | None:
+        """Why a status that says the mission is over cannot be the simulator's (any process
+        can publish one): agents, targets or positions the mission has not, a step beyond the
+        last one it can reach (its steps and a recall's flight home), or a step before the
+        last one this agent decided (the simulator's statuses never go back).  A well-formed
+        final status of a plausible step is taken: plain DDS cannot tell who sent it."""
+        m = self.mission
+        ids, x_m, y_m, heading = conv.status_arrays(msg)
+        width_m, height_m = m.grid.width * self.res, m.grid.height * self.res
+        if (
+            msg.n_targets != m.targets.count
+            or not all(1 <= i <= m.agents.count for i in ids)
+            or not all(0 <= x < width_m for x in x_m)
+            or not all(0 <= y < height_m for y in y_m)
+            or not all(0 <= h < self.nh for h in heading)
+            or msg.step > m.steps + recall_step_limit(self.core.motion)
+        ):
+            return Refused.NOT_THIS_MISSION
+        joins = m.agents.join_steps
+        first = int(joins[self.agent_id - 1]) if joins else 0
+        if self.steps.next_step > first and msg.step < self.steps.next_step - 1:
+            return Refused.STALE_STATUS
+        return None
+
     def _on_status(self, msg: MissionStatus) -> None:
         try:
             over = conv.mission_over(msg)
+            reason = self._status_problem(msg) if over else None
         except conv.ConversionError as exc:
             return self._drop('status', Refused.MALFORMED, str(exc))
+        if reason is not None:
+            return self._drop('status', reason, f'{reason.value} (step {msg.step})')
         if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self._publish_belief(msg.step)

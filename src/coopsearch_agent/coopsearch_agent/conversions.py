@@ -23,6 +23,7 @@ from coopsearch_agent.readers import (  # noqa: F401 (re-exported)
     action_from_msg,
     belief_layers,
     found_from_msg,
+    status_arrays,
 )
 from coopsearch_msgs.msg import (
     AgentAction,
@@ -70,7 +71,8 @@ def state_msg(
 
 def state_from_msg(msg: AgentState, res: float) -> tuple:
     """``(agent_id, step, x, y, heading_index)`` in cells."""
-    _finite('pose', msg.pose.x, msg.pose.y)
+    _finite('pose', msg.pose.x, msg.pose.y, msg.pose.theta)
+    _finite('speed', msg.speed)
     return (
         int(msg.agent_id),
         int(msg.step),
@@ -114,6 +116,9 @@ def reading_from_msg(msg: SensorReading, res: float, n_headings: int) -> Reading
         raise ConversionError(
             f'cells ({cells.size}) and outcomes ({outcomes.size}) differ in length'
         )
+    if cells.size > 1 and not np.all(np.diff(cells) > 0):
+        # as the message defines them: a footprint lists each cell once, ascending
+        raise ConversionError('cells must be sorted ascending without duplicates')
     heading = int(round(msg.sensor_pose.theta / (2 * math.pi / n_headings))) % n_headings
     return Reading(
         agent_id=int(msg.agent_id),

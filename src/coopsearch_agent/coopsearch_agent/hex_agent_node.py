@@ -16,6 +16,8 @@ start gate counts them) until the first observation.
 
 from __future__ import annotations
 
+from collections import Counter
+
 from rclpy.node import Node
 from rclpy.task import Future
 from visualization_msgs.msg import MarkerArray
@@ -27,6 +29,7 @@ from coopsearch_agent.core.hex.agent import HexAgentCore, hex_params
 from coopsearch_agent.core.lockstep import PhaseSequencer
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused, count_drop, drop_summary
 from coopsearch_msgs.msg import (
     AgentState,
     HexAction,
@@ -88,6 +91,10 @@ class HexAgentNode(Node):
         self.steps = PhaseSequencer(PHASES)
         self.done = Future()
         self.drop_count = 0
+        #: (input, reason) -> how many were refused, and the last one's detail (a fixed set
+        #: of keys: readers.count_drop)
+        self.dropped: Counter = Counter()
+        self.last_drop: dict = {}
 
         self.pub_state = self.create_publisher(AgentState, topics.STATE, qos.STEP)
         self.pub_share = self.create_publisher(HexShare, topics.HEX_SHARE, qos.STEP)
@@ -111,19 +118,15 @@ class HexAgentNode(Node):
         )
 
     # ---- defensive input handling --------------------------------------------------------
-    def _drop(self, why: str) -> None:
-        self.drop_count += 1
-        self.get_logger().warning(
-            f'dropped input: {why} ({self.drop_count} dropped so far)',
-            throttle_duration_sec=WARN_PERIOD_S,
-        )
+    def _drop(self, kind: str, why, detail: str) -> None:
+        count_drop(self, kind, why, detail, WARN_PERIOD_S)
 
     def _add(self, phase: str, step: int, value) -> None:
         if self.mode == AgentState.MODE_DONE:
             return
         drop = self.steps.add(phase, step, value)
         if drop is not None:
-            return self._drop(str(drop))
+            return self._drop(phase, drop.why, str(drop))
         for step, phase, value in self.steps.pop_ready():
             if phase == 'observation':
                 self._sense(*value)
@@ -134,31 +137,43 @@ class HexAgentNode(Node):
         try:
             state, reading = hconv.observation_from_msg(msg, self.grid, self.n)
         except conv.ConversionError as exc:
-            return self._drop(f'{topics.HEX_OBSERVATION}: {exc}')
+            return self._drop('observation', Refused.MALFORMED, f'{topics.HEX_OBSERVATION}: {exc}')
         if state.agent != self.agent_id - 1:
-            return self._drop(f'{topics.HEX_OBSERVATION} for agent {msg.agent_id}')
+            return self._drop(
+                'observation',
+                Refused.WRONG_AGENT,
+                f'{topics.HEX_OBSERVATION} for agent {msg.agent_id}',
+            )
         self._add('observation', state.step, (state, reading))
 
     def _on_inbox(self, msg: HexInbox) -> None:
         if msg.agent_id != self.agent_id:
-            return self._drop(f'{topics.HEX_INBOX} addressed to agent {msg.agent_id}')
-        shares = []
-        for m in msg.messages:
-            try:
-                shares.append(hconv.share_from_msg(m, self.grid, self.n))
-            except conv.ConversionError as exc:
-                self._drop(f'{topics.HEX_INBOX} share from agent {m.agent_id}: {exc}')
-        self._add('inbox', msg.step, tuple(shares))
+            return self._drop(
+                'inbox',
+                Refused.WRONG_AGENT,
+                f'{topics.HEX_INBOX} addressed to agent {msg.agent_id}',
+            )
+        try:
+            shares = tuple(hconv.share_from_msg(m, self.grid, self.n) for m in msg.messages)
+        except conv.ConversionError as exc:
+            # the simulator relays only shares it could convert (hex_sim_node._on_share): an
+            # inbox with a malformed one is not the simulator's, and refused whole it cannot
+            # take the place of the genuine inbox of its step
+            return self._drop(
+                'inbox', Refused.MALFORMED, f'{topics.HEX_INBOX} for step {msg.step}: {exc}'
+            )
+        self._add('inbox', msg.step, shares)
 
     def _on_status(self, msg: MissionStatus) -> None:
         try:
             over = conv.mission_over(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'{topics.STATUS}: {exc}')
+            return self._drop('status', Refused.MALFORMED, f'{topics.STATUS}: {exc}')
         if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self.get_logger().info(
                 f'mission over at step {msg.step}; {self.drop_count} inputs dropped'
+                f'{drop_summary(self.dropped, self.last_drop)}'
             )
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))

@@ -23,6 +23,24 @@ class Refused(enum.Enum):
 
     MALFORMED = 'malformed (a ConversionError)'
     WRONG_AGENT = 'addressed to or claiming another agent'
+    STALE_STATUS = 'a mission status of a step before the last one decided'
+    NOT_THIS_MISSION = "agents, targets, positions or a step this mission has not"
+    INCONSISTENT = 'at odds with what the node holds (a second prior, a stamp off its step)'
+
+
+def count_drop(node, kind: str, why: enum.Enum, detail: str, warn_period_s: float) -> None:
+    """Count one input refused by ``node`` as ``(kind, why)`` in ``node.dropped`` (a
+    ``Counter``; ``why`` a member of :class:`Refused`, ``lockstep.Why`` or a core's reasons: a
+    fixed set of keys), keep ``detail`` (which says what was wrong, values and all) in
+    ``node.last_drop`` under the same key, bump ``node.drop_count`` and log ``detail``
+    (throttled to one warning per ``warn_period_s``)."""
+    node.dropped[(kind, why)] += 1
+    node.last_drop[(kind, why)] = detail
+    node.drop_count = sum(node.dropped.values())
+    node.get_logger().warning(
+        f'dropped input: {detail} ({node.drop_count} dropped so far)',
+        throttle_duration_sec=warn_period_s,
+    )
 
 
 def drop_summary(dropped, last_drop: dict) -> str:
@@ -49,10 +67,38 @@ def belief_layers(msg) -> np.ndarray:
     return data.reshape(len(msg.layer_names), msg.height, msg.width)
 
 
+#: The longest plan an action may carry [steps]: the planners' horizon bound
+#: (``coopsearch_agent.core.search.planner.MAX_HORIZON``) with room to spare, so that a forged
+#: plan of 1e5 turns is refused without being walked.
+MAX_PLAN = 64
+
+
 def _finite(name: str, *values: float) -> None:
     for v in values:
         if not math.isfinite(v):
             raise ConversionError(f'{name} is not finite ({v!r})')
+
+
+def status_arrays(msg) -> tuple:
+    """``(agent_ids, x_m, y_m, heading_index)`` of a ``coopsearch_msgs/msg/MissionStatus``, as
+    tuples; a ConversionError unless each is ``live_agents`` long, the ids distinct and
+    ascending and the positions finite (the simulator never publishes others)."""
+    n = int(msg.live_agents)
+    sizes = [len(a) for a in (msg.agent_ids, msg.x, msg.y, msg.heading_index)]
+    if sizes != [n] * 4:
+        # steps.csv zips these arrays: a short one would silently drop an agent's columns
+        raise ConversionError(
+            'agent_ids ({}), x ({}), y ({}) and heading_index ({}) must each have '.format(*sizes)
+            + f'live_agents ({n}) entries'
+        )
+    ids = tuple(int(i) for i in msg.agent_ids)
+    x_m, y_m = tuple(float(v) for v in msg.x), tuple(float(v) for v in msg.y)
+    heading = tuple(int(v) for v in msg.heading_index)
+    if list(ids) != sorted(set(ids)):
+        raise ConversionError(f'agent_ids must be distinct and ascending, got {list(ids)}')
+    if not all(math.isfinite(v) for v in x_m + y_m):
+        raise ConversionError('agent positions x and y must be finite')
+    return ids, x_m, y_m, heading
 
 
 def found_from_msg(msg) -> Found:
@@ -71,10 +117,25 @@ def action_from_msg(msg) -> tuple:
     """``(agent_id, step, turn, newly_found)`` of a ``coopsearch_msgs/msg/AgentAction``: what
     the simulator applies (and the results rebuild re-reads from a bag).
 
-    ``turn`` must be -1, 0 or +1; ``newly_found`` is a tuple of :class:`Found`.
+    ``turn`` must be -1, 0 or +1; ``newly_found`` is a tuple of :class:`Found`.  The fields the
+    simulator does not apply must be what a planner sends too (a plan of turns -1, 0, +1 at
+    most :data:`MAX_PLAN` long that starts with ``turn``, finite numbers): an action that breaks
+    its own definition is not taken for its turn either.
     """
     if msg.turn not in (-1, 0, 1):
         raise ConversionError(f'turn must be -1, 0 or +1, got {msg.turn}')
+    plan = msg.plan
+    if len(plan) > MAX_PLAN or len(msg.plan_positions) > MAX_PLAN:
+        raise ConversionError(
+            f'plan ({len(plan)}) and plan_positions ({len(msg.plan_positions)}) must have at '
+            f'most {MAX_PLAN} entries'
+        )
+    if any(t not in (-1, 0, 1) for t in plan) or (len(plan) and plan[0] != msg.turn):
+        raise ConversionError(f'plan must be turns -1, 0 or +1 from turn {msg.turn}')
+    _finite('expected_gain', msg.expected_gain)
+    _finite('decision_time_s', msg.decision_time_s)
+    for p in msg.plan_positions:
+        _finite('plan_positions', p.x, p.y)
     return (
         int(msg.agent_id),
         int(msg.step),

@@ -34,8 +34,10 @@ from coopsearch_agent.core.coverage.service import (
     real_target_layers,
     service_params,
 )
+from coopsearch_agent.core.lockstep import Why
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused, drop_summary
 from coopsearch_msgs.msg import (
     AgentState,
     BeliefMap,
@@ -117,6 +119,7 @@ class ServiceNode(AccelAgent, Node):
         self.ticks: dict[int, cconv.TickView] = {}
         self.snapshots: dict[tuple, object] = {}
         self.dropped: Counter = Counter()
+        self.last_drop: dict = {}
         self.done = Future()
 
         odom_qos = QoSProfile(
@@ -158,14 +161,20 @@ class ServiceNode(AccelAgent, Node):
         try:
             view = cconv.tick_from_msg(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'{topics.COVERAGE_TICK}: {exc}')
+            return self._drop('tick', Refused.MALFORMED, f'{topics.COVERAGE_TICK}: {exc}')
         if not self.next_tick <= view.tick <= self.next_tick + MAX_AHEAD:
             return self._drop(
+                'tick',
+                Why.STALE if view.tick < self.next_tick else Why.AHEAD,
                 f'{topics.COVERAGE_TICK}: tick {view.tick} is stale or too far '
-                f'ahead of {self.next_tick}'
+                f'ahead of {self.next_tick}',
             )
         if view.stamp_ns != view.tick * self.dt_ns or self.agent_id in view.heard_ids:
-            return self._drop(f'{topics.COVERAGE_TICK}: inconsistent tick {view.tick}')
+            return self._drop(
+                'tick',
+                Refused.INCONSISTENT,
+                f'{topics.COVERAGE_TICK}: inconsistent tick {view.tick}',
+            )
         self.ticks[view.tick] = view
         self._try_tick()
 
@@ -173,9 +182,15 @@ class ServiceNode(AccelAgent, Node):
         try:
             layers = real_target_layers(conv.belief_layers(msg), list(msg.layer_names))
         except (ValueError, conv.ConversionError) as exc:
-            return self._drop(f'belief of agent {msg.agent_id}: {exc}')
+            return self._drop(
+                'belief', Refused.MALFORMED, f'belief of agent {msg.agent_id}: {exc}'
+            )
         if list(msg.layer_names) != self.names or layers.shape[1:] != self.core.params.shape:
-            return self._drop(f'belief of agent {msg.agent_id}: not this mission\'s maps')
+            return self._drop(
+                'belief',
+                Refused.NOT_THIS_MISSION,
+                f"belief of agent {msg.agent_id}: not this mission's maps",
+            )
         if int(msg.step) > self.core.map_step:
             self.snapshots[(int(msg.agent_id), int(msg.step))] = layers
         self._try_tick()
@@ -184,12 +199,13 @@ class ServiceNode(AccelAgent, Node):
         try:
             over = conv.mission_over(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'{topics.STATUS}: {exc}')
+            return self._drop('status', Refused.MALFORMED, f'{topics.STATUS}: {exc}')
         if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self.get_logger().info(
                 f'mission over at tick {self.next_tick}; '
                 f'{sum(self.dropped.values())} inputs dropped'
+                f'{drop_summary(self.dropped, self.last_drop)}'
             )
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))

@@ -32,8 +32,10 @@ from coopsearch_agent import coverage_conversions as cconv
 from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent import vorsearch_conversions as vconv
 from coopsearch_agent.accel_agent import AccelAgent
+from coopsearch_agent.core.lockstep import Why
 from coopsearch_agent.core.vorsearch.agent import VorSearchAgentCore, vorsearch_params
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused, drop_summary
 from coopsearch_msgs.msg import (
     AgentState,
     CoverageTick,
@@ -104,6 +106,7 @@ class VorSearchAgentNode(AccelAgent, Node):
         self.odoms: dict[int, cconv.OdomView] = {}
         self.ticks: dict[int, cconv.TickView] = {}
         self.dropped: Counter = Counter()
+        self.last_drop: dict = {}
         self.done = Future()
 
         odom_qos = QoSProfile(
@@ -143,23 +146,29 @@ class VorSearchAgentNode(AccelAgent, Node):
         try:
             phi0 = vconv.prior_from_msg(msg, self.params.grid)
         except conv.ConversionError as exc:
-            return self._drop(f'{topics.VORSEARCH_PRIOR}: {exc}')
+            return self._drop('prior', Refused.MALFORMED, f'{topics.VORSEARCH_PRIOR}: {exc}')
         if self.core is None:
             rng = vconv.conflict_rng(self.mission.seed, self.agent_id)
             self.core = VorSearchAgentCore(self.agent_id, self.params, phi0, rng)
             self._prior = phi0
         elif not np.array_equal(phi0, self._prior):
-            self._drop(f'{topics.VORSEARCH_PRIOR}: a different prior after the first')
+            self._drop(
+                'prior',
+                Refused.INCONSISTENT,
+                f'{topics.VORSEARCH_PRIOR}: a different prior after the first',
+            )
 
     def _on_tick(self, msg: CoverageTick) -> None:
         try:
             view = vconv.tick_view(msg, self.agent_id, self.n, self.dt_ns)
         except conv.ConversionError as exc:
-            return self._drop(f'{topics.VORSEARCH_TICK}: {exc}')
+            return self._drop('tick', Refused.MALFORMED, f'{topics.VORSEARCH_TICK}: {exc}')
         if not self.next_tick <= view.tick <= self.next_tick + MAX_AHEAD:
             return self._drop(
+                'tick',
+                Why.STALE if view.tick < self.next_tick else Why.AHEAD,
                 f'{topics.VORSEARCH_TICK}: tick {view.tick} is stale or too far ahead of '
-                f'{self.next_tick}'
+                f'{self.next_tick}',
             )
         self.ticks[view.tick] = view
         self._try_tick()
@@ -168,11 +177,12 @@ class VorSearchAgentNode(AccelAgent, Node):
         try:
             over = conv.mission_over(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'{topics.STATUS}: {exc}')
+            return self._drop('status', Refused.MALFORMED, f'{topics.STATUS}: {exc}')
         if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self.get_logger().info(
                 f'mission over at step {msg.step}; {sum(self.dropped.values())} inputs dropped'
+                f'{drop_summary(self.dropped, self.last_drop)}'
             )
             if self.get_parameter('exit_on_done').value:
                 self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))

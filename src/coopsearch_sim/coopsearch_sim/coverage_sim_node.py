@@ -36,6 +36,7 @@ from coopsearch_agent import coverage_conversions as cconv
 from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
+from coopsearch_agent.readers import Refused
 from coopsearch_msgs.msg import AgentState, CoverageMetrics, CoverageTick
 from coopsearch_sim.conversions import status_msg
 from coopsearch_sim.core.control import Request
@@ -110,7 +111,7 @@ class CoverageSimNode(CommandInput, SimNode):
         try:
             cmd = wconv.accel_from_msg(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'accel_cmd on /agent_{j}: {exc}')
+            return self._drop('accel_cmd', Refused.MALFORMED, f'accel_cmd on /agent_{j}: {exc}')
         self._add_command(j, cmd.stamp_ns, np.array([cmd.ux, cmd.uy]))
 
     # ---- start gate -----------------------------------------------------------------------

@@ -5,7 +5,8 @@ of refused inputs and the agents' READY on their ``agent_state`` topics (chapter
 
 A node using :class:`GatedSim` sets ``self.gate`` (a
 :class:`~coopsearch_agent.core.lockstep.StartGate` of the team's ids), ``self.dropped`` (a
-``Counter``) and ``self.drop_count`` (0) before its first callback.
+``Counter`` of ``(input, reason)``), ``self.last_drop`` (a dict) and ``self.drop_count`` (0)
+before its first callback (:func:`~coopsearch_agent.readers.count_drop`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import wmr_conversions as wconv
 from coopsearch_agent.core.lockstep import Start
+from coopsearch_agent.readers import Refused, count_drop
 from coopsearch_msgs.msg import AgentState
 
 #: Drop warnings are throttled to one per this many seconds.
@@ -26,17 +28,14 @@ class GatedSim:
     def started(self) -> bool:
         return self.gate.state is Start.OPEN
 
-    def _drop(self, why: str) -> None:
-        self.drop_count += 1
-        self.dropped[why] += 1
-        self.get_logger().warning(
-            f'dropped input: {why} ({self.drop_count} dropped so far)',
-            throttle_duration_sec=WARN_PERIOD_S,
-        )
+    def _drop(self, kind: str, why, detail: str) -> None:
+        count_drop(self, kind, why, detail, WARN_PERIOD_S)
 
     def _on_agent_state(self, i: int, msg: AgentState) -> None:
         if msg.agent_id != i:
-            return self._drop(f'state on /agent_{i} claims agent {msg.agent_id}')
+            return self._drop(
+                'state', Refused.WRONG_AGENT, f'state on /agent_{i} claims agent {msg.agent_id}'
+            )
         if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
             self.get_logger().info(
                 f'agent {i} ready ({len(self.gate.ready_ids)}/{len(self.gate.ids)})'
@@ -50,7 +49,7 @@ class CommandInput:
     :class:`~coopsearch_agent.core.lockstep.CommandBarrier`); when all have come in the phase
     ``COMMAND_PHASE``, ``self._integrate()``, unless the operator has paused the mission
     (``self.control``, :mod:`coopsearch_sim.mission_services`: the node integrates on resume).
-    Refused inputs go to ``self._drop``."""
+    Refused inputs go to ``self._drop(kind, why, detail)``."""
 
     #: The value of ``self.phase`` in which the step waits for its commands.
     COMMAND_PHASE = 'commands'
@@ -59,12 +58,12 @@ class CommandInput:
         try:
             stamp_ns, v, w = wconv.twist_from_msg(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'cmd_vel on /agent_{i}: {exc}')
+            return self._drop('cmd_vel', Refused.MALFORMED, f'cmd_vel on /agent_{i}: {exc}')
         self._add_command(i, stamp_ns, (v, w))
 
     def _add_command(self, i: int, stamp_ns: int, value) -> None:
         drop = self.commands.add(i, stamp_ns, value)
         if drop is not None:
-            return self._drop(str(drop))
+            return self._drop('command', drop.why, str(drop))
         if self.phase == self.COMMAND_PHASE and self.commands.complete and not self.control.paused:
             self._integrate()

@@ -35,6 +35,7 @@ from coopsearch_agent import hex_conversions as hconv
 from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent.core.lockstep import Start, StartGate, StepBarrier
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused
 from coopsearch_msgs.msg import (
     AgentState,
     HexAction,
@@ -85,6 +86,7 @@ class HexSimNode(MissionServices, GatedSim, Node):
         self.declared = [set() for _ in self.ids]
         self.drop_count = 0
         self.dropped: Counter = Counter()
+        self.last_drop: dict = {}
 
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
@@ -134,24 +136,28 @@ class HexSimNode(MissionServices, GatedSim, Node):
         try:
             share = hconv.share_from_msg(msg, self.grid, self.n)
         except conv.ConversionError as exc:
-            return self._drop(f'share on /agent_{i}: {exc}')
+            return self._drop('share', Refused.MALFORMED, f'share on /agent_{i}: {exc}')
         if share.sender != i - 1:
-            return self._drop(f'share on /agent_{i} claims agent {msg.agent_id}')
+            return self._drop(
+                'share', Refused.WRONG_AGENT, f'share on /agent_{i} claims agent {msg.agent_id}'
+            )
         self._add(self.shares, 'share', i, share.step, share)
 
     def _on_action(self, i: int, msg: HexAction) -> None:
         try:
             action, found = hconv.action_from_msg(msg, self.grid, self.n)
         except conv.ConversionError as exc:
-            return self._drop(f'action on /agent_{i}: {exc}')
+            return self._drop('action', Refused.MALFORMED, f'action on /agent_{i}: {exc}')
         if action.agent != i - 1:
-            return self._drop(f'action on /agent_{i} claims agent {msg.agent_id}')
+            return self._drop(
+                'action', Refused.WRONG_AGENT, f'action on /agent_{i} claims agent {msg.agent_id}'
+            )
         self._add(self.actions, 'action', i, action.step, (action, found))
 
     def _add(self, barrier: StepBarrier, kind: str, i: int, step: int, value) -> None:
         drop = barrier.add(kind, i, step, value)
         if drop is not None:
-            return self._drop(str(drop))
+            return self._drop(kind, drop.why, str(drop))
         self._try_advance()
 
     # ---- the steps -----------------------------------------------------------------------

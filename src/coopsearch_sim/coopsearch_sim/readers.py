@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from coopsearch_agent.readers import ConversionError
+from coopsearch_agent.readers import ConversionError, status_arrays
 from coopsearch_sim.core.world import MissionState, StepRecord
 
 
@@ -19,20 +19,8 @@ def status_from_msg(msg) -> StepRecord:
     except ValueError:
         known = ', '.join(f'{s.name} ({s.value})' for s in MissionState)
         raise ConversionError(f'state must be one of {known}, got {msg.state}') from None
-    ids = tuple(int(i) for i in msg.agent_ids)
-    x_m, y_m = tuple(float(v) for v in msg.x), tuple(float(v) for v in msg.y)
-    heading = tuple(int(v) for v in msg.heading_index)
     n = int(msg.live_agents)
-    if not len(ids) == len(x_m) == len(y_m) == len(heading) == n:
-        # steps.csv zips these arrays: a short one would silently drop an agent's columns
-        raise ConversionError(
-            f'agent_ids ({len(ids)}), x ({len(x_m)}), y ({len(y_m)}) and heading_index '
-            f'({len(heading)}) must each have live_agents ({n}) entries'
-        )
-    if list(ids) != sorted(set(ids)):
-        raise ConversionError(f'agent_ids must be distinct and ascending, got {list(ids)}')
-    if not all(math.isfinite(v) for v in x_m + y_m):
-        raise ConversionError('agent positions x and y must be finite')
+    ids, x_m, y_m, heading = status_arrays(msg)
     return StepRecord(
         step=int(msg.step),
         state=state,

@@ -28,8 +28,9 @@ from rosgraph_msgs.msg import Clock
 
 from coopsearch_agent import conversions as conv
 from coopsearch_agent import node_main, qos, topics
+from coopsearch_agent.core.belief.scenario import Belief
 from coopsearch_agent.core.lockstep import Start, StartGate, StepBarrier
-from coopsearch_agent.core.search.agent import share_problem
+from coopsearch_agent.core.search.agent import action_problem, share_problem
 from coopsearch_agent.mission_io import load_mission
 from coopsearch_agent.readers import Refused, drop_summary
 from coopsearch_msgs.msg import (
@@ -49,6 +50,8 @@ from coopsearch_sim.mission_services import MissionServices
 WARN_PERIOD_S = 5.0
 #: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
 LINGER_S = 1.0
+#: The modes an agent's state may have (``AgentState.MODE_*``).
+AGENT_MODES = tuple(range(AgentState.MODE_STARTING, AgentState.MODE_FAILED + 1))
 #: Whether the operator holds the mission (``/mission/pause`` until ``/mission/resume``, an abort
 #: or a recall): ``std_msgs/Bool``, latched, False from the start.  (Its name belongs beside the
 #: others in ``coopsearch_agent.topics``.)
@@ -166,11 +169,23 @@ class SimNode(MissionServices, Node):
         )
 
     # ---- input ---------------------------------------------------------------------------
+    #: An agent's maps of the mission, built at the first share, only to check the readings
+    #: of the shares the channel relays (never updated).
+    _belief = None
+
     def _on_agent_state(self, i: int, msg: AgentState) -> None:
         if msg.agent_id != i:
             return self._drop(
                 'state', Refused.WRONG_AGENT, f'state on /agent_{i} claims agent {msg.agent_id}'
             )
+        # a READY counts the agent in at the start gate (or back after a failure): only from a
+        # state its agent could have sent
+        try:
+            conv.state_from_msg(msg, self.res)
+            if msg.mode not in AGENT_MODES:
+                raise conv.ConversionError(f'mode must be one of {AGENT_MODES}, got {msg.mode}')
+        except conv.ConversionError as exc:
+            return self._drop('state', Refused.MALFORMED, f'state on /agent_{i}: {exc}')
         if msg.mode == AgentState.MODE_READY and self.gate.ready(i):
             n_ready, n = len(self.gate.ready_ids), len(self.gate.ids)
             self.get_logger().info(f'agent {i} ready ({n_ready}/{n})')
@@ -200,6 +215,9 @@ class SimNode(MissionServices, Node):
             return self._drop(
                 'action', Refused.WRONG_AGENT, f'action on /agent_{i} claims agent {agent_id}'
             )
+        reason = action_problem(self.sim.mission, i, step, found)
+        if reason is not None:
+            return self._drop('action', reason, f'action on /agent_{i}: {reason.value}')
         self._add('action', i, step, (turn, found))
 
     def _on_share(self, i: int, msg: TeamShare) -> None:
@@ -214,7 +232,9 @@ class SimNode(MissionServices, Node):
             share = conv.share_from_msg(msg, self.res, self.nh)
         except conv.ConversionError as exc:
             return self._drop('share', Refused.MALFORMED, f'share on /agent_{i}: {exc}')
-        reason = share_problem(self.sim.mission, share, share.step + 1)
+        if self._belief is None:  # the receivers' maps, to check the share's readings
+            self._belief = Belief(self.sim.mission)
+        reason = share_problem(self.sim.mission, share, share.step + 1, self._belief)
         if reason is not None:
             return self._drop('share', reason, f'share on /agent_{i}: {reason.value}')
         self._add('share', i, msg.step, msg)

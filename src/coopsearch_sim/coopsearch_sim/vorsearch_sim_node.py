@@ -47,6 +47,7 @@ from coopsearch_agent import node_main, qos, topics
 from coopsearch_agent import vorsearch_conversions as vconv
 from coopsearch_agent.core.lockstep import CommandBarrier, Start, StartGate
 from coopsearch_agent.mission_io import load_mission
+from coopsearch_agent.readers import Refused
 from coopsearch_msgs.msg import (
     AgentState,
     CoverageTick,
@@ -103,6 +104,7 @@ class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
         self.clamps_total = 0
         self.drop_count = 0
         self.dropped: Counter = Counter()
+        self.last_drop: dict = {}
 
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         self.pub_status = self.create_publisher(MissionStatus, topics.STATUS, qos.STEP)
@@ -156,7 +158,7 @@ class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
         try:
             stamp_ns, u = sconv.accel_value(msg)
         except conv.ConversionError as exc:
-            return self._drop(f'accel_cmd on /agent_{i}: {exc}')
+            return self._drop('accel_cmd', Refused.MALFORMED, f'accel_cmd on /agent_{i}: {exc}')
         self._add_command(i, stamp_ns, u)
 
     # ---- the steps ------------------------------------------------------------------------

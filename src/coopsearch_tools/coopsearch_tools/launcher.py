@@ -316,7 +316,8 @@ MONITOR_DROPS = (
     'malformed',  # an unknown state, per-agent arrays of the wrong length, ... (a reader's)
     'not this mission',  # agents, targets, positions or step outside the mission (results')
     'before this launch',  # published before this launch began: latched by an earlier one
-    'out of order',  # a step before the newest one shown, or anything after a final status
+    'out of order',  # a step before the newest one shown, anything after a final status, or
+    # a second status of the newest step that is not that step ended
 )
 
 
@@ -403,6 +404,11 @@ class StatusMonitor:
         last = self.latest
         if why is None and last is not None and (last.state.final or rec.step < last.step):
             why = 'out of order'
+        if why is None and last is not None and rec.step == last.step:
+            # a second status of a step only ends it and is otherwise the first (an abort, a
+            # recall with nothing left to do): any other would end the bar, or move it back
+            if not (rec.state.final and dataclasses.replace(rec, state=last.state) == last):
+                why = 'out of order'
         if why is not None:
             self.dropped[why] += 1
             return

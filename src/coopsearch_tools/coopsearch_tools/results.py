@@ -30,6 +30,7 @@ from coopsearch_agent import topics
 from coopsearch_agent.core.belief.base import KNOWN_NUMBER
 from coopsearch_agent.core.mission.schema import MissionError
 from coopsearch_agent.core.mission.world import resolve
+from coopsearch_agent.core.search.agent import action_problem
 from coopsearch_agent.core.search.motion import motion_model
 from coopsearch_agent.core.types import Found
 from coopsearch_agent.mission_io import load_mission
@@ -236,10 +237,12 @@ class StatusSequence:
 MAX_COMBINATIONS = 4096
 
 
-def _action_candidates(actions: dict) -> dict:
+def _action_candidates(actions: dict, mission=None) -> dict:
     """``{(agent, step): [(t_ns, declarations), ...]}`` in bag order: agent ``i``'s valid
-    actions (a turn of -1, 0, +1, finite probabilities) on its own topic with its own id, the
-    only ones the simulator takes; the declarations as :class:`Found` of that step and agent."""
+    actions (a turn of -1, 0, +1, finite probabilities, and with ``mission`` declarations it
+    has, :func:`~coopsearch_agent.core.search.agent.action_problem`) on its own topic with its
+    own id, the only ones the simulator takes; the declarations as :class:`Found` of that step
+    and agent."""
     out = {}
     for i, msgs in sorted(actions.items()):
         for t_ns, msg in msgs:
@@ -248,6 +251,8 @@ def _action_candidates(actions: dict) -> dict:
             except ConversionError:
                 continue
             if agent_id != i:
+                continue
+            if mission is not None and action_problem(mission, i, step, newly) is not None:
                 continue
             found = tuple(
                 Found(
@@ -412,7 +417,7 @@ def status_sequence(status, bag_dir, mission, dropped=None, actions=None, truth=
     score = None
     if actions is not None and truth is not None:
         score = Scoreboard(truth, mission.belief.scenario in KNOWN_NUMBER)
-    chain = _search(cands, by_step, mission, _action_candidates(actions or {}), score)
+    chain = _search(cands, by_step, mission, _action_candidates(actions or {}, mission), score)
     if chain is None:
         raise RuntimeError(
             f'the bag {bag_dir} misses mission status steps: no sequence of statuses the '
@@ -450,7 +455,7 @@ def step_records(status, bag_dir, mission, dropped=None) -> list:
     return list(status_sequence(status, bag_dir, mission, dropped).records)
 
 
-def accepted_found(records, actions: dict, *, advanced=None, times_ns=None) -> list:
+def accepted_found(records, actions: dict, *, advanced=None, times_ns=None, mission=None) -> list:
     """The found declarations the simulator accepted, from the agents' actions in the bag
     (``{agent_id: [(t_ns, AgentAction), ...]}``) and its own step records, by step then agent.
 
@@ -464,7 +469,8 @@ def accepted_found(records, actions: dict, *, advanced=None, times_ns=None) -> l
     between the statuses of the step and the next (``times_ns``:
     :attr:`StatusSequence.times_ns`) is taken first.  This is the rule without the
     simulator's counts; :func:`status_sequence` with the actions also checks the declarations
-    against them (what the results rebuild uses)."""
+    against them (what the results rebuild uses).  ``mission``: also refuse the actions the
+    simulator refuses for their declarations (:func:`_action_candidates`)."""
     if advanced is None:
         advanced = {
             r.step
@@ -473,7 +479,7 @@ def accepted_found(records, actions: dict, *, advanced=None, times_ns=None) -> l
             or (nxt.state is MissionState.ABORTED and r.state is MissionState.RUNNING)
         }
     times = {} if times_ns is None else dict(zip((r.step for r in records), times_ns))
-    by_agent = _action_candidates(actions)
+    by_agent = _action_candidates(actions, mission)
     out = []
     for r, nxt in zip(records, records[1:]):
         if r.step in advanced:
@@ -511,7 +517,9 @@ def outputs_from_bag(
     records = list(seq.records)
     found = seq.found
     if found is None:
-        found = accepted_found(records, by_agent, advanced=seq.advanced, times_ns=seq.times_ns)
+        found = accepted_found(
+            records, by_agent, advanced=seq.advanced, times_ns=seq.times_ns, mission=mission
+        )
     score = Scoreboard(truth, mission.belief.scenario in KNOWN_NUMBER)
     for step in sorted({f.step for f in found}):  # step by step, as the simulator scored them
         score.declare([f for f in found if f.step == step])

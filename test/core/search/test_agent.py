@@ -145,9 +145,19 @@ def test_sequence_numbers_must_fall_in_the_window_after_the_last(seq, step, last
 
 def test_a_reading_of_a_later_step_than_the_one_decided_is_not_fused():
     core = AgentCore(_pair('none'), 1)
-    share = Share(2, 0, 12.0, 0.5, 2, readings=(_reading(2, 5, 1, [28], [1]),))
-    core.decide(1, 3.0, 1.5, 2, [], [share])
+    later = Reading(1, 5, 1, 3.0, 1.5, 2, np.array([28]), np.array([1]))  # its own, of step 5
+    core.decide(1, 3.0, 1.5, 2, [later], [])
     assert dict(core.dropped) == {Rejected.FUTURE_STEP: 1} and core.applied == 0
+
+
+def test_a_share_with_a_reading_of_a_later_step_than_its_own_is_refused_whole():
+    """No sender takes a reading after the step it shares: such a share is not a teammate's,
+    and refused whole it cannot take the place of the genuine one."""
+    core = AgentCore(_pair('none'), 1)
+    share = Share(2, 0, 12.0, 0.5, 2, readings=(_reading(2, 5, 1, [28], [1]),))
+    assert core.check_share(share, 1) is Rejected.BAD_READING
+    core.decide(1, 3.0, 1.5, 2, [], [share])
+    assert dict(core.dropped) == {Rejected.BAD_READING: 1} and core.applied == 0
 
 
 # --------------------------------------------------------------------------- decision order

@@ -5,10 +5,12 @@ mission does make, forced moves at the walls included, still taken."""
 import numpy as np
 import pytest
 
+from coopsearch_agent.core.belief.base import KNOWN_NUMBER
+from coopsearch_agent.core.belief.scenario import Belief
 from coopsearch_agent.core.mission.schema import parse_mission
 from coopsearch_agent.core.mission.world import resolve
-from coopsearch_agent.core.search.agent import AgentCore, Rejected, share_problem
-from coopsearch_agent.core.types import Share
+from coopsearch_agent.core.search.agent import AgentCore, Rejected, action_problem, share_problem
+from coopsearch_agent.core.types import Found, Reading, Share
 from coopsearch_tools.runner import advance_all, decide_all, start_mission
 
 
@@ -89,3 +91,85 @@ def test_every_share_of_a_mission_at_the_walls_passes_its_teammates_checks(coope
         advance_all(sim, decisions)
     assert shared >= 8 and off_grid >= 1  # the walls were met
     assert all(Rejected.BAD_PLAN not in core.dropped for core in agents.values())
+
+
+# ---------------------------------------------------------------- readings and declarations
+# A share or an action is refused whole for what it carries: accepted, a forged one would take
+# the place of the genuine one of its step (its receivers, or the simulator, take the first).
+
+
+def _reading(**kw):
+    args = dict(agent_id=2, step=0, seq=1, x=12.0, y=0.5, heading_index=2, cells=np.array([0, 1]))
+    args.update(kw)
+    return Reading(outcomes=np.zeros(len(args['cells']), np.int64), **args)
+
+
+@pytest.mark.parametrize(
+    'reading,why',
+    [
+        pytest.param(_reading(cells=np.array([256])), Rejected.BAD_READING, id='cell-off-grid'),
+        pytest.param(_reading(agent_id=3), Rejected.BAD_READING, id='unknown-agent'),
+        pytest.param(_reading(step=1), Rejected.BAD_READING, id='after-the-share'),
+        pytest.param(_reading(x=np.nan), Rejected.BAD_READING, id='nan-pose'),
+        pytest.param(_reading(seq=0), Rejected.IMPLAUSIBLE_SEQ, id='seq-0'),
+        pytest.param(_reading(seq=2**63), Rejected.IMPLAUSIBLE_SEQ, id='seq-2-to-the-63'),
+        # MAX_READINGS_PER_STEP = 16 a step, from step 0: 16 is the last plausible at step 0
+        pytest.param(_reading(seq=17), Rejected.IMPLAUSIBLE_SEQ, id='seq-17-at-step-0'),
+    ],
+)
+def test_a_share_with_a_reading_no_agent_took_is_refused_whole(reading, why):
+    mission = _pair('geometric')
+    belief = Belief(mission)
+    good = Share(2, 0, 12.0, 0.5, 2, readings=(_reading(seq=16),))
+    assert share_problem(mission, good, 1, belief) is None
+    bad = Share(2, 0, 12.0, 0.5, 2, readings=(_reading(seq=16), reading))
+    assert share_problem(mission, bad, 1, belief) is why
+    core = AgentCore(mission, 1)
+    assert core.check_share(bad, 1) is why  # the agent applies it with its own maps
+
+
+def _found(**kw):
+    args = dict(target_id=1, cell=5, probability=0.95, step=3, agent_id=2)
+    args.update(kw)
+    return Found(**args)
+
+
+@pytest.mark.parametrize(
+    'found',
+    [
+        pytest.param(_found(target_id=0), id='target-0-when-their-number-is-known'),
+        pytest.param(_found(target_id=2), id='a-target-the-mission-has-not'),
+        pytest.param(_found(cell=256), id='cell-off-grid'),
+        pytest.param(_found(probability=1.5), id='probability-above-1'),
+    ],
+)
+def test_a_declaration_the_mission_cannot_have_is_refused(found):
+    mission = _pair('geometric')  # scenario 7: one target, its number known
+    share = Share(2, 3, 12.0, 0.5, 2, found=(_found(), found))
+    assert share_problem(mission, share, 4) is Rejected.BAD_FOUND
+    assert action_problem(mission, 2, 3, (_found(), found)) is Rejected.BAD_FOUND
+    assert share_problem(mission, Share(2, 3, 12.0, 0.5, 2, found=(_found(),)), 4) is None
+    assert action_problem(mission, 2, 3, (_found(),)) is None
+
+
+def test_an_action_declares_for_its_own_agent_and_step_only():
+    mission = _pair('geometric')
+    assert action_problem(mission, 2, 3, (_found(agent_id=1),)) is Rejected.BAD_FOUND
+    assert action_problem(mission, 2, 3, (_found(step=2),)) is Rejected.BAD_FOUND
+    assert action_problem(mission, 2, 3, ()) is None
+
+
+def test_target_0_is_the_declaration_when_their_number_is_unknown():
+    raw = {
+        'name': 'unknown-number',
+        'seed': 5,
+        'steps': 8,
+        'grid': {'width': 16, 'height': 16},
+        'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
+        'agents': {'count': 2, 'start': [[3.0, 0.5, 2], [12.0, 0.5, 2]]},
+        'belief': {'scenario': 2},
+    }
+    mission = resolve(parse_mission(raw))
+    assert mission.belief.scenario not in KNOWN_NUMBER
+    assert action_problem(mission, 2, 3, (_found(target_id=0),)) is None
+    assert action_problem(mission, 2, 3, (_found(target_id=1),)) is Rejected.BAD_FOUND

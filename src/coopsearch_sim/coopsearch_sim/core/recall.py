@@ -32,11 +32,11 @@ positions at the recall.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from coopsearch_agent.core.search.motion import MotionModel
+# recall_step_limit lives with the motion model, so that an agent can bound the steps of a
+# mission without the simulator (re-exported here, where the recall is flown)
+from coopsearch_agent.core.search.motion import MotionModel, recall_step_limit  # noqa: F401
 
 #: Turns in the order ties are broken (see the module docstring).
 HOME_TURN_ORDER = (0, 1, -1)
@@ -45,19 +45,6 @@ HOME_TURN_ORDER = (0, 1, -1)
 HOME_TIE_CELLS = 1e-9
 #: Rounding allowance of the arrival test [cells] (an end point exactly one step away lands).
 ARRIVAL_TOL_CELLS = 1e-9
-
-
-def recall_step_limit(motion: MotionModel) -> int:
-    """The most steps a recall lasts: a straight flight along the grid's diagonal plus two
-    full turning circles (one to turn towards the start, one to spare for the approach).
-
-    A bound, not an estimate: the greedy rule gets home far sooner from almost everywhere
-    (``test_recall.py`` measures it), and the simulator ends the recall at this many steps
-    whatever happened.  Returns an int >= 1 [steps].
-    """
-    diagonal = math.hypot(motion.width, motion.height)
-    circle = math.ceil(motion.n_headings / motion.turn_steps)
-    return int(math.ceil(diagonal / motion.speed)) + 2 * circle
 
 
 def _check_poses(x, y, heading_index, home_x, home_y) -> tuple:

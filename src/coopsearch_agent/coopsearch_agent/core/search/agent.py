@@ -15,6 +15,7 @@ from collections import Counter
 
 import numpy as np
 
+from coopsearch_agent.core.belief.base import KNOWN_NUMBER
 from coopsearch_agent.core.belief.priors import uncertainty_prior
 from coopsearch_agent.core.belief.scenario import Belief, detection_rates
 from coopsearch_agent.core.mission.schema import Mission
@@ -78,13 +79,19 @@ def mission_kernel(mission: Mission, motion: MotionModel):
     )
 
 
-def share_problem(mission: Mission, s: Share, step: int) -> Rejected | None:
+def share_problem(
+    mission: Mission, s: Share, step: int, belief: Belief | None = None
+) -> Rejected | None:
     """Why a share delivered at ``step`` must be dropped whole, or None: an unknown sender, a
     send step not before ``step``, a pose the planner refuses (non-finite, outside the grid, a
     bad heading index), a plan no planner of the mission makes (:func:`_plan_is_flyable`), a
-    found target the mission has not.  Its readings are checked one by one when they are
-    fused; the intent may leave the grid by a step (a plan's forced moves are clipped when it
-    is used).  The simulator relays only shares without a problem."""
+    found target the mission has not (:func:`_declarable`), a reading no agent of the mission
+    could have taken (an unknown agent, a step after the share's, a sequence number outside
+    ``[1, MAX_READINGS_PER_STEP * (step + 1)]``, a non-finite pose, or with ``belief`` cells
+    or outcomes its maps refuse, :meth:`Belief.check`).  A reading is still
+    checked against the sequence numbers when it is fused; the intent may leave the grid by a
+    step (a plan's forced moves are clipped when it is used).  The simulator relays only
+    shares without a problem."""
     g = mission.grid
     if not 1 <= s.agent_id <= mission.agents.count:
         return Rejected.UNKNOWN_AGENT
@@ -98,13 +105,47 @@ def share_problem(mission: Mission, s: Share, step: int) -> Rejected | None:
         return Rejected.BAD_HEADING
     if not _plan_is_flyable(s, mission.agents.speed):
         return Rejected.BAD_PLAN
-    n_cells, n_real = g.width * g.height, mission.targets.count
-    if any(not (0 <= f.target_id <= n_real and 0 <= f.cell < n_cells) for f in s.found):
+    if not all(_declarable(mission, f) for f in s.found):
         return Rejected.BAD_FOUND
+    for r in s.readings:
+        if not (1 <= r.agent_id <= mission.agents.count and r.step <= s.step):
+            return Rejected.BAD_READING
+        if not 1 <= r.seq <= MAX_READINGS_PER_STEP * (r.step + 1):
+            # numbered from 1, at most MAX_READINGS_PER_STEP a step: a share is refused whole
+            # for one beyond, else it would take the place of the genuine share of its step
+            return Rejected.IMPLAUSIBLE_SEQ
+        if not (np.isfinite(r.x) and np.isfinite(r.y)):
+            return Rejected.BAD_READING
+        if belief is not None and belief.check(r) is not None:
+            return Rejected.BAD_READING
     try:
         check_digest(s.digest, mission.agents.count)
     except (TypeError, ValueError):
         return Rejected.BAD_DIGEST
+    return None
+
+
+def _declarable(mission: Mission, f: Found) -> bool:
+    """Whether ``f`` could be a declaration of the mission's agents: a target id their belief
+    declares (1 to ``targets.count`` when the number of targets is known, else 0: a target of
+    unknown kind, ``Belief.detect``), a cell of the grid, a probability in [0, 1]."""
+    g = mission.grid
+    if mission.belief.scenario in KNOWN_NUMBER:
+        known_id = 1 <= f.target_id <= mission.targets.count
+    else:
+        known_id = f.target_id == 0
+    return known_id and 0 <= f.cell < g.width * g.height and 0 <= f.probability <= 1
+
+
+def action_problem(mission: Mission, agent_id: int, step: int, found) -> Rejected | None:
+    """Why agent ``agent_id``'s action of ``step`` that declares ``found`` (:class:`Found`)
+    must be refused whole, or None: a declaration of a target the mission has not, at a cell
+    outside its grid (:func:`_declarable`), or not this agent's of this step (its planner
+    declares at the step it decides).  The simulator refuses such an action, and the results
+    rebuild ignores it."""
+    for f in found:
+        if not _declarable(mission, f) or f.agent_id != agent_id or f.step != step:
+            return Rejected.BAD_FOUND
     return None
 
 
@@ -234,8 +275,8 @@ class AgentCore:
         if s.step == step:
             if not (self.sequential and s.agent_id < self.agent_id and is_decision_share(s)):
                 return Rejected.FUTURE_STEP
-            return share_problem(self.mission, s, step + 1)
-        return share_problem(self.mission, s, step)
+            return share_problem(self.mission, s, step + 1, self.maps)
+        return share_problem(self.mission, s, step, self.maps)
 
     def apply_reading(self, r: Reading) -> bool:
         """Fuse one reading (own or a teammate's) into the maps; False if dropped (also a

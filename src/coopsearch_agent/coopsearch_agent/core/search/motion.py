@@ -15,6 +15,7 @@ covering ``x in [j, j+1)``, ``y in [i, i+1)`` in grid units, flat index
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -168,3 +169,16 @@ def motion_model(mission: Mission) -> MotionModel:
         turn_steps=mission.turn_steps,
         footprint=mission.sensor.footprint,
     )
+
+
+def recall_step_limit(motion: MotionModel) -> int:
+    """The most steps a recall lasts: a straight flight along the grid's diagonal plus two
+    full turning circles (one to turn towards the start, one to spare for the approach).
+
+    A bound, not an estimate: the greedy rule gets home far sooner from almost everywhere
+    (``test_recall.py`` measures it), and the simulator ends a recall at this many steps
+    whatever happened.  Returns an int >= 1 [steps].
+    """
+    diagonal = math.hypot(motion.width, motion.height)
+    circle = math.ceil(motion.n_headings / motion.turn_steps)
+    return int(math.ceil(diagonal / motion.speed)) + 2 * circle
