@@ -52,8 +52,6 @@ TOPIC_OF = {
     'inbox': topics.INBOX,
     'status': topics.STATUS,
 }
-#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
-LINGER_S = 1.0
 
 
 def with_planner_overrides(mission: Mission, overrides: dict) -> Mission:
@@ -383,7 +381,7 @@ class AgentNode(Node):
                 f'{drop_summary(self.dropped, self.last_drop)}'
             )
             if self.get_parameter('exit_on_done').value:
-                self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+                self.done.set_result(True)  # node_main then waits for the last acks
 
     # ---- start-up state machine ----------------------------------------------------------
     def _matched(self) -> bool:

@@ -42,8 +42,6 @@ from coopsearch_msgs.msg import (
 
 #: Seconds between throttled warnings about dropped input.
 WARN_PERIOD_S = 5.0
-#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
-LINGER_S = 1.0
 #: The two inputs of a step, in order.
 PHASES = ('observation', 'inbox')
 
@@ -182,7 +180,7 @@ class HexAgentNode(Node):
                 f'{drop_summary(self.dropped, self.last_drop)}'
             )
             if self.get_parameter('exit_on_done').value:
-                self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+                self.done.set_result(True)  # node_main then waits for the last acks
 
     # ---- start-up state machine ----------------------------------------------------------
     def _matched(self) -> bool:

@@ -46,8 +46,6 @@ from coopsearch_msgs.msg import (
 #: Seconds between throttled warnings.
 #: Ticks ahead of the next expected one that are still buffered (older ones are stale).
 MAX_AHEAD = 1000
-#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
-LINGER_S = 1.0
 
 
 class VorSearchAgentNode(AccelAgent, Node):
@@ -179,7 +177,7 @@ class VorSearchAgentNode(AccelAgent, Node):
                 f'{drop_summary(self.dropped, self.last_drop)}'
             )
             if self.get_parameter('exit_on_done').value:
-                self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+                self.done.set_result(True)  # node_main then waits for the last acks
 
     # ---- start-up state machine -----------------------------------------------------------
     READY_NOTE = 'prior in, matched with the simulator: READY'

@@ -45,7 +45,7 @@ from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import CommandInput
 from coopsearch_sim.liveliness_watch import AgentLiveliness
 from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL
-from coopsearch_sim.sim_node import LINGER_S, SimNode
+from coopsearch_sim.sim_node import SimNode
 
 
 class CoverageSimNode(CommandInput, SimNode):
@@ -311,7 +311,7 @@ class CoverageSimNode(CommandInput, SimNode):
             + (f'; agents {list(away)} not home' if away else '')
         )
         if self.get_parameter('exit_on_done').value:
-            self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+            self.done.set_result(True)  # node_main then waits for the last acks
 
 
 def main(args=None) -> int:

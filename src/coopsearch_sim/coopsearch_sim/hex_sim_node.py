@@ -54,8 +54,6 @@ from coopsearch_sim.liveliness_watch import AgentLiveliness
 from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL, MissionServices
 
 #: Seconds between throttled warnings about dropped input.
-#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
-LINGER_S = 1.0
 
 
 class HexSimNode(MissionServices, GatedSim, Node):
@@ -302,7 +300,7 @@ class HexSimNode(MissionServices, GatedSim, Node):
             + (f'; agents {list(away)} not on their base' if away else '')
         )
         if self.get_parameter('exit_on_done').value:
-            self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+            self.done.set_result(True)  # node_main then waits for the last acks
 
 
 def main(args=None) -> int:

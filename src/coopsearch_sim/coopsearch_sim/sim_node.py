@@ -50,8 +50,6 @@ from coopsearch_sim.mission_services import MissionServices
 
 #: Seconds between throttled warnings about dropped input.
 WARN_PERIOD_S = 5.0
-#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
-LINGER_S = 1.0
 #: The modes an agent's state may have (``AgentState.MODE_*``).
 AGENT_MODES = tuple(range(AgentState.MODE_STARTING, AgentState.MODE_FAILED + 1))
 #: Whether the operator holds the mission (``/mission/pause`` until ``/mission/resume``, an abort
@@ -467,7 +465,7 @@ class SimNode(MissionServices, Node):
                 f'{away_text if away else ""}{self._late_text()}'
             )
             if self.get_parameter('exit_on_done').value:
-                self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+                self.done.set_result(True)  # node_main then waits for the last acks
             return
         if searching:
             self._publish_search_inputs()

@@ -65,8 +65,6 @@ from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL, MissionServic
 from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
 
 #: Seconds between throttled warnings about dropped input.
-#: Seconds to keep the node alive after the mission ends, so the last messages are delivered.
-LINGER_S = 1.0
 
 
 class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
@@ -332,7 +330,7 @@ class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
             + (f'; agents {list(away)} not home' if away else '')
         )
         if self.get_parameter('exit_on_done').value:
-            self._linger = self.create_timer(LINGER_S, lambda: self.done.set_result(True))
+            self.done.set_result(True)  # node_main then waits for the last acks
 
 
 def main(args=None) -> int:
