@@ -1,13 +1,10 @@
-"""The agent node decides on a thread of its own, spun as ``node_main`` spins it (a
-multi-threaded executor): a slow decision does not hold up its inputs, and in realtime it
-decides the newest complete step with everything the older ones brought."""
-
-import threading
+"""The agent node decides on a thread of its own: a slow decision does not hold up its inputs,
+and in realtime it decides the newest complete step with everything the older ones brought."""
 
 import pytest
 import yaml
 from agent_fakes import STEPS, TEAMMATE, FakeSim, _decision_key, _key, _reading
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
 from testing_utils import wait_for
 
 from coopsearch_agent.agent_node import AgentNode
@@ -23,9 +20,9 @@ DECISION_S = 1.5  # each decision lasts this long (min_decision_s): the backlog 
 
 @pytest.fixture
 def spun_agent(ros, tmp_path, small_mission):
-    """``start(mode)``: an agent node of the small mission in timing mode ``mode``, spun by a
-    multi-threaded executor in a background thread, with its fake simulator."""
-    made = []
+    """``start(mode)``: an agent node of the small mission in timing mode ``mode``, spun by
+    the test's executor (its decisions run on the node's own thread), with its fake
+    simulator."""
 
     def start(mode):
         raw = yaml.safe_load(small_mission.read_text())
@@ -33,24 +30,17 @@ def spun_agent(ros, tmp_path, small_mission):
         path = tmp_path / f'{mode}.yaml'
         path.write_text(yaml.safe_dump(raw))
         sim = FakeSim(ros, resolve(load_mission(path)))
-        from rclpy.parameter import Parameter
-
-        agent = AgentNode(
-            context=ros.context,
-            namespace='/agent_1',
-            parameter_overrides=[
-                Parameter('agent_id', value=1),
-                Parameter('mission_file', value=str(path)),
-                Parameter('min_decision_s', value=DECISION_S),
-            ],
+        agent = ros.add(
+            AgentNode(
+                context=ros.context,
+                namespace='/agent_1',
+                parameter_overrides=[
+                    Parameter('agent_id', value=1),
+                    Parameter('mission_file', value=str(path)),
+                    Parameter('min_decision_s', value=DECISION_S),
+                ],
+            )
         )
-        executor = MultiThreadedExecutor(
-            num_threads=AgentNode.EXECUTOR_THREADS, context=ros.context
-        )
-        executor.add_node(agent)
-        thread = threading.Thread(target=executor.spin, daemon=True)
-        thread.start()
-        made.append((executor, agent, thread))
         wait_for(
             lambda: any(s.mode == AgentState.MODE_READY for s in sim.states),
             10,
@@ -59,11 +49,7 @@ def spun_agent(ros, tmp_path, small_mission):
         )
         return sim, agent
 
-    yield start
-    for executor, agent, thread in made:
-        executor.shutdown()
-        thread.join(10)
-        agent.destroy_node()
+    return start
 
 
 def _send_step(sim, k):
@@ -101,3 +87,16 @@ def test_lockstep_decides_every_step_of_a_backlog_in_order(ros, spun_agent):
     core = AgentCore(agent.mission, 1)
     want = [core.decide(k, *sent[k][0], [sent[k][1]], sent[k][2]) for k in range(3)]
     assert [_key(a) for a in sim.actions] == [_decision_key(d) for d in want]
+
+
+def test_an_error_on_the_decision_thread_ends_the_node_with_it(ros, spun_agent):
+    sim, agent = spun_agent('lockstep')
+
+    def broken(*args, **kwargs):
+        raise RuntimeError('the planner broke')
+
+    agent.core.decide = broken
+    _send_step(sim, 0)
+    wait_for(agent.done.done, 10, ros.spin, 'the node to end')
+    with pytest.raises(RuntimeError, match='the planner broke'):
+        agent.done.result()  # node_main.run re-raises it: the process exits non-zero

@@ -206,6 +206,8 @@ def test_hex_recall_flies_every_agent_to_its_base(ros, tmp_path):
     wait_for(lambda: sim.done.done(), 10, ros.spin, 'the flight home')
     status = agents[0].status
     wait_for(lambda: status[-1].state == S.STATE_RECALLED, 10, ros.spin, 'RECALLED')
+    # the node is done once it published them: the last metrics may still be on their way
+    wait_for(lambda: metrics[-1].step == status[-1].step, 10, ros.spin, 'the last metrics')
     home = [s for s in status if s.step > 6]
     assert [s.step for s in status] == list(range(len(status)))  # one status a step
     assert {s.state for s in home[:-1]} <= {S.STATE_RETURNING}
@@ -335,6 +337,8 @@ def test_ch6_abort_and_recall(ros, tmp_path):
     wait_for(lambda: sim.done.done(), 30, ros.spin, 'the flight home')
     status = agents[0].status
     wait_for(lambda: status[-1].state == S.STATE_RECALLED, 10, ros.spin, 'RECALLED')
+    # the node is done once it published them: the last metrics may still be on their way
+    wait_for(lambda: metrics[-1].done, 10, ros.spin, 'the last metrics')
     assert [s.step for s in status] == list(range(len(status)))
     assert {s.state for s in status[16:-1]} == {S.STATE_RETURNING}
     last = metrics[-1]

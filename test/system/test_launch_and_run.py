@@ -384,3 +384,29 @@ def test_a_slow_agent_in_realtime_acts_on_its_newest_step_and_its_plans_are_flow
     for s, turn in enumerate(made):
         could = {int(a.plan[s - a.step]) for a in actions if 0 <= s - a.step < len(a.plan)}
         assert turn in could | {0}, (s, turn, could)
+
+
+@pytest.mark.parametrize('failure', ['liveliness', 'silence'])
+def test_a_slow_lockstep_agent_fails_only_under_the_silence_rule(tmp_path, failure):
+    """Agent 2 takes 1.5 s per decision against a 1 s agent_timeout_s, as on a loaded machine.
+    timing.failure liveliness (the default): its process lives, so it is waited for and the
+    launch gives the steps.csv of `coopsearch run`; silence: it is declared failed, and the
+    results differ (what the rule is there to show)."""
+    mission = write_mission(
+        tmp_path / 'm.yaml', steps=4, timing={'agent_timeout_s': 1.0, 'failure': failure}
+    )
+    a = run_cli(
+        ['launch', str(mission), '--out', str(tmp_path / 'l'), '--param',
+         'agent_2.min_decision_s=1.5'],
+        next_domain(),
+    )  # fmt: skip
+    b = run_cli(['run', str(mission), '--out', str(tmp_path / 'r')], next_domain())
+    assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
+    same = (tmp_path / 'l' / 'steps.csv').read_bytes() == (
+        tmp_path / 'r' / 'steps.csv'
+    ).read_bytes()
+    sim_log = _log(tmp_path / 'l', 'sim')
+    if failure == 'liveliness':
+        assert same and 'declared failed' not in sim_log
+    else:
+        assert not same and 'agent 2 silent for 1.0 s at step 0: declared failed' in sim_log

@@ -75,6 +75,26 @@ CUT_AT = 12
 APART = 16
 #: agent 3 runs on host B, every other process on host A
 HOST_OF = {'agent_3': 'b'}
+#: Every agent has parameters beyond the launcher's (:func:`agent_params`).  The sensors are
+#: the simulator's, on host A, so a reading crosses the cut: subscribed reliable (in realtime
+#: the default is best effort, as for a driver on the robot itself), DDS repairs it after the
+#: heal.  And agent 3 works through the steps it missed one by one (``realtime_backlog:
+#: every``; the default decides the newest only, and its share then brings its readings of the
+#: partition to the team without any resync: the negative control needs the shares that come
+#: too late).
+
+
+def agent_params(name: str) -> dict:
+    """The parameters of node ``name`` beyond the launcher's (the comment above)."""
+    if not name.startswith('agent_'):
+        return {}
+    over = 'qos_overrides./{}/{}.subscription.reliability'
+    return {
+        'realtime_backlog': 'every',
+        **{over.format(name, t): 'reliable' for t in ('sim/state', 'sim/reading')},
+    }
+
+
 #: A weak sensor and a high threshold: no target is confirmed within STEPS (the run checks it),
 #: so the mission runs to its step limit and the partition always falls inside it.
 MISSION = {
@@ -95,7 +115,7 @@ MISSION = {
 #: for a loaded machine [s].
 START_S = 60.0
 RUN_S = STEPS / RATE_HZ + 30.0
-#: Nodes leave by themselves this long after the final status at most [s] (their linger is 1 s).
+#: Nodes leave by themselves this long after the final status at most [s] (acks: 5 s at most).
 EXIT_S = 20.0
 
 
@@ -156,6 +176,7 @@ def run_partitioned(hosts: Hosts, out, **comms) -> Run:
     procs = {}
     try:
         for spec in mission_nodes(mission, config, bag, status_subscribers=1):
+            spec = dataclasses.replace(spec, params={**spec.params, **agent_params(spec.name)})
             files.append(open(logs / f'{spec.name}.log', 'w'))
             procs[spec.name] = hosts.popen(
                 HOST_OF.get(spec.name, 'a'), spec.argv(), env, files[-1]

@@ -39,6 +39,7 @@ def test_a_wmr_node_sits_beside_each_wheeled_agent():
         'dt_s': 0.2,  # the chapter 6 control period, not chapter 4's
         'mode': 'lockstep',
         'odom_reliability': 'reliable',
+        'liveliness_lease_s': 2.0,  # the mission's timing.liveliness_lease_s
     }
     assert nodes[6].params == nodes[3].params
     # the argv a launch runs: the values as ROS parameters, in the robot's namespace

@@ -17,7 +17,6 @@ from collections import Counter, deque
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid, Path
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 from visualization_msgs.msg import MarkerArray
@@ -71,10 +70,10 @@ def _ends_mission(msg: MissionStatus) -> bool:
 
 
 class AgentNode(Node):
-    #: Two threads: one serves the subscriptions and the heartbeat, one decides (the planner
-    #: runs in a callback group of its own, woken by a guard condition), so a long decision
-    #: never holds up the inputs; its numba kernel releases the GIL.
-    EXECUTOR_THREADS = 2
+    """The executor's thread serves the subscriptions and the heartbeat and only queues the
+    messages; a thread of the node's own handles them and decides (:meth:`_work`), so a long
+    decision never holds up the inputs (the planner's numba kernel releases the GIL).  A plain
+    thread, not a multi-threaded executor: rclpy's spins hot while a callback group is busy."""
 
     def __init__(self, **kwargs):
         super().__init__('agent', **kwargs)
@@ -124,7 +123,20 @@ class AgentNode(Node):
             'make every decision last at least this long [s] (0 = as long as it takes): '
             'stands in for a slower on-board computer',
         )
+        node_main.declare_value(
+            self,
+            'realtime_backlog',
+            'newest',
+            "realtime: what an agent behind the clock decides, 'newest' (the newest complete "
+            "step, with the readings and inboxes of the ones it passes over) or 'every' (each "
+            'step in turn, its actions late)',
+        )
         agent_id = self.get_parameter('agent_id').value
+        self.backlog = self.get_parameter('realtime_backlog').value
+        if self.backlog not in ('newest', 'every'):
+            raise ValueError(
+                f"parameter realtime_backlog must be 'newest' or 'every', got {self.backlog!r}"
+            )
         self.min_decision_s = float(self.get_parameter('min_decision_s').value)
         if not 0.0 <= self.min_decision_s <= 3600.0:
             raise ValueError(
@@ -176,10 +188,9 @@ class AgentNode(Node):
         # decision thread: the core is only ever touched there.
         self._inputs: deque = deque()
         self._inputs_lock = threading.Lock()
-        io = MutuallyExclusiveCallbackGroup()
-        self._wake = self.create_guard_condition(
-            self._work, callback_group=MutuallyExclusiveCallbackGroup()
-        )
+        self._wake = threading.Event()
+        self._stop = False
+        self._worker = threading.Thread(target=self._decide_loop, name='decide', daemon=True)
 
         # every endpoint can be overridden from parameters (qos.OVERRIDES); the sensor inputs
         # (sim/state, sim/reading: on a robot its localisation and sensor drivers) are
@@ -201,7 +212,6 @@ class AgentNode(Node):
             topics.SIM_STATE,
             self._queue(self._on_state),
             sensor,
-            callback_group=io,
         )
         self.sub_reading = qos.subscription(
             self,
@@ -209,7 +219,6 @@ class AgentNode(Node):
             topics.SIM_READING,
             self._queue(self._on_reading),
             sensor,
-            callback_group=io,
         )
         self.sub_inbox = qos.subscription(
             self,
@@ -217,7 +226,6 @@ class AgentNode(Node):
             topics.INBOX,
             self._queue(self._on_inbox),
             qos.STEP_IN,
-            callback_group=io,
         )
         self.sub_status = qos.subscription(
             self,
@@ -225,13 +233,13 @@ class AgentNode(Node):
             topics.STATUS,
             self._queue(self._on_status),
             qos.STEP_IN,
-            callback_group=io,
         )
-        self.heartbeat = self.create_timer(0.1, self._on_heartbeat, callback_group=io)
+        self.heartbeat = self.create_timer(0.1, self._on_heartbeat)
         self.get_logger().info(
             f'agent {agent_id} up: mission "{self.mission.name}", {self.core.maps.n_maps} maps, '
             f'planner {self.mission.planner.kind} T={self.mission.planner.T}'
         )
+        self._worker.start()
 
     # ---- the decision thread ---------------------------------------------------------------
     def _queue(self, handler):
@@ -241,9 +249,30 @@ class AgentNode(Node):
         def callback(msg) -> None:
             with self._inputs_lock:
                 self._inputs.append((handler, msg))
-            self._wake.trigger()
+            self._wake.set()
 
         return callback
+
+    def _decide_loop(self) -> None:
+        """The decision thread: :meth:`_work` whenever input came.  An error ends the node
+        (its ``done`` future carries it, so the process exits non-zero), as an error in a
+        callback would."""
+        try:
+            while not self._stop:
+                self._wake.wait()
+                self._wake.clear()
+                if not self._stop:
+                    self._work()
+        except BaseException as exc:  # noqa: BLE001 - handed to the executor's thread
+            if not self.done.done():
+                self.done.set_exception(exc)
+
+    def destroy_node(self) -> None:
+        self._stop = True
+        self._wake.set()
+        if self._worker.is_alive() and threading.current_thread() is not self._worker:
+            self._worker.join(timeout=30.0)
+        super().destroy_node()
 
     def _work(self) -> None:
         """Handle every queued input in arrival order, deciding the steps they complete once
@@ -422,7 +451,7 @@ class AgentNode(Node):
         if self.mode == AgentState.MODE_DONE:
             return
         ready = self.steps.pop_complete()
-        if self.realtime and len(ready) > 1:
+        if self.realtime and self.backlog == 'newest' and len(ready) > 1:
             # decide the newest step only, with everything the older ones brought
             backlog = newest(ready)
             if self.skipped == 0 or backlog.skipped > 1:

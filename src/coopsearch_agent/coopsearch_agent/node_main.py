@@ -12,11 +12,7 @@ import signal
 import sys
 
 import rclpy
-from rclpy.executors import (
-    ExternalShutdownException,
-    MultiThreadedExecutor,
-    SingleThreadedExecutor,
-)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 #: Set by ``coopsearch launch`` in its children's environment: the launcher's pid.
 PARENT_ENV = 'COOPSEARCH_LAUNCHER_PID'
@@ -82,12 +78,7 @@ def run(node_class, args=None) -> int:
     try:
         node = node_class()
         done = getattr(node, 'done', None)
-        # a node that works off its callbacks (a callback group of its own for the planner)
-        # names how many threads its executor needs
-        threads = getattr(node, 'EXECUTOR_THREADS', 1)
-        executor = (
-            MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
-        )
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         if done is None:
             executor.spin()

@@ -102,7 +102,6 @@ class SimNode(MissionServices, Node):
         self.barrier = StepBarrier(m.timing.agent_timeout_s)
         #: realtime: each agent's newest action that came after its step (flown on its plan)
         self.held = HeldActions()
-        self.late_shares: dict[int, TeamShare] = {}  # realtime: the newest late share of each
         self.drop_count = 0
         #: (input, reason) -> how many were refused: inputs 'state', 'action' and 'share'
         #: (of any agent), reasons from Refused, lockstep.Why and search.agent.Rejected, a
@@ -293,17 +292,14 @@ class SimNode(MissionServices, Node):
         self._try_advance()
 
     def _hold_late(self, kind: str, i: int, step: int, value) -> None:
-        """Realtime: an action or share of agent ``i`` for a step already past is kept for
-        the next step (core/realtime.py): the action flown on its plan, the share sent then."""
+        """Realtime: an action of agent ``i`` for a step already past is kept, to be flown on
+        its plan (core/realtime.py); a late share is dropped as in lockstep (its readings
+        come back by ``comms.resync``)."""
         if kind == 'action':
             turn, found, plan = value
-            if not self.held.hold(i, step, plan, found):
-                self._drop(kind, Why.STALE, f'action from agent {i} for step {step}: older')
-        else:
-            prev = self.late_shares.get(i)
-            if prev is not None and prev.step >= step:
-                return self._drop(kind, Why.STALE, f'share from agent {i} for step {step}')
-            self.late_shares[i] = value
+            if self.held.hold(i, step, plan, found):
+                return
+        self._drop(kind, Why.STALE, f'{kind} from agent {i} for step {step} is stale')
 
     # ---- decision order: sequential --------------------------------------------------------
     def _relay_decision(self, i: int, msg: TeamShare) -> None:
@@ -418,26 +414,23 @@ class SimNode(MissionServices, Node):
     def _advance(self) -> None:
         actions, shares = self.barrier.take()
         if not self.lockstep:
-            actions, shares = self._with_late(actions, shares)
+            actions = self._with_late(actions)
         turns = {i: turn for i, (turn, _, _) in actions.items()}
         found = [f for _, fs, _ in actions.values() for f in fs]  # ascending agent id
         self.sim.advance(turns, shares, found)
         self._publish_step()
 
-    def _with_late(self, actions: dict, shares: dict) -> tuple:
-        """Realtime: ``(actions, shares)`` of this step, where a live agent without an action
-        flies its newest late action's plan and one without a share has its newest late share
-        sent now; ascending by id, as :meth:`MissionSim.advance` takes them."""
+    def _with_late(self, actions: dict) -> dict:
+        """Realtime: the actions of this step, where a live agent without one flies its newest
+        late action's plan; ascending by id, as :meth:`MissionSim.advance` takes them."""
         sim = self.sim
-        actions, shares = dict(actions), dict(shares)
+        actions = dict(actions)
         for i in sim.live_ids():
             if i not in actions:
                 turn, found = self.held.take(i, sim.step)
                 if turn is not None or found:
                     actions[i] = (0 if turn is None else turn, found, ())
-            if i not in shares and i in self.late_shares:
-                shares[i] = self.late_shares.pop(i)
-        return dict(sorted(actions.items())), dict(sorted(shares.items()))
+        return dict(sorted(actions.items()))
 
     def _publish_step(self, clock: bool = True) -> None:
         """The step's clock (``clock``: False for a status that ends the step already
