@@ -143,8 +143,10 @@ def test_hostile_messages_leave_a_live_mission_as_it_would_have_run(tmp_path):
         )
         node.create_subscription(PoseArray, '/mission/targets', truth.append, qos.LATCHED)
         pubs = _publish_hostile(node, 0, 0, qos.STEP, send=False)
+        # each topic's node and the recorder: the nodes subscribe volatile, so a message sent
+        # before they matched would never reach them
         wait_for(
-            lambda: all(p.get_subscription_count() >= 1 for p in pubs), 120, ros.spin, 'matching'
+            lambda: all(p.get_subscription_count() >= 2 for p in pubs), 120, ros.spin, 'matching'
         )
 
         def running():
