@@ -24,12 +24,15 @@ The mission is missions/demo.yaml with two agents, the 'intent' cooperation and 
 import json
 import math
 import os
+import re
 import subprocess
 
 import pytest
 import yaml
 from system_helpers import ROOT, coopsearch_cmd, our_processes, run_cli
 from testing_utils import Ros, next_domain, wait_for
+
+from coopsearch_agent.node_main import wait_for_acks
 
 pytestmark = pytest.mark.system
 #: How many steps ahead of the newest status seen the forged messages aim.
@@ -114,6 +117,18 @@ def _publish_hostile(node, step, truth_cell, qos, send=True):
     return list(pubs.values())
 
 
+def _trigger(ros, node, name: str) -> str:
+    """Call ``/mission/<name>``; its answer's message (the call must be taken)."""
+    from std_srvs.srv import Trigger
+
+    client = node.create_client(Trigger, f'/mission/{name}')
+    wait_for(client.service_is_ready, 60, ros.spin, f'/mission/{name}')
+    future = client.call_async(Trigger.Request())
+    wait_for(future.done, 10, ros.spin, f'the answer of /mission/{name}')
+    assert future.result().success, future.result().message
+    return future.result().message
+
+
 def test_hostile_messages_leave_a_live_mission_as_it_would_have_run(tmp_path):
     from geometry_msgs.msg import PoseArray
 
@@ -156,8 +171,13 @@ def test_hostile_messages_leave_a_live_mission_as_it_would_have_run(tmp_path):
         wait_for(running, 120, ros.spin, 'step 2')
         p = truth[-1].poses[0].position
         cell = int(p.y) * 40 + int(p.x)  # resolution 1 m, 40 cells wide
-        aim = max(steps) + AHEAD
+        # the mission is held while the forgeries go out, so that the step they aim at is
+        # still to come however fast the lockstep runs (a pause changes no result)
+        held = int(re.match(r'paused at step (\d+)', _trigger(ros, node, 'pause')).group(1))
+        aim = held + AHEAD
         _publish_hostile(node, aim, cell, qos.STEP)
+        assert wait_for_acks(node, 30.0) == []  # every node has them
+        _trigger(ros, node, 'resume')
         wait_for(lambda: launch.poll() is not None, 180, ros.spin, 'the launch to end')
     finally:
         ros.close()
