@@ -35,6 +35,7 @@ import math
 import os
 import re
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -77,6 +78,10 @@ def _mission(tmp_path):
     )
 
 
+#: How long a mission control call may go unanswered before it is asked again [s].
+ANSWER_S = 2.0
+
+
 class Holder:
     """Holds the mission paused from this process or lets it run (``/mission/pause`` and
     ``/mission/resume``), one asynchronous call at a time: :meth:`want` each tick."""
@@ -88,7 +93,7 @@ class Holder:
         self.clients = {
             n: node.create_client(Trigger, f'/mission/{n}') for n in ('pause', 'resume')
         }
-        self.paused, self.pending, self.asked = False, None, None
+        self.paused, self.pending, self.asked, self.asked_at = False, None, None, 0.0
 
     def want(self, paused: bool, started: bool = True) -> None:
         """Ask for the mission to be ``paused`` (or running), unless the last call is still
@@ -96,7 +101,14 @@ class Holder:
         asked again."""
         if self.pending is not None:
             if not self.pending.done():
-                return
+                # a loaded machine can lose a service answer (the server may answer before it
+                # has matched this client's reply reader): ask again after a while
+                if time.monotonic() - self.asked_at > ANSWER_S:
+                    self.pending = None
+                    self.paused = not paused  # not known: ask for what is wanted
+                else:
+                    return
+        if self.pending is not None:
             answer, self.pending = self.pending.result(), None
             if self.asked == 'resume':
                 self.paused = False  # resumed, or it was not paused
@@ -107,6 +119,7 @@ class Holder:
         self.asked = 'pause' if paused else 'resume'
         if self.clients[self.asked].service_is_ready():
             self.pending = self.clients[self.asked].call_async(self.trigger.Request())
+            self.asked_at = time.monotonic()
 
 
 class Fuzzer:
