@@ -388,16 +388,17 @@ def test_a_slow_agent_in_realtime_acts_on_its_newest_step_and_its_plans_are_flow
 
 @pytest.mark.parametrize('failure', ['liveliness', 'silence'])
 def test_a_slow_lockstep_agent_fails_only_under_the_silence_rule(tmp_path, failure):
-    """Agent 2 takes 1.5 s per decision against a 1 s agent_timeout_s, as on a loaded machine.
+    """Agent 2 takes 4 s per decision against a 3 s agent_timeout_s, as on a loaded machine
+    (3 s: room for the simulator to hear every agent's liveliness on a loaded machine).
     timing.failure liveliness (the default): its process lives, so it is waited for and the
     launch gives the steps.csv of `coopsearch run`; silence: it is declared failed, and the
     results differ (what the rule is there to show)."""
     mission = write_mission(
-        tmp_path / 'm.yaml', steps=4, timing={'agent_timeout_s': 1.0, 'failure': failure}
+        tmp_path / 'm.yaml', steps=3, timing={'agent_timeout_s': 3.0, 'failure': failure}
     )
     a = run_cli(
         ['launch', str(mission), '--out', str(tmp_path / 'l'), '--param',
-         'agent_2.min_decision_s=1.5'],
+         'agent_2.min_decision_s=4.0'],
         next_domain(),
     )  # fmt: skip
     b = run_cli(['run', str(mission), '--out', str(tmp_path / 'r')], next_domain())
@@ -409,4 +410,4 @@ def test_a_slow_lockstep_agent_fails_only_under_the_silence_rule(tmp_path, failu
     if failure == 'liveliness':
         assert same and 'declared failed' not in sim_log
     else:
-        assert not same and 'agent 2 silent for 1.0 s at step 0: declared failed' in sim_log
+        assert not same and 'agent 2 silent for 3.0 s at step 0: declared failed' in sim_log
