@@ -74,8 +74,6 @@ def test_an_answer_in_time_supersedes_what_is_held_and_what_comes_later_for_olde
     assert held.take(1, 5) == (None, ())
     assert not held.hold(1, 3, (1, 1, 1), ())  # late, and older than the step answered
     assert held.hold(1, 5, (-1, 0), ())
-    held.forget(1)
-    assert held.take(1, 6) == (None, ())
 
 
 @pytest.mark.parametrize(

@@ -102,7 +102,3 @@ class HeldActions:
         is every late action still to come for a step up to ``step``."""
         self._on_time[agent_id] = max(step, self._on_time.get(agent_id, -1))
         self._held.pop(agent_id, None)
-
-    def forget(self, agent_id: int) -> None:
-        """Drop what is held for ``agent_id`` (it failed)."""
-        self._held.pop(agent_id, None)
