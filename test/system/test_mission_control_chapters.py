@@ -30,6 +30,7 @@ pytestmark = pytest.mark.system
 #: WATCH_S plus a `coopsearch mission` call) if the watchdog were not held.
 AGENT_TIMEOUT_S = 3.0
 WATCH_S = 2.0
+DRAIN_S = 1.0
 
 CH4 = {
     'name': 'ch4-control', 'seed': 3, 'steps': 20,
@@ -104,11 +105,15 @@ def test_a_paused_mission_holds_and_resumes_to_the_uninterrupted_run(
     run = launched(tmp_path, chapter, record=True)
     stop_after(run)
     held = run.pause_running(min_step=2 if chapter != 'ch6' else 20)
-    clock = max(c.clock.sec * 10**9 + c.clock.nanosec for c in run.clock)
+    # What was in flight when the pause was answered may still arrive: every topic has its
+    # own writer and /clock is best effort (a loaded run heard /clock 3 steps late).  So the
+    # window starts after a second of draining.
+    run.watch(DRAIN_S)
+    clock = max(ns(c.clock) for c in run.clock)
     metrics = len(run.got[topic])
     run.watch(WATCH_S)
     assert run.newest_step() == held  # no step advanced while paused ...
-    assert max(c.clock.sec * 10**9 + c.clock.nanosec for c in run.clock) == clock  # nor time
+    assert max(ns(c.clock) for c in run.clock) == clock  # nor time
     assert len(run.got[topic]) == metrics  # nor the metrics
     again = run.mission_cli('pause')
     assert again.returncode == 1 and f'already paused at step {held}' in again.stderr
@@ -125,6 +130,11 @@ def test_a_paused_mission_holds_and_resumes_to_the_uninterrupted_run(
         assert (run.out / name).read_bytes() == (ran / name).read_bytes(), name
     codes = json.loads((run.out / 'metrics.json').read_text())['exit_codes']
     assert set(codes.values()) == {0}
+
+
+def ns(t) -> int:
+    """A ``builtin_interfaces/Time`` in nanoseconds."""
+    return t.sec * 10**9 + t.nanosec
 
 
 def rows(path) -> list:
