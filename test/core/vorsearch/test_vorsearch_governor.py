@@ -5,7 +5,7 @@ saturated thesis law collides (spec 3.2, L2397)."""
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from coopsearch_agent.core.coverage.voronoi import GridSpec
@@ -38,6 +38,13 @@ def half_planes(draw):
 
 @HYP
 @given(half_planes())
+@example(  # two lines meet just inside the rim, between the grid points
+    (
+        np.array([-0.30675408, -0.35943117]),
+        np.array([[0.56643585, -0.82410583], [0.52514778, 0.85101105], [0.92152481, -0.38831948]]),
+        np.array([-0.16811577, -0.36160645, 0.51401536]),
+    )
+)
 def test_the_governor_is_the_nearest_feasible_command(case):
     u, normals, bounds = case
     out = C.govern(u, normals, bounds, U_MAX)
@@ -49,8 +56,9 @@ def test_the_governor_is_the_nearest_feasible_command(case):
         assert np.all(normals @ out.u <= bounds + 1e-9)
         assert np.sum((out.u - u) ** 2) <= best + 1e-12
         assert np.sqrt(best) <= np.sqrt(np.sum((out.u - u) ** 2)) + 2 * GRID_STEP
+    elif out.feasible:  # a sliver between the grid points: the command must meet every limit
+        assert np.all(normals @ out.u <= bounds + 1e-9)
     else:  # none meets them all: the smallest largest excess (no grid point does better)
-        assert not out.feasible
         assert np.max(normals @ out.u - bounds) <= excess.min() + 1e-9
 
 
@@ -171,6 +179,37 @@ def _head_on(safety, steps=120):
     return closest, governed
 
 
+@HYP
+@given(
+    st.floats(0.0, 10.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.01, 2.0),
+    st.floats(0.001, 0.5),
+)
+def test_the_stop_bound_keeps_the_invariant_exactly_and_braking_always_meets_it(s, k, a, dt):
+    # any state on or inside the invariant c <= sqrt(2 a s): braking at a is allowed, the
+    # bound itself lands exactly on the invariant after the step, and beyond it the step
+    # would break it (checked against the exact zero-order-hold gap)
+    c = k * np.sqrt(2 * a * s)
+    bound = float(K.stop_bound(s, c, a, dt))
+    assert c - a * dt <= bound + 1e-12
+    s_next = s - dt * (c + bound) / 2
+    assert s_next >= -1e-12 and bound**2 == pytest.approx(2 * a * max(s_next, 0.0), abs=1e-12)
+    over = bound + 1e-6
+    assert over**2 > 2 * a * (s - dt * (c + over) / 2)
+
+
+def test_the_stop_bound_refuses_what_it_cannot_mean():
+    with pytest.raises(ValueError, match='gap_m'):
+        K.stop_bound(-0.1, 0.0, A, DT)
+    with pytest.raises(ValueError, match='closing_mps'):
+        K.stop_bound(1.0, np.inf, A, DT)
+    with pytest.raises(ValueError, match='brake_mps2'):
+        K.stop_bound(1.0, 0.0, 0.0, DT)
+    with pytest.raises(ValueError, match='dt_s'):
+        K.stop_bound(1.0, 0.0, A, -1.0)
+
+
 def test_the_saturated_thesis_law_collides_head_on_and_the_governor_does_not():
     closest, governed = _head_on('none')
     assert closest <= 2 * R_O and governed == 0
@@ -195,15 +234,16 @@ def test_the_wall_limits_by_hand():
     normals, bounds = K.wall_limits([0.5, 2.0], [-0.3, 0.1], 4.0, 3.0, A, DT)
     assert normals.tolist() == [[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]]
     s = np.array([0.5, 3.5, 2.0, 1.0])
-    s_lo = s - DT * np.sqrt(2 * A * s)
     closing = np.array([0.3, -0.3, -0.1, 0.1])
-    assert bounds == pytest.approx((np.sqrt(2 * A * s_lo) - closing) / DT, rel=1e-12)
+    c_next = closing + DT * bounds  # the agent brakes alone: the whole change is its own
+    assert c_next**2 == pytest.approx(2 * A * (s - DT * (closing + c_next) / 2), rel=1e-12)
     with pytest.raises(ValueError, match='height_m'):
         K.wall_limits([0.5, 2.0], [0.0, 0.0], 4.0, 0.0, A, DT)
 
 
 @HYP
 @given(st.integers(0, 2**32 - 1))
+@example(3838347)  # into a corner at both walls' bounds: the s_lo bound asked 0.51 > u_max
 def test_a_governed_agent_stops_before_every_wall(seed):
     # one agent anywhere in a 3 x 2 m room, speed towards each wall within sqrt(2 a s), driven
     # by any command: governed it never needs the clamp (it stays in Q) and every limit holds

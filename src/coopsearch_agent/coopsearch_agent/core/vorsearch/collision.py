@@ -277,6 +277,57 @@ def _braking_limits(k, pts, vel, r_o, margin, a, dt, slack):
     return normals, (2.0 * np.sqrt(a * s_lo) - closing) / (2.0 * dt)
 
 
+def stop_bound(gap_m, closing_mps, brake_mps2, dt_s):
+    """The largest closing speed after one zero-order-hold step that keeps the stopping
+    invariant ``c <= sqrt(2 A s)`` along a fixed direction (the braking governor's walls,
+    :func:`wall_limits`).
+
+    Over a step of constant command the gap falls by the mean of the closing speeds before
+    (``c``) and after (``c'``): ``s' = s - dt (c + c') / 2``.  The invariant after the step,
+    ``c' <= sqrt(2 A s')``, is for ``c' >= 0`` the quadratic ``c'^2 + A dt c' - A (2 s - c dt)
+    <= 0``, so it holds for every ``c'`` up to its root
+
+        c'_max = (-A dt + sqrt(A^2 dt^2 + 4 A (2 s - c dt))) / 2
+
+    (and for every ``c' <= 0``: the gap then falls by at most ``dt c / 2``, which from a state
+    on the invariant leaves at least ``-A dt^2 / 8``, the rounding of a stop within a step).
+    Braking at ``A`` from a state that met the invariant, ``c' = c - A dt``, meets it exactly:
+    ``(c - A dt)^2 = c^2 - 2 A c dt + A^2 dt^2 <= 2 A s'``.  A state that broke the invariant
+    gets the bound of the discriminant clipped at 0 (brake as hard as possible).
+
+    Parameters
+    ----------
+    gap_m : array_like
+        ``s`` [m], >= 0.
+    closing_mps : array_like
+        ``c`` [m/s] (positive: closing), broadcast with ``gap_m``.
+    brake_mps2 : float
+        ``A`` [m/s^2], > 0.
+    dt_s : float
+        [s], > 0.
+
+    Returns
+    -------
+    ndarray
+        ``c'_max`` [m/s].
+    """
+    s = np.asarray(gap_m, dtype=float)
+    c = np.asarray(closing_mps, dtype=float)
+    if not (np.all(np.isfinite(s)) and np.all(s >= 0.0)):
+        raise ValueError(f'gap_m must be finite and >= 0 [m], got {gap_m!r}')
+    if not np.all(np.isfinite(c)):
+        raise ValueError(f'closing_mps must be finite [m/s], got {closing_mps!r}')
+    for value, name in ((brake_mps2, 'brake_mps2'), (dt_s, 'dt_s')):
+        if not (np.isfinite(float(value)) and float(value) > 0.0):
+            raise ValueError(f'{name} must be finite and > 0, got {value!r}')
+    return _stop_bound(s, c, float(brake_mps2), float(dt_s))
+
+
+def _stop_bound(s, c, a, dt):
+    ad = a * dt
+    return 0.5 * (np.sqrt(np.maximum(0.0, ad * ad + 4.0 * a * (2.0 * s - c * dt))) - ad)
+
+
 def wall_limits(position, velocity, width_m, height_m, brake_mps2, dt_s):
     """The braking governor's half-planes for the four walls of ``Q = [0, W] x [0, H]``.
 
@@ -284,9 +335,13 @@ def wall_limits(position, velocity, width_m, height_m, brake_mps2, dt_s):
     into it, and that jump can add to a pair's closing speed more than any command can take
     away.  So the governor keeps each agent able to stop before every wall: with ``n`` the
     outward normal, ``c = v . n`` and ``s`` the distance to the wall, the invariant is ``c <=
-    sqrt(2 a s)`` (the agent brakes alone), kept as in :func:`braking_limits` with ``s_lo =
-    max(0, s - dt sqrt(2 a s))`` and the whole change its own: ``n . u <= (sqrt(2 a s_lo) - c) /
-    dt``; always feasible when ``a <= u_max / 2``.
+    sqrt(2 a s)`` (the agent brakes alone), the whole change its own.  A wall's normal does not
+    turn, so the invariant is kept exactly over each step (:func:`stop_bound`, where a pair's
+    :func:`braking_limits` keeps a conservative bound): ``n . u <= (stop_bound(s, c, a, dt) -
+    c) / dt``.  Braking at ``a`` meets it, so a wall asks at most ``a`` of the command and a
+    corner (two walls at right angles) at most ``sqrt(2) a``: always feasible when ``a <= u_max
+    / sqrt(2)``.  (The bound ``s_lo = max(0, s - dt sqrt(2 a s))`` used before asked up to
+    ``2 a`` of each wall, which a corner cannot give at ``a = u_max / 2``.)
 
     Returns
     -------
@@ -313,6 +368,5 @@ _WALLS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
 
 def _wall_limits(p, v, width, height, a, dt):
     s = np.maximum(0.0, np.array([p[0], width - p[0], p[1], height - p[1]]))
-    s_lo = np.maximum(0.0, s - dt * np.sqrt(2.0 * a * s))
     closing = _WALLS @ v
-    return _WALLS.copy(), (np.sqrt(2.0 * a * s_lo) - closing) / dt
+    return _WALLS.copy(), (_stop_bound(s, closing, a, dt) - closing) / dt
