@@ -14,6 +14,13 @@ from coopsearch_msgs.msg import (
     TeamShare,
 )
 
+#: The ``timing.failure`` of missions whose agents are fakes or nodes in the test's own process:
+#: they offer no liveliness the simulator can hear (a fake has no ``alive`` writer, and one
+#: participant tracks none of its own), so the silence rule is theirs; under the default
+#: ``liveliness`` the start would wait ``timing.liveliness_lease_s`` of the simulator's clock,
+#: which a hand-moved clock never passes.
+UNHEARD = 'silence'
+
 
 class Lifeline:
     """One process's ``alive`` writer in namespace ``ns``, as an agent's node holds it

@@ -4,6 +4,7 @@ import pathlib
 
 import pytest
 import yaml
+from sim_fakes import UNHEARD
 from testing_utils import Ros
 
 pytest.importorskip('rclpy')
@@ -28,6 +29,7 @@ def small_mission(tmp_path) -> pathlib.Path:
                 'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
                 'agents': {'count': 2, 'start': [[3.0, 0.5, 2], [12.0, 0.5, 2]]},
                 'record': {'belief_every': 1},
+                'timing': {'failure': UNHEARD},
             }
         )
     )

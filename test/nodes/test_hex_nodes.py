@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 from rclpy.parameter import Parameter
+from sim_fakes import UNHEARD
 from testing_utils import wait_for
 from visualization_msgs.msg import MarkerArray
 
@@ -60,6 +61,7 @@ def hex_mission(tmp_path):
                 # 6 units of fuel: REFUEL and REFUELLING within the few steps
                 'hex': {'enabled': True, 'structure': 'scattered', 'fuel': 6.0,
                         'refuel_steps': 2, 'bases': [[0, 0], [7, 5]]},
+                'timing': {'failure': UNHEARD},
             }
         )
     )  # fmt: skip

@@ -12,7 +12,7 @@ import pytest
 import yaml
 from geometry_msgs.msg import AccelStamped, Point, TwistStamped
 from rclpy.parameter import Parameter
-from sim_fakes import FakeAgent, FakeClock
+from sim_fakes import UNHEARD, FakeAgent, FakeClock
 from testing_utils import wait_for
 
 from coopsearch_agent import coverage_conversions as cconv
@@ -53,6 +53,7 @@ def test_the_coverage_simulator_refuses_malformed_commands_by_reason(ros, tmp_pa
                 'targets': {'count': 1, 'region_size': 4},
                 'agents': {'count': 2, 'speed': 1.0},
                 'record': {'belief_every': 1},
+                'timing': {'failure': UNHEARD},
                 'coverage': {
                     'service_count': 2,
                     'kinds': ['double_integrator', 'unicycle'],

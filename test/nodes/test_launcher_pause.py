@@ -9,7 +9,7 @@ import time
 import pytest
 import yaml
 from rclpy.parameter import Parameter
-from sim_fakes import FakeAgent, FakeClock
+from sim_fakes import UNHEARD, FakeAgent, FakeClock
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from testing_utils import wait_for
@@ -36,6 +36,7 @@ def mission_file(tmp_path):
         'targets': {'count': 1, 'regions': [[4, 4, 6, 6]]},
         'agents': {'count': 2, 'start': [[6.0, 0.5, 2], [18.0, 0.5, 2]]},
         'belief': {'threshold': 0.999},
+        'timing': {'failure': UNHEARD},
     }
     path.write_text(yaml.safe_dump(raw))
     return path

@@ -52,3 +52,28 @@ def test_the_silence_rule_ignores_liveliness(ros, request):
     request.addfinalizer(life.die)
     assert ros.nodes[-1].count_subscribers('/agent_1/alive') == 0  # it does not even listen
     assert watch.failed((1,), silent=(1,)) == [(1, 'silent for 5.0 s')]
+
+
+def test_the_start_waits_a_lease_for_an_agent_not_yet_heard(ros, request):
+    watch = AgentLiveliness(ros.node('sim'), {1: 1, 2: 1}, _timing(), lambda: 0.0)
+    assert watch.unheard() == [1, 2]
+    assert watch.waiting(10.0)  # the first call starts the wait (the gate's clock)
+    assert watch.waiting(10.0 + LEASE_S - 0.01)
+    life = Lifeline(ros, '/agent_1', LEASE_S)
+    request.addfinalizer(life.die)
+    wait_for(lambda: watch.unheard() == [2], 10, ros.spin, 'agent 1 alive')
+    assert watch.waiting(10.0 + LEASE_S - 0.01)  # agent 2 still unheard, within the lease
+    assert not watch.waiting(10.0 + LEASE_S)  # bounded: the mission starts without it
+    assert watch.start_note() == (
+        f'no liveliness heard from agent(s) [2] within {LEASE_S} s: '
+        'they are held to the silence rule (5.0 s)'
+    )
+    other = Lifeline(ros, '/agent_2', LEASE_S)
+    request.addfinalizer(other.die)
+    wait_for(lambda: watch.unheard() == [], 10, ros.spin, 'agent 2 alive')
+    assert not watch.waiting(10.0) and watch.start_note() is None
+
+
+def test_the_silence_rule_never_waits_at_the_start(ros):
+    watch = AgentLiveliness(ros.node('sim'), {1: 1}, _timing(failure='silence'), lambda: 0.0)
+    assert watch.unheard() == [] and not watch.waiting(0.0) and watch.start_note() is None

@@ -14,7 +14,7 @@ import yaml
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
-from sim_fakes import FakeAgent, FakeClock, Operator
+from sim_fakes import UNHEARD, FakeAgent, FakeClock, Operator
 from testing_utils import wait_for
 
 from coopsearch_agent import coverage_conversions as cconv
@@ -87,7 +87,7 @@ def hex_mission(tmp_path):
         'agents': {'count': 2},
         'sensor': {'footprint': 1, 'gamma': 0.9, 'epsilon': 0.1},
         'belief': {'scenario': 1},
-        'timing': {'agent_timeout_s': TIMEOUT_S},
+        'timing': {'agent_timeout_s': TIMEOUT_S, 'failure': UNHEARD},
         'hex': {'enabled': True, 'bases': [[0, 0], [7, 5]], 'fuel': 100.0},
     })  # fmt: skip
 
@@ -223,7 +223,7 @@ def ch6_mission(tmp_path, kinds=()):
     raw = {
         'name': 'ch6-control-test', 'seed': 3,
         'agents': {'count': 3},
-        'timing': {'agent_timeout_s': TIMEOUT_S},
+        'timing': {'agent_timeout_s': TIMEOUT_S, 'failure': UNHEARD},
         'vorsearch': {'enabled': True, 'width_m': 3.0, 'height_m': 3.0, 'total': 900.0,
                       'cap_s': 30.0},
     }  # fmt: skip
@@ -394,7 +394,7 @@ def ch4_mission(tmp_path):
                    'start': [[0.5, 0.5, 1], [1.5, 0.5, 1]]},
         'sensor': {'footprint': 2},
         'record': {'belief_every': 1},
-        'timing': {'agent_timeout_s': TIMEOUT_S},
+        'timing': {'agent_timeout_s': TIMEOUT_S, 'failure': UNHEARD},
         'coverage': {'service_count': 2, 'sigma_m': 30.0, 'search_start_s': 0.2,
                      'decision_period_s': 0.2, 'duration_s': 3.0, 'metrics_period_s': 0.5},
     })  # fmt: skip

@@ -7,7 +7,7 @@ import math
 import pytest
 import yaml
 from rclpy.parameter import Parameter
-from sim_fakes import FakeAgent, FakeClock, Operator
+from sim_fakes import UNHEARD, FakeAgent, FakeClock, Operator
 from testing_utils import wait_for
 
 from coopsearch_agent.core.lockstep import Why
@@ -34,8 +34,7 @@ def mission_file(tmp_path, **timing):
         'agents': {'count': 2, 'start': [[6.0, 0.5, 2], [18.0, 0.5, 2]]},
         'belief': {'threshold': 0.999},
     }
-    if timing:
-        raw['timing'] = timing
+    raw['timing'] = {'failure': UNHEARD, **timing}
     path.write_text(yaml.safe_dump(raw))
     return path
 

@@ -9,7 +9,7 @@ import pytest
 import yaml
 from geometry_msgs.msg import Point
 from rclpy.parameter import Parameter
-from sim_fakes import FakeAgent, FakeClock
+from sim_fakes import UNHEARD, FakeAgent, FakeClock
 from testing_utils import wait_for
 
 from coopsearch_agent.core.lockstep import Why
@@ -58,7 +58,7 @@ def start(ros, mission_file, clock=None):
 
 def with_timing(tmp_path, small_mission, **timing):
     raw = yaml.safe_load(small_mission.read_text())
-    raw['timing'] = timing
+    raw['timing'] = {'failure': UNHEARD, **timing}
     path = tmp_path / 'timing.yaml'
     path.write_text(yaml.safe_dump(raw))
     return path
@@ -238,7 +238,7 @@ def test_the_sequential_order_holds_each_inbox_until_its_predecessors_decided(
     is declared failed instead, agent 2's inbox goes out without it."""
     raw = yaml.safe_load(small_mission.read_text())
     raw['planner'] = {'decision_order': 'sequential'}
-    raw['timing'] = {'agent_timeout_s': 5.0}
+    raw['timing'] = {'agent_timeout_s': 5.0, 'failure': UNHEARD}
     path = tmp_path / 'sequential.yaml'
     path.write_text(yaml.safe_dump(raw))
     sim, agents, clock = start(ros, path, FakeClock(t=100.0))
@@ -269,13 +269,39 @@ def test_the_sequential_order_holds_each_inbox_until_its_predecessors_decided(
     assert [(m.agent_id, m.step) for m in late.messages] == [(1, 0)]  # the regular share only
 
 
+def test_the_start_waits_a_lease_for_an_agent_whose_liveliness_is_not_heard(
+    ros, small_mission, tmp_path, request
+):
+    """timing.failure liveliness: agent 1 offers liveliness, agent 2 (as if discovery had not
+    yet reported its writer, or a node of the user's own) does not; both READY.  The start
+    waits liveliness_lease_s of the simulator's clock for agent 2, then goes without it."""
+    path = with_timing(tmp_path, small_mission, failure='liveliness', liveliness_lease_s=0.5)
+    clock = FakeClock(t=100.0)
+    sim, agents = make_sim(ros, path, clock)
+    agents[0].offer_liveliness(ros, 0.5)
+    request.addfinalizer(agents[0].die)
+    wait_for(lambda: sim.liveliness.core.seen == {1}, 10, ros.spin, 'agent 1 alive')
+    for a in agents:
+        a.ready()
+    wait_for(lambda: sim.gate.all_ready, 10, ros.spin, 'both ready')
+    clock.ticks(ros)
+    clock.t += 0.49
+    clock.ticks(ros)
+    assert not sim.started and not any(a.readings for a in agents)  # waiting for agent 2
+    clock.t += 0.01
+    wait_for(lambda: all(a.readings for a in agents), 10, ros.spin, 'step 0')
+    assert sim.liveliness.unheard() == [2]  # held to the silence rule from here
+
+
 def test_a_slow_agent_whose_process_lives_is_never_declared_failed(
     ros, small_mission, tmp_path, request
 ):
     """timing.failure liveliness (the default): agent 2 answers nothing for far longer than
     agent_timeout_s and stays in the team while its process lives; gone, it is declared failed
     once the lease has passed on the mission clock."""
-    path = with_timing(tmp_path, small_mission, agent_timeout_s=5.0, liveliness_lease_s=0.5)
+    path = with_timing(
+        tmp_path, small_mission, failure='liveliness', agent_timeout_s=5.0, liveliness_lease_s=0.5
+    )
     clock = FakeClock(t=100.0)
     sim, agents = make_sim(ros, path, clock)
     for a in agents:

@@ -15,6 +15,7 @@ import yaml
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
+from sim_fakes import UNHEARD
 from testing_utils import wait_for
 from visualization_msgs.msg import MarkerArray
 
@@ -65,7 +66,7 @@ def ch6_mission(tmp_path):
                 'name': 'ch6-node-test',
                 'seed': 11,
                 'agents': {'count': 3},
-                'timing': {'agent_timeout_s': 5.0},
+                'timing': {'agent_timeout_s': 5.0, 'failure': UNHEARD},
                 'vorsearch': {'enabled': True, 'width_m': 2.0, 'height_m': 2.0, 'total': 400.0,
                               'cap_s': CAP_S},
             }
@@ -483,7 +484,7 @@ def ch6_wheeled(tmp_path):
                 'name': 'ch6-wmr-node-test',
                 'seed': 11,
                 'agents': {'count': 3},
-                'timing': {'agent_timeout_s': 5.0},
+                'timing': {'agent_timeout_s': 5.0, 'failure': UNHEARD},
                 'vorsearch': {'enabled': True, 'width_m': 2.0, 'height_m': 2.0, 'total': 400.0,
                               'cap_s': CAP_S,
                               'kinds': ['unicycle', 'double_integrator', 'unicycle'],

@@ -43,7 +43,7 @@ from coopsearch_sim.core.control import Request
 from coopsearch_sim.core.coverage_world import UNICYCLE, CoverageWorld
 from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import CommandInput
-from coopsearch_sim.liveliness_watch import AgentLiveliness
+from coopsearch_sim.liveliness_watch import AgentLiveliness, start_waits, warn_unheard
 from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL
 from coopsearch_sim.sim_node import SimNode
 
@@ -152,9 +152,15 @@ class CoverageSimNode(CommandInput, SimNode):
         if self.phase == 'returning':
             return self._return_ticks()
         if not self.started:
-            start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
+            ready = (
+                self.gate.all_ready
+                and self._matched()
+                and not start_waits(now, self.liveliness, self.service_liveliness)
+            )
+            start = self.gate.poll(now, matched=ready)
             if start is Start.OPEN:
                 self.get_logger().info('all agents ready: mission starts')
+                warn_unheard(self.get_logger(), self.liveliness, self.service_liveliness)
                 self.pub_status.publish(status_msg(self.sim.record(), self.dt))
                 self._begin_tick()
             elif start is Start.TIMED_OUT:

@@ -50,7 +50,7 @@ from coopsearch_sim.core.control import SERVICES, Request
 from coopsearch_sim.core.hex_world import HexRecord, HexWorld
 from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import GatedSim
-from coopsearch_sim.liveliness_watch import AgentLiveliness
+from coopsearch_sim.liveliness_watch import AgentLiveliness, start_waits, warn_unheard
 from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL, MissionServices
 
 #: Seconds between throttled warnings about dropped input.
@@ -188,9 +188,15 @@ class HexSimNode(MissionServices, GatedSim, Node):
         if self.phase == 'returning':
             return self._return_steps()
         if not self.started:
-            start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
+            ready = (
+                self.gate.all_ready
+                and self._matched()
+                and not start_waits(now, self.liveliness)
+            )
+            start = self.gate.poll(now, matched=ready)
             if start is Start.OPEN:
                 self.get_logger().info('all agents ready: mission starts')
+                warn_unheard(self.get_logger(), self.liveliness)
                 self._begin_step()
             elif start is Start.TIMED_OUT:
                 self.get_logger().error(

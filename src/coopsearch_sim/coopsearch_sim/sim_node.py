@@ -45,7 +45,7 @@ from coopsearch_msgs.msg import (
 from coopsearch_sim.conversions import status_msg, targets_msg
 from coopsearch_sim.core.control import SERVICES, Request
 from coopsearch_sim.core.world import MissionSim, MissionState
-from coopsearch_sim.liveliness_watch import AgentLiveliness
+from coopsearch_sim.liveliness_watch import AgentLiveliness, start_waits, warn_unheard
 from coopsearch_sim.mission_services import MissionServices
 
 #: Seconds between throttled warnings about dropped input.
@@ -384,9 +384,15 @@ class SimNode(MissionServices, Node):
             return
         if not self.started:
             # matching is only asked once everyone is ready: the counts are DDS queries
-            start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
+            ready = (
+                self.gate.all_ready
+                and self._matched()
+                and not start_waits(now, self.liveliness)
+            )
+            start = self.gate.poll(now, matched=ready)
             if start is Start.OPEN:
                 self.get_logger().info('all agents ready: mission starts')
+                warn_unheard(self.get_logger(), self.liveliness)
                 self._publish_step()
             elif start is Start.TIMED_OUT:
                 self.get_logger().error(

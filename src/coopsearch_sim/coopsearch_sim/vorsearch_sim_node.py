@@ -60,7 +60,7 @@ from coopsearch_sim.core.control import SERVICES, Request
 from coopsearch_sim.core.vorsearch_recall import WHEELED_REFUSAL, VorSearchRecall
 from coopsearch_sim.core.world import MissionState
 from coopsearch_sim.gated_sim import CommandInput, GatedSim
-from coopsearch_sim.liveliness_watch import AgentLiveliness
+from coopsearch_sim.liveliness_watch import AgentLiveliness, start_waits, warn_unheard
 from coopsearch_sim.mission_services import RECALL_STEPS_PER_POLL, MissionServices
 from coopsearch_sim.vorsearch_mission import scan_record, vorsearch_setup
 
@@ -203,9 +203,15 @@ class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
         if self.phase == 'returning':
             return self._return_steps()
         if not self.started:
-            start = self.gate.poll(now, matched=self.gate.all_ready and self._matched())
+            ready = (
+                self.gate.all_ready
+                and self._matched()
+                and not start_waits(now, self.liveliness)
+            )
+            start = self.gate.poll(now, matched=ready)
             if start is Start.OPEN:
                 self.get_logger().info('all agents ready: mission starts')
+                warn_unheard(self.get_logger(), self.liveliness)
                 self._begin_step()
             elif start is Start.TIMED_OUT:
                 self.get_logger().error(
