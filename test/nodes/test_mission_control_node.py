@@ -135,7 +135,10 @@ def test_abort_ends_the_mission_at_its_step(ros, tmp_path):
     assert (ok, message) == (True, 'aborted at step 3: the agents stay where they are')
     wait_for(lambda: sim.done.done(), 10, ros.spin, 'the node to finish')
     assert sim.done.result() is True
-    status = {(s.step, s.state) for s in agents[0].status}
+    # the node is done once it published the ABORTED status: it may still be on its way
+    received = agents[0].status
+    wait_for(lambda: received[-1].state == MissionStatus.STATE_ABORTED, 10, ros.spin, 'ABORTED')
+    status = {(s.step, s.state) for s in received}
     assert (3, MissionStatus.STATE_RUNNING) in status and (
         3,
         MissionStatus.STATE_ABORTED,
