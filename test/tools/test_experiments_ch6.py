@@ -331,7 +331,7 @@ def test_acceptance_counts_the_extra_runs_in_the_invariants_only():
         'invariant in every run: phi >= 0',
         'invariant in every run: |u| <= u_max + 1e-12',
     ]
-    assert checks[-1]['value'] == '309 of 310 runs'  # 3 groups x 2 teams x 50, and the 10
+    assert checks[-1]['value'] == '409 of 410 runs'  # 4 groups x 2 teams x 50, and the 10
 
 
 def test_acceptance_gaussian_checks_distance_only_where_starts_are_outside_the_band():
@@ -364,3 +364,30 @@ def test_acceptance_gaussian_checks_distance_only_where_starts_are_outside_the_b
     spaced5['runs_at_or_below_2ro'] = 1
     checks = ch6.acceptance(exp, summary)
     assert [c['variant'] for c in checks if c['met'] is False] == [f'{ch6.SPACED}, 5 agents']
+
+
+def test_the_wheeled_group_runs_coopsearch_runs_engine_which_agrees_with_the_experiments():
+    # ch6-uniform's wheeled group: every agent a unicycle through its DFL compensator, run by
+    # coopsearch run's engine; read back, a team of double integrators gives the experiment
+    # engine's run to the bit, so the two engines' numbers compare
+    from coopsearch_agent.core.mission.schema import parse_mission
+    from coopsearch_tools.vorsearch_runner import run_vorsearch
+
+    exp = ch6.UNIFORM
+    raw = ch6.raw_mission(exp, ch6.WHEELED, 3, 4, CAP_S)
+    assert raw['vorsearch']['kinds'] == ['unicycle'] * 3
+    assert ch6.raw_mission(exp, ch6.WHEELED, 5, 4, CAP_S)['vorsearch']['kinds'] == ['unicycle'] * 5
+    m = parse_mission(ch6.raw_mission(exp, ch6.FULL, 3, 4, CAP_S))
+    ours = ch6.run_of_result(run_vorsearch(m))
+    theirs = simulate_config(m.vorsearch, 3, m.seed)
+    for field in ('t_s', 'error', 'min_distance', 'collisions', 'phi_min', 'u_norm', 'v_norm',
+                  'modes', 'saturated', 'stalled', 'governed', 'infeasible', 'clamps',
+                  'positions', 'start_positions', 'centres'):  # fmt: skip
+        a, b = getattr(ours, field), getattr(theirs, field)
+        assert a.shape == b.shape and a.tobytes() == b.tobytes(), field
+    assert (ours.e0, ours.scenario, ours.starts) == (theirs.e0, theirs.scenario, theirs.starts)
+    wheeled = ch6.run_one(('ch6-uniform', ch6.WHEELED, 3, 4, False, CAP_S))
+    plain = ch6.run_one(('ch6-uniform', ch6.FULL, 3, 4, False, CAP_S))
+    assert wheeled['start_positions'] == plain['start_positions']  # the same seed's starts
+    assert wheeled['error'].tobytes() != plain['error'].tobytes()  # other plants, other runs
+    assert all(wheeled['invariants']['held'].values())

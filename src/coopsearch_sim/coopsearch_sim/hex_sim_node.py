@@ -189,9 +189,7 @@ class HexSimNode(MissionServices, GatedSim, Node):
             return self._return_steps()
         if not self.started:
             ready = (
-                self.gate.all_ready
-                and self._matched()
-                and not start_waits(now, self.liveliness)
+                self.gate.all_ready and self._matched() and not start_waits(now, self.liveliness)
             )
             start = self.gate.poll(now, matched=ready)
             if start is Start.OPEN:

@@ -385,9 +385,7 @@ class SimNode(MissionServices, Node):
         if not self.started:
             # matching is only asked once everyone is ready: the counts are DDS queries
             ready = (
-                self.gate.all_ready
-                and self._matched()
-                and not start_waits(now, self.liveliness)
+                self.gate.all_ready and self._matched() and not start_waits(now, self.liveliness)
             )
             start = self.gate.poll(now, matched=ready)
             if start is Start.OPEN:

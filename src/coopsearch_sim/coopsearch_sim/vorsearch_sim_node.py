@@ -204,9 +204,7 @@ class VorSearchSimNode(MissionServices, GatedSim, CommandInput, Node):
             return self._return_steps()
         if not self.started:
             ready = (
-                self.gate.all_ready
-                and self._matched()
-                and not start_waits(now, self.liveliness)
+                self.gate.all_ready and self._matched() and not start_waits(now, self.liveliness)
             )
             start = self.gate.poll(now, matched=ready)
             if start is Start.OPEN:

@@ -19,6 +19,12 @@ Groups of variants (each with 3 and 5 agents):
   it can stop in half the gap (:func:`coopsearch_agent.core.vorsearch.collision.braking_limits`),
   with the same starts (and, in scenario 2, the spaced starts too); its bars are stated beside
   the thesis law's;
+* wheeled robots (scenario 1, issue 10's "one variant runs 3 robots through wmr_node"): every
+  agent a unicycle whose double-integrator command goes through chapter 4's dynamic feedback
+  linearisation (4-16)*, the ``wmr_node``'s core with the mission's ``vorsearch.wmr`` limits.
+  These runs are :func:`coopsearch_tools.vorsearch_runner.run_vorsearch`, ``coopsearch
+  run``'s engine (the one a lockstep launch with ``wmr_node`` processes equals byte for byte),
+  read back as a :class:`VorSearchRun` (:func:`run_of_result`);
 * the mass-scale sensitivity (E44): ``mass_scale`` 1 and 100 on the first
   ``sensitivity_runs`` seeds (10 by default: fewer runs, and said so in every output); its
   ``mass_scale = 10`` row is the full law's runs of the same seeds.
@@ -30,10 +36,12 @@ and a 5-agent team's first three agents start where the 3-agent team does (the r
 of an agent depend only on the earlier ones).
 
 Each run is :func:`coopsearch_sim.core.vorsearch_world.simulate_config` (the cores the nodes
-run) until ``E = 0`` or the cap (400 s, O6-8).  Per run: ``t(E <= 50 %, 10 %, 1 %, 0)``, the
-minimum pairwise distance and the collisions (``d <= 2 r_o``, O6-9), wall clamps (O6-7), mode
-switches and conflict redraws, the saturation (:func:`saturation`), and the invariants of spec
-3.3 (:func:`invariants`).  :func:`acceptance` states the bars of spec 3.7 as met or not.
+run; the wheeled group, ``coopsearch run``'s engine, which gives double integrators the same
+runs to the bit) until ``E = 0`` or the cap (400 s, O6-8).  Per run: ``t(E <= 50 %, 10 %,
+1 %, 0)``, the minimum pairwise distance and the collisions (``d <= 2 r_o``, O6-9), wall clamps
+(O6-7), mode switches and conflict redraws, the saturation (:func:`saturation`), and the
+invariants of spec 3.3 (:func:`invariants`).  :func:`acceptance` states the bars of spec 3.7
+as met or not.
 
 **Saturation, counted two ways** (:func:`saturation`).  Spec 3.7's bar is the fraction of
 (step, agent) commands scaled to ``u_max``; it is the verdict.  Beside it, the fraction of
@@ -96,6 +104,7 @@ POINT_MASS = 'point mass (k_u = 0)'
 SPACED = 'spaced corner starts (2.2 m)'
 BRAKE = 'braking governor'
 BRAKE_SPACED = 'braking governor, spaced corner starts'
+WHEELED = 'wheeled robots (unicycles, DFL)'
 _BRAKE = {'vorsearch': {'safety': 'brake'}}
 
 _NOMINAL = 0  # control.Mode values as recorded in VorSearchRun.modes
@@ -193,13 +202,15 @@ class VorExperiment:
 
 
 _POINT_MASS = {'vorsearch': {'k_u': 0.0, 'k_u_prime': 0.0}}
+#: every agent of the team a unicycle (``kinds`` is filled to the team's size by raw_mission)
+_WHEELED = {'vorsearch': {'kinds': 'unicycle'}}
 _SENSITIVITY = {mass_label(s): {'vorsearch': {'mass_scale': s}} for s in SENSITIVITY_SCALES}
 
 UNIFORM = VorExperiment(
     name='ch6-uniform',
     title='Thesis 6.4 scenario 1, Figs 6-2 to 6-7: uniform prior, 3 vs 5 agents',
     mission_file='ch6_uniform.yaml',
-    groups={FULL: {}, POINT_MASS: _POINT_MASS, BRAKE: _BRAKE},
+    groups={FULL: {}, POINT_MASS: _POINT_MASS, BRAKE: _BRAKE, WHEELED: _WHEELED},
     main=FULL,
     ablation=POINT_MASS,
     spaced=None,
@@ -268,6 +279,9 @@ def raw_mission(
         raise ValueError(f'group: must be one of {list(groups)}, got {group!r}')
     raw = merge(read_mission_file(exp.mission_file), groups[group])
     raw = merge(raw, {'agents': {'count': int(n_agents)}})
+    kinds = raw['vorsearch'].get('kinds')
+    if isinstance(kinds, str):  # one kind for the whole team, whatever its size
+        raw['vorsearch']['kinds'] = [kinds] * int(n_agents)
     if cap_s is not None:
         raw = merge(raw, {'vorsearch': {'cap_s': float(cap_s)}})
     dt = float(raw['vorsearch'].get('dt_s', 0.1))
@@ -537,7 +551,12 @@ def run_one(job: tuple) -> dict:
     x = m.vorsearch
     params = vorsearch_params(x)
     t0 = time.perf_counter()
-    run = simulate_config(x, m.agents.count, m.seed)
+    if x.kinds:  # wheeled robots: coopsearch run's engine, which steps their DFL compensators
+        from coopsearch_tools.vorsearch_runner import run_vorsearch
+
+        run = run_of_result(run_vorsearch(m))
+    else:
+        run = simulate_config(x, m.agents.count, m.seed)
     wall = time.perf_counter() - t0
     u_max = params.rule.u_max
     reach = 2.0 * params.r_gamma_m
@@ -591,6 +610,56 @@ def run_one(job: tuple) -> dict:
         'snapshot': _snapshot(run, params, x, exp.snapshot_times_s) if snap else None,
     }
     return row
+
+
+def run_of_result(result):
+    """A :class:`~coopsearch_sim.core.vorsearch_world.VorSearchRun` read from the records of
+    :func:`coopsearch_tools.vorsearch_runner.run_vorsearch` (``coopsearch run``'s engine): the
+    scans' truth from its :class:`~coopsearch_sim.vorsearch_mission.ScanRecord` rows, the
+    commands from its agent rows (per step, in id order).  A team of double integrators gives
+    the run of :func:`~coopsearch_sim.core.vorsearch_world.simulate_config` to the bit."""
+    from coopsearch_agent.core.types import readonly
+    from coopsearch_sim.core.vorsearch_world import VorSearchRun
+
+    m, recs = result.mission, result.records
+    x = m.vorsearch
+    n = m.agents.count
+    steps = len(recs) - 1
+    rows = sorted(result.agent_records, key=lambda r: (r.step, r.agent_id))
+    if len(rows) != steps * n:
+        raise ValueError(f'{len(rows)} agent rows for {steps} steps of {n} agents')
+
+    def per_agent(name, dtype):
+        values = np.asarray([getattr(r, name) for r in rows], dtype=dtype)
+        return readonly(values.reshape(steps, n))
+
+    u = np.asarray([(r.ux, r.uy) for r in rows], dtype=float).reshape(steps, n, 2)
+    v = np.asarray([(r.vx, r.vy) for r in recs[:-1]], dtype=float).reshape(steps, 2, n)
+    scans = np.asarray([r.step for r in recs])
+    return VorSearchRun(
+        scenario=x.scenario,
+        starts=x.starts,
+        n_agents=n,
+        seed=int(m.seed),
+        dt_s=float(x.dt_s),
+        e0=float(recs[0].error0),
+        t_s=readonly(scans * float(x.dt_s)),
+        error=readonly([r.error for r in recs]),
+        min_distance=readonly([r.min_distance for r in recs]),
+        collisions=readonly([r.collisions for r in recs], dtype=np.int64),
+        phi_min=readonly([r.phi_min for r in recs]),
+        u_norm=readonly(np.sqrt((u * u).sum(axis=2))),
+        v_norm=readonly(np.sqrt((v * v).sum(axis=1))),
+        modes=per_agent('mode', np.int8),
+        saturated=per_agent('saturated', bool),
+        stalled=per_agent('stalled', bool),
+        governed=per_agent('governed', bool),
+        infeasible=per_agent('infeasible', bool),
+        clamps=readonly([r.clamps for r in recs[1:]], dtype=np.int64),
+        positions=readonly(np.stack([np.stack([r.x, r.y], axis=1) for r in recs])),
+        start_positions=readonly(np.asarray(result.start_positions, dtype=float)),
+        centres=readonly(np.asarray(result.centres, dtype=float).reshape(-1, 2)),
+    )
 
 
 # ---- statistics ----------------------------------------------------------------------------
