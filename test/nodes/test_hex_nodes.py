@@ -195,6 +195,24 @@ def test_the_agent_node_decides_as_its_core_on_the_same_inputs(ros, hex_mission)
     np.testing.assert_array_equal(node.core.prob.probabilities(), team.ref.prob.probabilities())
     np.testing.assert_array_equal(node.core.blocked, team.ref.blocked)
     assert node.drop_count == 0 and team.world.metrics().refused == 0
+    # a final status the simulator cannot have sent is refused and the agent stays on: another
+    # target count, an agent the mission has not, a step gone by; then the genuine one
+    end = MissionStatus.STATE_TIMED_OUT
+    forged = [
+        (MissionStatus(step=STEPS, state=end, n_targets=3, agent_ids=[1, 2]),
+         Refused.NOT_THIS_MISSION),
+        (MissionStatus(step=STEPS, state=end, n_targets=2, agent_ids=[1, 3]),
+         Refused.NOT_THIS_MISSION),
+        (MissionStatus(step=STEPS - 3, state=end, n_targets=2, agent_ids=[1, 2]),
+         Refused.STALE_STATUS),
+    ]  # fmt: skip
+    for k, (msg, why) in enumerate(forged, 1):
+        sim.status_pub.publish(msg)
+        wait_for(lambda: node.drop_count == k and node.dropped[('status', why)] >= 1, 10,
+                 ros.spin, f'forged status {k}')  # fmt: skip
+    assert node.mode != AgentState.MODE_DONE
+    sim.status_pub.publish(MissionStatus(step=STEPS, state=end, n_targets=2, agent_ids=[1, 2]))
+    wait_for(lambda: node.mode == AgentState.MODE_DONE, 10, ros.spin, 'the end of the mission')
 
 
 def test_malformed_and_out_of_turn_inputs_are_dropped_and_change_nothing(ros, hex_mission):

@@ -223,6 +223,21 @@ def test_the_agent_commands_as_its_core_on_the_same_inputs(ros, ch6_mission):
     assert node.core.phi.tobytes() == team.cores[ME].phi.tobytes()  # the same map
     assert not node.dropped and node.next_tick == steps
     assert modes == {VorSearchStatus.MODE_NOMINAL, VorSearchStatus.MODE_PERTURB}
+    # final statuses the simulator cannot have sent are refused and the agent stays on: targets
+    # (the chapter 6 simulator counts none), an agent the mission has not, a step gone by
+    forged = [
+        (MissionStatus(step=steps, state=MissionStatus.STATE_FINISHED, n_targets=2),
+         Refused.NOT_THIS_MISSION),
+        (MissionStatus(step=steps, state=MissionStatus.STATE_FINISHED, agent_ids=[1, 9]),
+         Refused.NOT_THIS_MISSION),
+        (MissionStatus(step=steps - 2, state=MissionStatus.STATE_TIMED_OUT),
+         Refused.STALE_STATUS),
+    ]  # fmt: skip
+    for k, (msg, why) in enumerate(forged, 1):
+        sim.mission.publish(msg)
+        wait_for(lambda: node.dropped[('status', why)] >= 1 and sum(node.dropped.values()) == k,
+                 10, ros.spin, f'forged status {k}')  # fmt: skip
+    assert node.mode != AgentState.MODE_DONE and not node.done.done()
     # the end of the mission
     sim.mission.publish(MissionStatus(step=steps, state=MissionStatus.STATE_FINISHED))
     wait_for(lambda: node.done.done(), 10, ros.spin, 'the node to leave after the mission')

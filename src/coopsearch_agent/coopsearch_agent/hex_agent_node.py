@@ -29,7 +29,7 @@ from coopsearch_agent.core.hex.agent import HexAgentCore, hex_params
 from coopsearch_agent.core.lockstep import PhaseSequencer
 from coopsearch_agent.core.mission.world import resolve
 from coopsearch_agent.mission_io import load_mission
-from coopsearch_agent.readers import Refused, count_drop, drop_summary
+from coopsearch_agent.readers import Refused, count_drop, drop_summary, final_status_problem
 from coopsearch_msgs.msg import (
     AgentState,
     HexAction,
@@ -173,6 +173,13 @@ class HexAgentNode(Node):
             over = conv.mission_over(msg)
         except conv.ConversionError as exc:
             return self._drop('status', Refused.MALFORMED, f'{topics.STATUS}: {exc}')
+        t = self.mission.targets
+        n_targets = len(t.positions) if t.positions else t.count
+        reason = over and final_status_problem(
+            msg, self.mission.agents.count, n_targets, self.steps.next_input[0]
+        )
+        if reason:
+            return self._drop('status', reason, f'{reason.value} (step {msg.step})')
         if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self.get_logger().info(

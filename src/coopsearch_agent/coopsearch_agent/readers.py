@@ -43,6 +43,22 @@ def count_drop(node, kind: str, why: enum.Enum, detail: str, warn_period_s: floa
     )
 
 
+def final_status_problem(msg, n_agents: int, n_targets: int, next_step: int) -> Refused | None:
+    """Why a status that says the mission is over cannot be the simulator's (chapters 5 and 6;
+    any process can publish one): a target count or agent ids the mission has not, or a step
+    before the last one the agent took part in (the simulator's statuses never go back).
+    ``next_step`` is the step the agent expects next (0 before its first).  A well-formed final
+    status of a plausible step is taken: plain DDS cannot tell who sent it.  (The chapter 2-3
+    agent checks the positions and the last step a mission can reach as well.)"""
+    if int(msg.n_targets) != int(n_targets) or not all(
+        1 <= int(i) <= n_agents for i in msg.agent_ids
+    ):
+        return Refused.NOT_THIS_MISSION
+    if next_step > 0 and int(msg.step) < next_step - 1:
+        return Refused.STALE_STATUS
+    return None
+
+
 def drop_summary(dropped, last_drop: dict) -> str:
     """``'; refused: 2 inbox (MALFORMED, last: ...), ...'`` for a node's final log line, from
     its ``{(input, reason): count}`` and ``{(input, reason): last detail}``; '' if none."""

@@ -34,7 +34,7 @@ from coopsearch_agent.accel_agent import AccelAgent
 from coopsearch_agent.core.lockstep import Why
 from coopsearch_agent.core.vorsearch.agent import VorSearchAgentCore, vorsearch_params
 from coopsearch_agent.mission_io import load_mission
-from coopsearch_agent.readers import Refused, drop_summary
+from coopsearch_agent.readers import Refused, drop_summary, final_status_problem
 from coopsearch_msgs.msg import (
     AgentState,
     CoverageTick,
@@ -170,6 +170,10 @@ class VorSearchAgentNode(AccelAgent, Node):
             over = conv.mission_over(msg)
         except conv.ConversionError as exc:
             return self._drop('status', Refused.MALFORMED, f'{topics.STATUS}: {exc}')
+        # the chapter 6 simulator counts no targets (vorsearch_conversions.status_msg)
+        reason = over and final_status_problem(msg, self.mission.agents.count, 0, self.next_tick)
+        if reason:
+            return self._drop('status', reason, f'{reason.value} (step {msg.step})')
         if over and self.mode != AgentState.MODE_DONE:
             self.mode = AgentState.MODE_DONE
             self.get_logger().info(
