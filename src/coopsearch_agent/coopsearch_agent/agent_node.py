@@ -30,7 +30,7 @@ from coopsearch_agent.core.realtime import newest
 from coopsearch_agent.core.search.agent import AgentCore, Rejected
 from coopsearch_agent.core.search.motion import recall_step_limit
 from coopsearch_agent.mission_io import load_mission
-from coopsearch_agent.readers import Refused, drop_summary
+from coopsearch_agent.readers import Refused, drop_summary, final_status_problem
 from coopsearch_msgs.msg import (
     AgentAction,
     AgentState,
@@ -359,12 +359,10 @@ class AgentNode(Node):
         last one this agent decided (the simulator's statuses never go back).  A well-formed
         final status of a plausible step is taken: plain DDS cannot tell who sent it."""
         m = self.mission
-        ids, x_m, y_m, heading = conv.status_arrays(msg)
+        _, x_m, y_m, heading = conv.status_arrays(msg)
         width_m, height_m = m.grid.width * self.res, m.grid.height * self.res
         if (
-            msg.n_targets != m.targets.count
-            or not all(1 <= i <= m.agents.count for i in ids)
-            or not all(0 <= x < width_m for x in x_m)
+            not all(0 <= x < width_m for x in x_m)
             or not all(0 <= y < height_m for y in y_m)
             or not all(0 <= h < self.nh for h in heading)
             or msg.step > m.steps + recall_step_limit(self.core.motion)
@@ -372,9 +370,9 @@ class AgentNode(Node):
             return Refused.NOT_THIS_MISSION
         joins = m.agents.join_steps
         first = int(joins[self.agent_id - 1]) if joins else 0
-        if self.steps.next_step > first and msg.step < self.steps.next_step - 1:
-            return Refused.STALE_STATUS
-        return None
+        return final_status_problem(
+            msg, m.agents.count, m.targets.count, self.steps.next_step, first
+        )
 
     def _on_status(self, msg: MissionStatus) -> None:
         try:

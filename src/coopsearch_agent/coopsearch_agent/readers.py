@@ -43,18 +43,20 @@ def count_drop(node, kind: str, why: enum.Enum, detail: str, warn_period_s: floa
     )
 
 
-def final_status_problem(msg, n_agents: int, n_targets: int, next_step: int) -> Refused | None:
-    """Why a status that says the mission is over cannot be the simulator's (chapters 5 and 6;
-    any process can publish one): a target count or agent ids the mission has not, or a step
-    before the last one the agent took part in (the simulator's statuses never go back).
-    ``next_step`` is the step the agent expects next (0 before its first).  A well-formed final
-    status of a plausible step is taken: plain DDS cannot tell who sent it.  (The chapter 2-3
-    agent checks the positions and the last step a mission can reach as well.)"""
+def final_status_problem(
+    msg, n_agents: int, n_targets: int, next_step: int, first_step: int = 0
+) -> Refused | None:
+    """Why a status that says the mission is over cannot be the simulator's (any process can
+    publish one): a target count or agent ids the mission has not, or a step before the last
+    one the agent took part in (the simulator's statuses never go back).  ``next_step`` is the
+    step the agent expects next, ``first_step`` its first (a late joiner's join step).  A
+    well-formed final status of a plausible step is taken: plain DDS cannot tell who sent it.
+    (The chapter 2-3 agent checks the positions and the last step a mission can reach first.)"""
     if int(msg.n_targets) != int(n_targets) or not all(
         1 <= int(i) <= n_agents for i in msg.agent_ids
     ):
         return Refused.NOT_THIS_MISSION
-    if next_step > 0 and int(msg.step) < next_step - 1:
+    if next_step > first_step and int(msg.step) < next_step - 1:
         return Refused.STALE_STATUS
     return None
 
